@@ -1,0 +1,69 @@
+//! The anti-windup auxiliary system (eq. 35, SPEC §4 and §5.2), with (γᵀ)⁺ = γ/‖γ‖²:
+//!
+//! ```text
+//! γ̇ = −H4 γ − (γᵀ)⁺ ( |e2ᵀ B Δτ| + ½ ΔτᵀΔτ ) + Δτ     if ‖γ‖ ≥ b
+//! γ̇ = 0                                               otherwise
+//! ```
+//! SPEC §5.2: from γ(0) = 0 this never leaves the ball ‖γ‖ < b, so it does nothing; started on
+//! the ball the γ/‖γ‖² term throws ‖γ‖ to ~10⁷ in one Euler step. Implemented literally here;
+//! a sound variant is future work (issue 6).
+
+use crate::Vec5;
+
+/// State of the auxiliary system.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AuxiliarySystem {
+    /// γ (η-space, enters (34) through H3 γ).
+    pub gamma: Vec5,
+}
+
+impl AuxiliarySystem {
+    /// γ̇ of (35) as printed. `e2_b_dtau` is e2ᵀ B Δτ, `delta_tau` is Δτ = τ − τ_s.
+    pub fn rate_paper(&self, h4: &Vec5, b: f64, e2_b_dtau: f64, delta_tau: &Vec5) -> Vec5 {
+        let g2 = self.gamma.norm_squared();
+        if g2.sqrt() < b || g2 == 0.0 {
+            return Vec5::zeros();
+        }
+        -h4.component_mul(&self.gamma)
+            - self.gamma * ((e2_b_dtau.abs() + 0.5 * delta_tau.norm_squared()) / g2)
+            + delta_tau
+    }
+
+    /// Explicit Euler update.
+    pub fn advance(&mut self, gamma_dot: &Vec5, dt: f64) {
+        self.gamma += gamma_dot * dt;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_form_is_inert_inside_the_ball() {
+        let aux = AuxiliarySystem {
+            gamma: Vec5::repeat(0.001),
+        };
+        let rate = aux.rate_paper(&Vec5::repeat(1.0), 0.01, 50.0, &Vec5::repeat(-100.0));
+        assert_eq!(rate, Vec5::zeros());
+        assert_eq!(
+            AuxiliarySystem::default().rate_paper(&Vec5::repeat(1.0), 0.0, 1.0, &Vec5::repeat(1.0)),
+            Vec5::zeros(),
+            "γ = 0 with b = 0 must not divide by zero"
+        );
+    }
+
+    #[test]
+    fn paper_form_explodes_from_the_ball_under_euler() {
+        // SPEC §5.2: on the ball ‖γ‖ = b with a saturated input, one 1 ms Euler step throws
+        // ‖γ‖ orders of magnitude out: the (γᵀ)⁺ term scales as 1/b.
+        let b = 0.01;
+        let mut aux = AuxiliarySystem {
+            gamma: Vec5::new(b, 0.0, 0.0, 0.0, 0.0),
+        };
+        let dtau = Vec5::new(-200.0, 0.0, 0.0, 0.0, 0.0);
+        let rate = aux.rate_paper(&Vec5::repeat(1.0), b, 10.0, &dtau);
+        aux.advance(&rate, 1e-3);
+        assert!(aux.gamma.norm() > 1e3 * b, "‖γ‖ = {}", aux.gamma.norm());
+    }
+}

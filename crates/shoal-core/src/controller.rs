@@ -1,0 +1,315 @@
+//! One follower's controller: the blocks of the paper's Fig. 2 composed in order,
+//! estimator (9) → virtual control (21) → tracking differentiator (24) → disturbance
+//! observer (26) → control law (34) → saturation → auxiliary system (35).
+//!
+//! It sees only what a real AUV sees: its own [`Measurement`], the messages of its
+//! in-neighbours (in the order of the in-edge list it was built with) and `dt`. Every block is
+//! evaluated from the same step's state and messages, then all are advanced by explicit Euler
+//! (SPEC §3): this is exactly the Euler discretisation of the continuous-time closed loop.
+
+use crate::auxiliary::AuxiliarySystem;
+use crate::control::{control_law_earth, saturate, saturated_channels};
+use crate::differentiator::TrackingDifferentiator;
+use crate::error::ensure_finite;
+use crate::estimator::{Estimate, Estimator};
+use crate::gains::{AlphaFeedforward, AuxiliaryVariant, ControllerOptions, E2Reference, Gains};
+use crate::kinematics::Attitude;
+use crate::leader::LeaderState;
+use crate::observer::DisturbanceObserver;
+use crate::vehicle::VehicleParams;
+use crate::{CoreError, Vec5};
+
+/// A follower's own sensor reading.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measurement {
+    /// η = [x, y, z, θ, ψ] (earth, NED).
+    pub eta_earth: Vec5,
+    /// ν = [u, v, w, q, r] (body).
+    pub nu_body: Vec5,
+}
+
+/// Everything the controller computed in one step (the command plus diagnostics).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepOutput {
+    /// τ_s of (34), before saturation (body frame).
+    pub tau_cmd: Vec5,
+    /// τ = sat(τ_s), the input to apply.
+    pub tau_applied: Vec5,
+    /// Which channels saturated this step.
+    pub saturated: [bool; 5],
+    /// The estimate x̂1, x̂2 used this step (what was broadcast).
+    pub estimate: Estimate,
+    /// ω3: the estimate of the composite disturbance Q used this step.
+    pub qhat: Vec5,
+    /// γ of (35) used this step.
+    pub gamma: Vec5,
+    /// e1 = x1 − x̂1.
+    pub e1: Vec5,
+    /// e2 = x2 − α (or − α_d).
+    pub e2: Vec5,
+}
+
+/// The constant configuration of one follower's controller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// Gains (Table 3).
+    pub gains: Gains,
+    /// Variant options (SPEC §5).
+    pub options: ControllerOptions,
+    /// The *nominal* model the controller believes in (for B = J M⁻¹).
+    pub nominal: VehicleParams,
+    /// Weights a_kj of the in-neighbour leaders, in inbox order.
+    pub leader_weights: Vec<f64>,
+    /// Weights a_ki of the in-neighbour followers, in inbox order.
+    pub follower_weights: Vec<f64>,
+}
+
+/// The controller of follower k: configuration plus the states of every block.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    config: ControllerConfig,
+    estimator: Estimator,
+    differentiator: TrackingDifferentiator,
+    observer: DisturbanceObserver,
+    auxiliary: AuxiliarySystem,
+}
+
+impl Controller {
+    /// A controller with the paper's initial conditions: x̂1 = x̂2 = 0, ω1 = ω3 = 0, γ = 0;
+    /// the differentiator starts on α(0) at the first step.
+    pub fn new(config: ControllerConfig) -> Self {
+        Controller {
+            config,
+            estimator: Estimator::default(),
+            differentiator: TrackingDifferentiator::new(),
+            observer: DisturbanceObserver::default(),
+            auxiliary: AuxiliarySystem::default(),
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The message this follower broadcasts at the start of a step.
+    pub fn estimate(&self) -> Estimate {
+        self.estimator.estimate
+    }
+
+    /// Read access to the observer state (ω1, ω3).
+    pub fn observer(&self) -> &DisturbanceObserver {
+        &self.observer
+    }
+
+    /// Read access to γ.
+    pub fn gamma(&self) -> Vec5 {
+        self.auxiliary.gamma
+    }
+
+    /// One control step: computes τ from this step's measurement and messages, then advances
+    /// every block by `dt`. `leaders[j]` and `followers[i]` are the messages of the in-neighbours
+    /// in the order of `config.leader_weights` / `config.follower_weights`.
+    pub fn step(
+        &mut self,
+        meas: &Measurement,
+        leaders: &[LeaderState],
+        followers: &[Estimate],
+        dt: f64,
+    ) -> Result<StepOutput, CoreError> {
+        let cfg = &self.config;
+        let g = &cfg.gains;
+        if leaders.len() != cfg.leader_weights.len() {
+            return Err(CoreError::InboxMismatch {
+                kind: "leader",
+                got: leaders.len(),
+                expected: cfg.leader_weights.len(),
+            });
+        }
+        if followers.len() != cfg.follower_weights.len() {
+            return Err(CoreError::InboxMismatch {
+                kind: "follower",
+                got: followers.len(),
+                expected: cfg.follower_weights.len(),
+            });
+        }
+        ensure_finite("eta_earth", &meas.eta_earth)?;
+        ensure_finite("nu_body", &meas.nu_body)?;
+        let att = Attitude::of(&meas.eta_earth)?;
+        let x1 = meas.eta_earth;
+        let x2 = att.apply(&meas.nu_body);
+
+        // (9) distributed estimator
+        let rates = self.estimator.rates(
+            g.delta1,
+            g.delta2,
+            cfg.leader_weights.iter().copied().zip(leaders),
+            cfg.follower_weights.iter().copied().zip(followers),
+        );
+        let est = self.estimator.estimate;
+
+        // (19)–(22) virtual control
+        let e1 = x1 - est.xhat1;
+        let feedforward = match cfg.options.alpha_feedforward {
+            AlphaFeedforward::Raw => rates.xhat1_dot,
+            AlphaFeedforward::Xhat2 => est.xhat2,
+        };
+        let alpha = -g.h1.component_mul(&e1) + feedforward;
+
+        // (24) tracking differentiator (initialised on α(0))
+        self.differentiator.initialise(&alpha);
+        let alpha_t = self.differentiator.alpha_t;
+        let e2 = match cfg.options.e2_reference {
+            E2Reference::Alpha => x2 - alpha,
+            E2Reference::AlphaD => x2 - self.differentiator.alpha_d,
+        };
+
+        // (34) control law and saturation
+        let omega3 = self.observer.omega3;
+        let gamma = match cfg.options.auxiliary {
+            AuxiliaryVariant::Paper => self.auxiliary.gamma,
+            AuxiliaryVariant::Off => Vec5::zeros(),
+        };
+        let bracket = control_law_earth(&g.h2, &g.h3, &e1, &e2, &omega3, &alpha_t, &gamma);
+        let tau_cmd = cfg.nominal.b_inverse_apply(&att, &bracket);
+        ensure_finite("tau_cmd", &tau_cmd)?;
+        let tau_applied = saturate(&tau_cmd, &g.tau_max);
+        let delta_tau = tau_applied - tau_cmd;
+        let b_tau = cfg.nominal.b_apply(&att, &tau_applied);
+
+        // (35) auxiliary system
+        let gamma_dot = match cfg.options.auxiliary {
+            AuxiliaryVariant::Paper => {
+                let e2_b_dtau = e2.dot(&cfg.nominal.b_apply(&att, &delta_tau));
+                self.auxiliary.rate_paper(&g.h4, g.b, e2_b_dtau, &delta_tau)
+            }
+            AuxiliaryVariant::Off => Vec5::zeros(),
+        };
+
+        // advance every block from this step's values
+        self.estimator.advance(&rates, dt);
+        self.differentiator.advance(g.eps_d, &alpha, dt);
+        self.observer
+            .advance(g.beta1, g.beta2, &g.c, &x2, &b_tau, dt);
+        self.auxiliary.advance(&gamma_dot, dt);
+        ensure_finite("gamma", &self.auxiliary.gamma)?;
+
+        Ok(StepOutput {
+            tau_cmd,
+            tau_applied,
+            saturated: saturated_channels(&tau_cmd, &g.tau_max),
+            estimate: est,
+            qhat: omega3,
+            gamma,
+            e1,
+            e2,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::Preset;
+
+    fn config(leaders: usize, followers: usize) -> ControllerConfig {
+        ControllerConfig {
+            gains: Gains::paper(),
+            options: ControllerOptions::default(),
+            nominal: Preset::PaperFit.params(),
+            leader_weights: vec![1.0; leaders],
+            follower_weights: vec![1.0; followers],
+        }
+    }
+
+    #[test]
+    fn wrong_inbox_is_an_error() {
+        let mut c = Controller::new(config(2, 1));
+        let err = c
+            .step(
+                &Measurement::default(),
+                &[LeaderState::default()],
+                &[Estimate::default()],
+                1e-3,
+            )
+            .unwrap_err();
+        assert_eq!(
+            err,
+            CoreError::InboxMismatch {
+                kind: "leader",
+                got: 1,
+                expected: 2
+            }
+        );
+    }
+
+    #[test]
+    fn nan_measurement_is_an_error() {
+        let mut c = Controller::new(config(1, 0));
+        let meas = Measurement {
+            eta_earth: Vec5::new(f64::NAN, 0.0, 0.0, 0.0, 0.0),
+            ..Default::default()
+        };
+        assert!(matches!(
+            c.step(&meas, &[LeaderState::default()], &[], 1e-3),
+            Err(CoreError::NonFinite {
+                quantity: "eta_earth",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn applied_input_respects_the_bounds_under_a_huge_error() {
+        let mut c = Controller::new(config(1, 0));
+        let meas = Measurement {
+            eta_earth: Vec5::new(1e4, -1e4, 5e3, 0.2, 3.0),
+            nu_body: Vec5::new(5.0, -3.0, 2.0, 0.1, 0.2),
+        };
+        for _ in 0..100 {
+            let out = c.step(&meas, &[LeaderState::default()], &[], 1e-3).unwrap();
+            for i in 0..5 {
+                assert!(out.tau_applied[i].abs() <= 300.0);
+            }
+            assert!(out.saturated.iter().any(|&s| s));
+        }
+    }
+
+    #[test]
+    fn single_follower_on_a_static_leader_converges() {
+        // One follower, one fixed leader at φ = [3, −2, 4, 0.1, 0.5]: the closed loop must bring
+        // η to φ with the plant and the nominal model equal and no disturbance.
+        use crate::disturbance::Disturbance;
+        use crate::plant::{Integrator, Plant};
+        let target = Vec5::new(3.0, -2.0, 4.0, 0.1, 0.5);
+        let leader = LeaderState {
+            phi: target,
+            phi_dot: Vec5::zeros(),
+        };
+        let mut c = Controller::new(config(1, 0));
+        let mut plant = Plant {
+            params: Preset::PaperFit.params(),
+            eta_earth: Vec5::zeros(),
+            nu_body: Vec5::zeros(),
+        };
+        let dt = 1e-3;
+        for n in 0..30_000 {
+            let meas = Measurement {
+                eta_earth: plant.eta_earth,
+                nu_body: plant.nu_body,
+            };
+            let out = c.step(&meas, &[leader], &[], dt).unwrap();
+            plant
+                .step(
+                    &out.tau_applied,
+                    &Disturbance::None,
+                    n as f64 * dt,
+                    dt,
+                    Integrator::Euler,
+                )
+                .unwrap();
+        }
+        let err = (plant.eta_earth - target).norm();
+        assert!(err < 0.02, "‖η − φ‖ = {err} after 30 s");
+    }
+}

@@ -1,0 +1,90 @@
+//! External disturbances τ_d acting on the body (eq. 6).
+//!
+//! The paper's (SPEC §3): τ_d,i = a_i sgn(ν_i) + b_i cos(t/60) + c_i sin(t/70), with
+//! a = [0.5, 0.3, 0.2, 0.6, 0.4], b = [0.6, 0.2, 0.6, 0.5, 0.5], c = [0.7, 0.3, 0.8, 0.5, 0.2].
+
+use crate::sign::sgn;
+use crate::Vec5;
+use serde::{Deserialize, Serialize};
+
+/// τ_d,i = scale · (a_i sgn(ν_i) + b_i cos(t / T_cos) + c_i sin(t / T_sin)).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SignCosSin {
+    /// Overall factor (1 for the paper).
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// a: amplitudes of the sgn(ν) (Coulomb-like) part.
+    pub sign_amp: Vec5,
+    /// b: amplitudes of cos(t / cos_period).
+    pub cos_amp: Vec5,
+    /// Divisor of t inside cos (60 s in the paper).
+    pub cos_period: f64,
+    /// c: amplitudes of sin(t / sin_period).
+    pub sin_amp: Vec5,
+    /// Divisor of t inside sin (70 s in the paper).
+    pub sin_period: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The disturbance acting on a plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Disturbance {
+    /// τ_d ≡ 0.
+    None,
+    /// The sgn/cos/sin family of the paper.
+    SignCosSin(SignCosSin),
+}
+
+impl Disturbance {
+    /// The paper's τ_d (SPEC §3).
+    pub fn paper() -> Self {
+        Disturbance::SignCosSin(SignCosSin {
+            scale: 1.0,
+            sign_amp: Vec5::new(0.5, 0.3, 0.2, 0.6, 0.4),
+            cos_amp: Vec5::new(0.6, 0.2, 0.6, 0.5, 0.5),
+            cos_period: 60.0,
+            sin_amp: Vec5::new(0.7, 0.3, 0.8, 0.5, 0.2),
+            sin_period: 70.0,
+        })
+    }
+
+    /// τ_d(t, ν) in the body frame.
+    #[inline]
+    pub fn force(&self, t: f64, nu_body: &Vec5) -> Vec5 {
+        match self {
+            Disturbance::None => Vec5::zeros(),
+            Disturbance::SignCosSin(d) => {
+                let c = (t / d.cos_period).cos();
+                let s = (t / d.sin_period).sin();
+                Vec5::from_fn(|i, _| {
+                    d.scale
+                        * (d.sign_amp[i] * sgn(nu_body[i]) + d.cos_amp[i] * c + d.sin_amp[i] * s)
+                })
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_disturbance_at_rest_and_in_motion() {
+        let d = Disturbance::paper();
+        // at t = 0, ν = 0: sgn(0) = 0 and only the cosine part remains
+        assert_eq!(
+            d.force(0.0, &Vec5::zeros()),
+            Vec5::new(0.6, 0.2, 0.6, 0.5, 0.5)
+        );
+        let nu = Vec5::new(1.0, -1.0, 1.0, -1.0, 1.0);
+        let f = d.force(0.0, &nu);
+        assert!((f - Vec5::new(1.1, -0.1, 0.8, -0.1, 0.9)).abs().max() < 1e-15);
+        assert_eq!(Disturbance::None.force(3.0, &nu), Vec5::zeros());
+    }
+}

@@ -1,0 +1,45 @@
+//! Typed errors of the core math. They carry numbers, never vehicle names: the layer that owns
+//! the names (the simulator, the agent) wraps them.
+
+/// An error raised by a block of the scheme while stepping.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CoreError {
+    /// SPEC §1: J2(η) = diag(1, 1/cos θ) is singular at θ = ±90°.
+    #[error("pitch θ = {theta_deg:.4}° reached the kinematic singularity at ±90° (J2 = diag(1, 1/cos θ) is undefined)", theta_deg = theta.to_degrees())]
+    SingularPitch {
+        /// The offending pitch angle in radians.
+        theta: f64,
+    },
+    /// A quantity became NaN or infinite.
+    #[error("{quantity} is not finite ({value})")]
+    NonFinite {
+        /// What became non-finite, e.g. `"tau_cmd"` or `"nu_body"`.
+        quantity: &'static str,
+        /// The first non-finite component found.
+        value: f64,
+    },
+    /// The caller handed the controller a different number of messages than it has neighbours.
+    #[error("the inbox holds {got} {kind} messages but this follower has {expected} {kind} in-neighbours")]
+    InboxMismatch {
+        /// `"leader"` or `"follower"`.
+        kind: &'static str,
+        /// Messages received.
+        got: usize,
+        /// In-neighbours configured.
+        expected: usize,
+    },
+    /// A leader moving vertically has no defined heading ψ = atan2(ẏ, ẋ) (SPEC §3).
+    #[error("leader velocity is vertical at t = {t} s: heading ψ = atan2(ẏ, ẋ) is undefined")]
+    VerticalLeader {
+        /// Time of the singular sample.
+        t: f64,
+    },
+}
+
+/// Returns an error naming `quantity` when any component of `v` is NaN or infinite.
+pub fn ensure_finite(quantity: &'static str, v: &crate::Vec5) -> Result<(), CoreError> {
+    match v.iter().find(|x| !x.is_finite()) {
+        Some(&value) => Err(CoreError::NonFinite { quantity, value }),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,212 @@
+//! Kinematics of the 5-DOF AUV (eq. 5, SPEC §1): η̇ = J(η) ν with J = blkdiag(J1, J2).
+//!
+//! ```text
+//! J1 = [ cθcψ  −sψ  sθcψ ;  cθsψ  cψ  sθsψ ;  −sθ  0  cθ ]      J2 = [ 1  0 ; 0  1/cθ ]
+//! ```
+//! J1 is a rotation (orthogonal); J2 is singular at θ = ±90°, reported as
+//! [`CoreError::SingularPitch`].
+
+use crate::{CoreError, Mat5, Vec5};
+use nalgebra::Matrix3;
+
+/// Smallest |cos θ| accepted before J2 is declared singular (|θ| within ~1e-6 rad of 90°).
+pub const MIN_COS_PITCH: f64 = 1e-6;
+
+/// The trigonometric state of J(η): everything J, J⁻¹ and J̇ need, computed once per step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Attitude {
+    /// cos θ
+    pub c_theta: f64,
+    /// sin θ
+    pub s_theta: f64,
+    /// cos ψ
+    pub c_psi: f64,
+    /// sin ψ
+    pub s_psi: f64,
+}
+
+impl Attitude {
+    /// Builds the attitude of η = [x, y, z, θ, ψ]; errors at the pitch singularity or on NaN.
+    pub fn of(eta_earth: &Vec5) -> Result<Self, CoreError> {
+        let (theta, psi) = (eta_earth[3], eta_earth[4]);
+        if !theta.is_finite() || !psi.is_finite() {
+            return Err(CoreError::NonFinite {
+                quantity: "attitude (theta, psi)",
+                value: if theta.is_finite() { psi } else { theta },
+            });
+        }
+        let (s_theta, c_theta) = theta.sin_cos();
+        if c_theta.abs() < MIN_COS_PITCH {
+            return Err(CoreError::SingularPitch { theta });
+        }
+        let (s_psi, c_psi) = psi.sin_cos();
+        Ok(Attitude {
+            c_theta,
+            s_theta,
+            c_psi,
+            s_psi,
+        })
+    }
+
+    /// J1(η), the body-to-earth rotation with roll φ ≡ 0.
+    pub fn j1(&self) -> Matrix3<f64> {
+        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
+        Matrix3::new(ct * cp, -sp, st * cp, ct * sp, cp, st * sp, -st, 0.0, ct)
+    }
+
+    /// The full J(η) as a 5×5 matrix (for tests and diagnostics; hot code uses [`Self::apply`]).
+    pub fn j(&self) -> Mat5 {
+        let mut j = Mat5::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.j1());
+        j[(3, 3)] = 1.0;
+        j[(4, 4)] = 1.0 / self.c_theta;
+        j
+    }
+
+    /// J(η) ν: the earth-frame rates η̇ of body velocities ν (eq. 5).
+    #[inline]
+    pub fn apply(&self, nu_body: &Vec5) -> Vec5 {
+        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
+        let (u, v, w) = (nu_body[0], nu_body[1], nu_body[2]);
+        Vec5::new(
+            ct * cp * u - sp * v + st * cp * w,
+            ct * sp * u + cp * v + st * sp * w,
+            -st * u + ct * w,
+            nu_body[3],
+            nu_body[4] / self.c_theta,
+        )
+    }
+
+    /// J(η)⁻¹ x = blkdiag(J1ᵀ, diag(1, cos θ)) x.
+    #[inline]
+    pub fn apply_inverse(&self, x_earth: &Vec5) -> Vec5 {
+        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
+        let (a, b, c) = (x_earth[0], x_earth[1], x_earth[2]);
+        Vec5::new(
+            ct * cp * a + ct * sp * b - st * c,
+            -sp * a + cp * b,
+            st * cp * a + st * sp * b + ct * c,
+            x_earth[3],
+            x_earth[4] * self.c_theta,
+        )
+    }
+
+    /// J̇(η, ν) as a 5×5 matrix, with θ̇ = q and ψ̇ = r / cos θ from (5).
+    pub fn j_dot(&self, nu_body: &Vec5) -> Mat5 {
+        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
+        let theta_dot = nu_body[3];
+        let psi_dot = nu_body[4] / ct;
+        let d_theta = Matrix3::new(
+            -st * cp,
+            0.0,
+            ct * cp,
+            -st * sp,
+            0.0,
+            ct * sp,
+            -ct,
+            0.0,
+            -st,
+        );
+        let d_psi = Matrix3::new(
+            -ct * sp,
+            -cp,
+            -st * sp,
+            ct * cp,
+            -sp,
+            st * cp,
+            0.0,
+            0.0,
+            0.0,
+        );
+        let mut jd = Mat5::zeros();
+        jd.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(d_theta * theta_dot + d_psi * psi_dot));
+        jd[(4, 4)] = st / (ct * ct) * theta_dot;
+        jd
+    }
+
+    /// J̇(η, ν) ν, the velocity-dependent part of the earth-frame acceleration.
+    #[inline]
+    pub fn j_dot_times(&self, nu_body: &Vec5) -> Vec5 {
+        // Written out: same as `self.j_dot(nu) * nu` without building the matrix.
+        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
+        let (u, v, w, q, r) = (nu_body[0], nu_body[1], nu_body[2], nu_body[3], nu_body[4]);
+        let td = q;
+        let pd = r / ct;
+        Vec5::new(
+            td * (-st * cp * u + ct * cp * w) + pd * (-ct * sp * u - cp * v - st * sp * w),
+            td * (-st * sp * u + ct * sp * w) + pd * (ct * cp * u - sp * v + st * cp * w),
+            td * (-ct * u - st * w),
+            0.0,
+            st / (ct * ct) * td * r,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn eta(theta: f64, psi: f64) -> Vec5 {
+        Vec5::new(1.0, -2.0, 3.0, theta, psi)
+    }
+
+    #[test]
+    fn j1_is_orthogonal_with_unit_determinant() {
+        for &(th, ps) in &[
+            (0.0, 0.0),
+            (0.3, -1.2),
+            (-1.4, 2.9),
+            (1.2, 3.1),
+            (-0.7, -3.0),
+        ] {
+            let a = Attitude::of(&eta(th, ps)).unwrap();
+            let j1 = a.j1();
+            let err = (j1.transpose() * j1 - Matrix3::identity()).abs().max();
+            assert!(err < 1e-14, "J1ᵀJ1 − I = {err} at θ={th}, ψ={ps}");
+            assert!((j1.determinant() - 1.0).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn apply_and_inverse_match_the_matrix() {
+        let a = Attitude::of(&eta(0.4, -2.1)).unwrap();
+        let nu = Vec5::new(0.3, -0.2, 0.5, 0.1, -0.4);
+        assert!((a.j() * nu - a.apply(&nu)).abs().max() < 1e-14);
+        assert!((a.apply_inverse(&a.apply(&nu)) - nu).abs().max() < 1e-14);
+        let inv = a.j().try_inverse().unwrap();
+        assert!((inv * nu - a.apply_inverse(&nu)).abs().max() < 1e-13);
+    }
+
+    #[test]
+    fn j_dot_equals_a_finite_difference_of_j_along_the_motion() {
+        // Move η along η̇ = J(η)ν for a short time h and compare (J(η+) − J(η−)) / 2h with J̇.
+        let nu = Vec5::new(1.1, -0.4, 0.6, 0.35, -0.7);
+        for &(th, ps) in &[(0.2, 0.5), (-0.9, 2.4), (1.3, -3.0)] {
+            let e0 = eta(th, ps);
+            let a0 = Attitude::of(&e0).unwrap();
+            let eta_dot = a0.apply(&nu);
+            let h = 1e-6;
+            let jp = Attitude::of(&(e0 + eta_dot * h)).unwrap().j();
+            let jm = Attitude::of(&(e0 - eta_dot * h)).unwrap().j();
+            let fd = (jp - jm) / (2.0 * h);
+            let jd = a0.j_dot(&nu);
+            let err = (fd - jd).abs().max();
+            assert!(err < 1e-6, "J̇ vs finite difference: {err} at θ={th}");
+            let err_vec = (jd * nu - a0.j_dot_times(&nu)).abs().max();
+            assert!(err_vec < 1e-13, "j_dot_times differs from J̇ν by {err_vec}");
+        }
+    }
+
+    #[test]
+    fn pitch_singularity_is_an_error_not_a_nan() {
+        let e = Attitude::of(&eta(std::f64::consts::FRAC_PI_2, 0.0)).unwrap_err();
+        assert!(matches!(e, CoreError::SingularPitch { .. }));
+        assert!(e.to_string().contains("90"));
+        assert!(Attitude::of(&eta(-std::f64::consts::FRAC_PI_2, 1.0)).is_err());
+        assert!(matches!(
+            Attitude::of(&eta(f64::NAN, 0.0)),
+            Err(CoreError::NonFinite { .. })
+        ));
+    }
+}

@@ -1,0 +1,268 @@
+//! Virtual leaders (Table 2, SPEC §3): a position path p(t) with exact first and second
+//! derivatives, and the attitude taken from the velocity,
+//!
+//! ```text
+//! ψ = atan2(ẏ, ẋ),     θ = arctan( ż / √(ẋ² + ẏ²) )          (as printed, SPEC §3)
+//! ψ̇ = (ẋ ÿ − ẏ ẍ) / (ẋ² + ẏ²),     θ̇ = (z̈ h − ż ḣ) / (h² + ż²),  h = √(ẋ² + ẏ²),  ḣ = (ẋẍ + ẏÿ)/h
+//! ```
+//! φ = [x, y, z, θ, ψ] and φ̇ are what a leader broadcasts to its out-neighbours.
+
+use crate::{CoreError, Vec3, Vec5};
+use serde::{Deserialize, Serialize};
+
+/// One sample of a position path: p, ṗ, p̈ in the earth frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathSample {
+    /// Position [x, y, z] (m, NED).
+    pub p: Vec3,
+    /// Velocity (m/s).
+    pub v: Vec3,
+    /// Acceleration (m/s²).
+    pub a: Vec3,
+}
+
+/// A leader's position path with exact derivatives.
+pub trait Path: Send + Sync + std::fmt::Debug {
+    /// p(t), ṗ(t), p̈(t).
+    fn sample(&self, t: f64) -> PathSample;
+}
+
+/// One axis of the form c + v·t + A·sin(ω t + φ0): the shape of every Table 2 trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SineAxis {
+    /// Offset c (m).
+    #[serde(default)]
+    pub offset: f64,
+    /// Constant rate v (m/s).
+    #[serde(default)]
+    pub rate: f64,
+    /// Amplitude A (m).
+    #[serde(default)]
+    pub amplitude: f64,
+    /// Angular frequency ω (rad/s).
+    #[serde(default)]
+    pub omega: f64,
+    /// Phase φ0 (rad).
+    #[serde(default)]
+    pub phase: f64,
+}
+
+impl SineAxis {
+    #[inline]
+    fn eval(&self, t: f64) -> (f64, f64, f64) {
+        let (s, c) = (self.omega * t + self.phase).sin_cos();
+        let a = self.amplitude;
+        let w = self.omega;
+        (
+            self.offset + self.rate * t + a * s,
+            self.rate + a * w * c,
+            -a * w * w * s,
+        )
+    }
+}
+
+/// A path whose x, y, z are each a [`SineAxis`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SinePath {
+    /// x(t)
+    pub x: SineAxis,
+    /// y(t)
+    pub y: SineAxis,
+    /// z(t)
+    pub z: SineAxis,
+}
+
+impl Path for SinePath {
+    fn sample(&self, t: f64) -> PathSample {
+        let (x, vx, ax) = self.x.eval(t);
+        let (y, vy, ay) = self.y.eval(t);
+        let (z, vz, az) = self.z.eval(t);
+        PathSample {
+            p: Vec3::new(x, y, z),
+            v: Vec3::new(vx, vy, vz),
+            a: Vec3::new(ax, ay, az),
+        }
+    }
+}
+
+impl SinePath {
+    /// The four leaders of Table 2 (L#6..L#9): x = 0.6t + a, y = 280 sin(πt/560) + b,
+    /// z = −0.25t + c with (a, b, c) = (0, 0, 11), (0, 14√3, −31), (21, −7√3, −31), (−21, −7√3, −31).
+    pub fn paper_leaders() -> [SinePath; 4] {
+        let s3 = 3f64.sqrt();
+        let offsets = [
+            (0.0, 0.0, 11.0),
+            (0.0, 14.0 * s3, -31.0),
+            (21.0, -7.0 * s3, -31.0),
+            (-21.0, -7.0 * s3, -31.0),
+        ];
+        offsets.map(|(a, b, c)| SinePath {
+            x: SineAxis {
+                offset: a,
+                rate: 0.6,
+                ..Default::default()
+            },
+            y: SineAxis {
+                offset: b,
+                amplitude: 280.0,
+                omega: std::f64::consts::PI / 560.0,
+                ..Default::default()
+            },
+            z: SineAxis {
+                offset: c,
+                rate: -0.25,
+                ..Default::default()
+            },
+        })
+    }
+}
+
+/// What a leader broadcasts: φ = [x, y, z, θ, ψ] and φ̇.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LeaderState {
+    /// φ (earth frame).
+    pub phi: Vec5,
+    /// φ̇.
+    pub phi_dot: Vec5,
+}
+
+/// Smallest horizontal speed √(ẋ² + ẏ²) for which the heading is defined (m/s).
+pub const MIN_HORIZONTAL_SPEED: f64 = 1e-9;
+
+/// φ and φ̇ of a path sample (SPEC §3). `psi_prev` unwraps ψ continuously from a previous sample
+/// (ψ = atan2 jumps by 2π when the path turns through ±180°).
+pub fn leader_state(
+    s: &PathSample,
+    t: f64,
+    psi_prev: Option<f64>,
+) -> Result<LeaderState, CoreError> {
+    let (vx, vy, vz) = (s.v.x, s.v.y, s.v.z);
+    let (ax, ay, az) = (s.a.x, s.a.y, s.a.z);
+    let h2 = vx * vx + vy * vy;
+    let h = h2.sqrt();
+    if h.is_nan() || h < MIN_HORIZONTAL_SPEED {
+        return Err(CoreError::VerticalLeader { t });
+    }
+    let mut psi = vy.atan2(vx);
+    if let Some(prev) = psi_prev {
+        let tau = std::f64::consts::TAU;
+        psi += ((prev - psi) / tau).round() * tau;
+    }
+    let theta = (vz / h).atan();
+    let h_dot = (vx * ax + vy * ay) / h;
+    let theta_dot = (az * h - vz * h_dot) / (h2 + vz * vz);
+    let psi_dot = (vx * ay - vy * ax) / h2;
+    Ok(LeaderState {
+        phi: Vec5::new(s.p.x, s.p.y, s.p.z, theta, psi),
+        phi_dot: Vec5::new(vx, vy, vz, theta_dot, psi_dot),
+    })
+}
+
+/// A virtual leader: a path plus the unwrapping memory of its heading.
+#[derive(Debug)]
+pub struct Leader {
+    path: Box<dyn Path>,
+    psi_prev: Option<f64>,
+}
+
+impl Leader {
+    /// A leader following `path`.
+    pub fn new(path: Box<dyn Path>) -> Self {
+        Leader {
+            path,
+            psi_prev: None,
+        }
+    }
+
+    /// The state at time t, unwrapping ψ against the previous call.
+    pub fn state(&mut self, t: f64) -> Result<LeaderState, CoreError> {
+        let st = leader_state(&self.path.sample(t), t, self.psi_prev)?;
+        self.psi_prev = Some(st.phi[4]);
+        Ok(st)
+    }
+
+    /// The underlying path.
+    pub fn path(&self) -> &dyn Path {
+        self.path.as_ref()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sine_path_derivatives_match_finite_differences() {
+        for path in SinePath::paper_leaders() {
+            for &t in &[0.0, 37.3, 280.0, 549.0] {
+                let h = 1e-4;
+                let (sp, s0, sm) = (path.sample(t + h), path.sample(t), path.sample(t - h));
+                assert!(((sp.p - sm.p) / (2.0 * h) - s0.v).abs().max() < 1e-7);
+                assert!(((sp.v - sm.v) / (2.0 * h) - s0.a).abs().max() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn attitude_rates_match_finite_differences() {
+        let path = SinePath::paper_leaders()[1];
+        for &t in &[0.0, 100.0, 333.3, 549.0] {
+            let h = 1e-3;
+            let st = |t| leader_state(&path.sample(t), t, None).unwrap();
+            let fd = (st(t + h).phi - st(t - h).phi) / (2.0 * h);
+            let err = (fd - st(t).phi_dot).abs().max();
+            assert!(err < 1e-8, "φ̇ vs finite difference: {err} at t = {t}");
+        }
+    }
+
+    #[test]
+    fn paper_leader_attitude_at_start() {
+        let st = leader_state(&SinePath::paper_leaders()[0].sample(0.0), 0.0, None).unwrap();
+        let vy = 280.0 * std::f64::consts::PI / 560.0;
+        assert!((st.phi[4] - vy.atan2(0.6)).abs() < 1e-15);
+        assert!((st.phi[3] - (-0.25 / (0.36 + vy * vy).sqrt()).atan()).abs() < 1e-15);
+        assert_eq!(st.phi[2], 11.0);
+    }
+
+    #[test]
+    fn heading_is_unwrapped_through_180_degrees() {
+        // A circle of radius 10 at 1 rad/s: ψ must grow without jumps.
+        let path = SinePath {
+            x: SineAxis {
+                amplitude: 10.0,
+                omega: 1.0,
+                phase: std::f64::consts::FRAC_PI_2,
+                ..Default::default()
+            },
+            y: SineAxis {
+                amplitude: 10.0,
+                omega: 1.0,
+                ..Default::default()
+            },
+            z: SineAxis::default(),
+        };
+        let mut leader = Leader::new(Box::new(path));
+        let mut prev = leader.state(0.0).unwrap().phi[4];
+        for i in 1..2000 {
+            let psi = leader.state(i as f64 * 0.01).unwrap().phi[4];
+            assert!((psi - prev - 0.01).abs() < 1e-9, "ψ jumped at step {i}");
+            prev = psi;
+        }
+        assert!(prev > 19.0);
+    }
+
+    #[test]
+    fn vertical_leader_is_an_error() {
+        let s = PathSample {
+            p: Vec3::zeros(),
+            v: Vec3::new(0.0, 0.0, 1.0),
+            a: Vec3::zeros(),
+        };
+        assert!(matches!(
+            leader_state(&s, 3.0, None),
+            Err(CoreError::VerticalLeader { t }) if t == 3.0
+        ));
+    }
+}

@@ -1,0 +1,87 @@
+//! The super-twisting disturbance observer (eq. 26, SPEC §4); ω3 estimates the composite
+//! disturbance Q of ẋ2 = Q + B τ:
+//!
+//! ```text
+//! ω̇1 = ω2 + B τ,    ω2 = −β1 C^{1/2} sig^{1/2}(ω1 − x2) + ω3,    ω̇3 = −β2 C sgn(ω3 − ω2)
+//! ```
+//! ω1(0) = ω3(0) = 0. Since ω3 − ω2 = β1 C^{1/2} sig^{1/2}(ω1 − x2), the switching term is
+//! sgn(ω1 − x2): a standard super-twisting differentiator of x2, converging in finite time when
+//! Q is Lipschitz.
+
+use crate::sign::{sgn_vec, sig_half};
+use crate::Vec5;
+
+/// State of the observer (26).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DisturbanceObserver {
+    /// ω1, estimate of x2 = η̇.
+    pub omega1: Vec5,
+    /// ω3, estimate of Q.
+    pub omega3: Vec5,
+}
+
+impl DisturbanceObserver {
+    /// ω2 of (26) at the current state and measurement x2.
+    pub fn omega2(&self, beta1: f64, c_diag: &Vec5, x2: &Vec5) -> Vec5 {
+        -sig_half(&(self.omega1 - x2)).component_mul(&c_diag.map(f64::sqrt)) * beta1 + self.omega3
+    }
+
+    /// One explicit Euler step of (26). `b_tau` is B τ with the *applied* (saturated) τ.
+    pub fn advance(
+        &mut self,
+        beta1: f64,
+        beta2: f64,
+        c_diag: &Vec5,
+        x2: &Vec5,
+        b_tau: &Vec5,
+        dt: f64,
+    ) {
+        let omega2 = self.omega2(beta1, c_diag, x2);
+        let omega3_dot = -sgn_vec(&(self.omega3 - omega2)).component_mul(c_diag) * beta2;
+        self.omega1 += (omega2 + b_tau) * dt;
+        self.omega3 += omega3_dot * dt;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn converges_in_finite_time_on_a_smooth_disturbance() {
+        // Double integrator ẋ2 = Q(t) + u with a known smooth Q and a known input; the observer
+        // must lock onto Q within a few seconds and then stay within the discretisation floor.
+        let (dt, beta1, beta2) = (1e-3, 2.0, 2.0);
+        let c = Vec5::repeat(5.0);
+        let q = |t: f64| {
+            Vec5::new(
+                0.3 * (0.5 * t).sin(),
+                -0.2 + 0.1 * (0.3 * t).cos(),
+                0.4,
+                0.05 * t.sin(),
+                -0.1 * (0.2 * t).sin(),
+            )
+        };
+        let u = |t: f64| Vec5::repeat(0.2 * (0.1 * t).cos());
+        let mut x2 = Vec5::new(0.5, -0.3, 0.0, 0.1, 0.2);
+        let mut obs = DisturbanceObserver::default();
+        let mut first_within: Option<f64> = None;
+        let mut max_err_late: f64 = 0.0;
+        for n in 0..20_000 {
+            let t = n as f64 * dt;
+            let err = (obs.omega3 - q(t)).abs().max();
+            if err < 0.02 && first_within.is_none() {
+                first_within = Some(t);
+            }
+            if t > 8.0 {
+                max_err_late = max_err_late.max(err);
+            }
+            let b_tau = u(t);
+            obs.advance(beta1, beta2, &c, &x2, &b_tau, dt);
+            x2 += (q(t) + b_tau) * dt;
+        }
+        let t_conv = first_within.expect("observer never came within 0.02 of Q");
+        assert!(t_conv < 8.0, "took {t_conv} s");
+        assert!(max_err_late < 0.02, "error after 8 s: {max_err_late}");
+    }
+}

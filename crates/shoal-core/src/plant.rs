@@ -1,0 +1,165 @@
+//! The simulated vehicle: the *true* model of eq. (6) integrated over one step with the input
+//! held constant (zero-order hold, as a real actuator loop would apply it).
+
+use crate::disturbance::Disturbance;
+use crate::error::ensure_finite;
+use crate::kinematics::Attitude;
+use crate::vehicle::VehicleParams;
+use crate::{CoreError, Vec5};
+use serde::{Deserialize, Serialize};
+
+/// How the plant is integrated over one step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Explicit Euler, the scheme the paper's results were produced with (SPEC §3).
+    #[default]
+    Euler,
+    /// Classical fourth-order Runge–Kutta, τ held over the step, τ_d evaluated at every stage.
+    Rk4,
+}
+
+/// The state of one vehicle: η (earth, NED) and ν (body).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plant {
+    /// The true parameters.
+    pub params: VehicleParams,
+    /// η = [x, y, z, θ, ψ].
+    pub eta_earth: Vec5,
+    /// ν = [u, v, w, q, r].
+    pub nu_body: Vec5,
+}
+
+impl Plant {
+    /// (η̇, ν̇) at a state, with τ held and τ_d(t, ν).
+    #[inline]
+    fn rates(
+        &self,
+        dist: &Disturbance,
+        t: f64,
+        eta: &Vec5,
+        nu: &Vec5,
+        tau: &Vec5,
+    ) -> Result<(Vec5, Vec5), CoreError> {
+        let att = Attitude::of(eta)?;
+        let force = tau + dist.force(t, nu);
+        Ok((att.apply(nu), self.params.nu_dot(eta, nu, &force)))
+    }
+
+    /// Advances (η, ν) from t to t + dt under the applied input `tau_applied`.
+    pub fn step(
+        &mut self,
+        tau_applied: &Vec5,
+        dist: &Disturbance,
+        t: f64,
+        dt: f64,
+        integrator: Integrator,
+    ) -> Result<(), CoreError> {
+        let (eta, nu) = (self.eta_earth, self.nu_body);
+        let (eta_new, nu_new) = match integrator {
+            Integrator::Euler => {
+                let (de, dn) = self.rates(dist, t, &eta, &nu, tau_applied)?;
+                (eta + de * dt, nu + dn * dt)
+            }
+            Integrator::Rk4 => {
+                let h = dt;
+                let (k1e, k1n) = self.rates(dist, t, &eta, &nu, tau_applied)?;
+                let (k2e, k2n) = self.rates(
+                    dist,
+                    t + h / 2.0,
+                    &(eta + k1e * (h / 2.0)),
+                    &(nu + k1n * (h / 2.0)),
+                    tau_applied,
+                )?;
+                let (k3e, k3n) = self.rates(
+                    dist,
+                    t + h / 2.0,
+                    &(eta + k2e * (h / 2.0)),
+                    &(nu + k2n * (h / 2.0)),
+                    tau_applied,
+                )?;
+                let (k4e, k4n) =
+                    self.rates(dist, t + h, &(eta + k3e * h), &(nu + k3n * h), tau_applied)?;
+                (
+                    eta + (k1e + k2e * 2.0 + k3e * 2.0 + k4e) * (h / 6.0),
+                    nu + (k1n + k2n * 2.0 + k3n * 2.0 + k4n) * (h / 6.0),
+                )
+            }
+        };
+        ensure_finite("eta_earth", &eta_new)?;
+        ensure_finite("nu_body", &nu_new)?;
+        self.eta_earth = eta_new;
+        self.nu_body = nu_new;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::Preset;
+
+    fn surge_only() -> Plant {
+        Plant {
+            params: Preset::DoPan.params(),
+            eta_earth: Vec5::zeros(),
+            nu_body: Vec5::zeros(),
+        }
+    }
+
+    #[test]
+    fn surge_step_response_matches_the_analytic_solution() {
+        // Pure surge with constant thrust: m u̇ = −d u + τ ⇒ u(t) = τ/d (1 − e^{−d t / m}),
+        // x(t) = τ/d (t − m/d (1 − e^{−d t / m})). RK4 must be far closer than Euler.
+        let (m, d, f) = (215.0, 70.0, 140.0);
+        let tau = Vec5::new(f, 0.0, 0.0, 0.0, 0.0);
+        let t_end = 10.0;
+        let u_exact = f / d * (1.0 - (-d * t_end / m).exp());
+        let x_exact = f / d * (t_end - m / d * (1.0 - (-d * t_end / m).exp()));
+        let mut errs = Vec::new();
+        for integ in [Integrator::Euler, Integrator::Rk4] {
+            let mut p = surge_only();
+            let dt = 0.01;
+            for n in 0..1000 {
+                p.step(&tau, &Disturbance::None, n as f64 * dt, dt, integ)
+                    .unwrap();
+            }
+            let err = (p.nu_body[0] - u_exact).abs() + (p.eta_earth[0] - x_exact).abs();
+            assert!(p.nu_body.iter().skip(1).all(|&v| v == 0.0));
+            errs.push(err);
+        }
+        assert!(errs[0] < 1e-2, "Euler error {}", errs[0]);
+        assert!(errs[1] < 1e-9, "RK4 error {}", errs[1]);
+    }
+
+    #[test]
+    fn pitch_through_90_degrees_is_an_error() {
+        let mut p = surge_only();
+        p.eta_earth[3] = std::f64::consts::FRAC_PI_2 - 1e-9;
+        let err = p
+            .step(
+                &Vec5::zeros(),
+                &Disturbance::None,
+                0.0,
+                1e-3,
+                Integrator::Euler,
+            )
+            .unwrap_err();
+        assert!(matches!(err, CoreError::SingularPitch { .. }));
+    }
+
+    #[test]
+    fn overflow_is_reported_not_propagated() {
+        let mut p = surge_only();
+        let err = p
+            .step(
+                &Vec5::repeat(f64::MAX),
+                &Disturbance::None,
+                0.0,
+                1e3,
+                Integrator::Euler,
+            )
+            .unwrap_err();
+        assert!(matches!(err, CoreError::NonFinite { .. }), "{err}");
+    }
+}

@@ -1,0 +1,52 @@
+//! Sign functions of the paper's notation section, with sgn(0) = 0 (SPEC §3: it matters at
+//! t = 0, where several sums are exactly zero).
+
+use crate::Vec5;
+
+/// sgn(x) with sgn(0) = 0 (and sgn(NaN) = NaN, so a NaN is never silently turned into a number).
+#[inline]
+pub fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        x // 0.0, -0.0 or NaN
+    }
+}
+
+/// Componentwise sgn.
+#[inline]
+pub fn sgn_vec(v: &Vec5) -> Vec5 {
+    v.map(sgn)
+}
+
+/// sig^{1/2}(g)_j = |g_j|^{1/2} sgn(g_j), componentwise (notation of Section 1, used in eq. 26).
+#[inline]
+pub fn sig_half(v: &Vec5) -> Vec5 {
+    v.map(|x| x.abs().sqrt() * sgn(x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sgn_of_zero_is_zero_and_nan_propagates() {
+        assert_eq!(sgn(0.0), 0.0);
+        assert_eq!(sgn(-0.0), 0.0);
+        assert_eq!(sgn(2.5), 1.0);
+        assert_eq!(sgn(-1e-300), -1.0);
+        assert!(sgn(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn sig_half_is_odd_and_squares_back() {
+        let g = Vec5::new(4.0, -9.0, 0.0, 0.25, -2.0);
+        let s = sig_half(&g);
+        for j in 0..5 {
+            assert!((s[j] * s[j].abs() - g[j]).abs() < 1e-12);
+        }
+        assert_eq!(sig_half(&-g), -s);
+    }
+}

@@ -1,0 +1,426 @@
+//! The directed communication graph (Section 2.1, SPEC §2).
+//!
+//! a_ij > 0 when follower i receives from node j. The Laplacian has l_ij = −a_ij (i ≠ j) and
+//! l_ii = Σ_j a_ij, leaders included in a follower's degree; leaders receive from nobody, so
+//! L = [[0, 0], [L1, L2]] with L1 ∈ R^{N×M}, L2 ∈ R^{N×N}. The desired positions are
+//! η_dF = (W ⊗ I5) φ_L with W = −L2⁻¹ L1 (Lemma 1).
+//!
+//! Lemma 1 as printed claims L2 is symmetric positive definite, which is false on a directed
+//! graph. What holds under Assumption 1 (every follower has a directed path from some leader) is
+//! that L2 is a nonsingular M-matrix, W ≥ 0 entrywise and every row of W sums to 1. This module
+//! checks Assumption 1 structurally and the properties of W numerically.
+
+use nalgebra::DMatrix;
+
+/// A node of the graph: followers are numbered 0..N, leaders 0..M.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Node {
+    /// The i-th follower.
+    Follower(usize),
+    /// The j-th virtual leader.
+    Leader(usize),
+}
+
+/// An edge into a follower: it receives from `from` with weight a > 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InEdge {
+    /// The sender.
+    pub from: Node,
+    /// The weight a_kj > 0 (1 in the paper).
+    pub weight: f64,
+}
+
+/// Errors in a graph. Names are those given to [`Topology::new`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TopologyError {
+    /// Assumption 1 fails: these followers have no directed path from any leader.
+    #[error("Assumption 1 fails: no directed path from any leader reaches {}", .followers.join(", "))]
+    Unreachable {
+        /// The unreachable followers' names.
+        followers: Vec<String>,
+    },
+    /// An edge from a follower to itself.
+    #[error("self-loop on {name}: a follower cannot receive from itself")]
+    SelfLoop {
+        /// The follower.
+        name: String,
+    },
+    /// The same edge given twice.
+    #[error("duplicate edge {to} <- {from}")]
+    DuplicateEdge {
+        /// Receiver.
+        to: String,
+        /// Sender.
+        from: String,
+    },
+    /// A weight that is not a positive finite number.
+    #[error("edge {to} <- {from} has weight {weight}; weights must be positive and finite")]
+    BadWeight {
+        /// Receiver.
+        to: String,
+        /// Sender.
+        from: String,
+        /// The weight.
+        weight: f64,
+    },
+    /// An index out of range.
+    #[error("edge into follower #{to} names node {from:?}, which does not exist")]
+    NoSuchNode {
+        /// Receiving follower index.
+        to: usize,
+        /// The missing node.
+        from: Node,
+    },
+    /// The graph has no leader or no follower.
+    #[error("a containment graph needs at least one leader and one follower (got {followers} followers, {leaders} leaders)")]
+    Empty {
+        /// Number of followers.
+        followers: usize,
+        /// Number of leaders.
+        leaders: usize,
+    },
+    /// W failed its numerical check (should be impossible once Assumption 1 holds).
+    #[error("W = −L2⁻¹L1 failed its check at row {row} ({name}): {what}")]
+    BadWeights {
+        /// Row index.
+        row: usize,
+        /// Follower name.
+        name: String,
+        /// What was wrong.
+        what: String,
+    },
+}
+
+/// A directed graph of N followers and M leaders, stored as in-edge lists (the only thing a
+/// follower's controller needs to know about it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Topology {
+    follower_names: Vec<String>,
+    leader_names: Vec<String>,
+    in_edges: Vec<Vec<InEdge>>,
+}
+
+impl Topology {
+    /// Builds and validates a graph. `in_edges[k]` lists what follower k receives from.
+    /// Checks: no self-loop, no duplicate edge, positive weights, and Assumption 1.
+    pub fn new(
+        follower_names: Vec<String>,
+        leader_names: Vec<String>,
+        in_edges: Vec<Vec<InEdge>>,
+    ) -> Result<Self, TopologyError> {
+        let (n, m) = (follower_names.len(), leader_names.len());
+        if n == 0 || m == 0 || in_edges.len() != n {
+            return Err(TopologyError::Empty {
+                followers: n,
+                leaders: m,
+            });
+        }
+        let topo = Topology {
+            follower_names,
+            leader_names,
+            in_edges,
+        };
+        for (k, edges) in topo.in_edges.iter().enumerate() {
+            for (idx, e) in edges.iter().enumerate() {
+                match e.from {
+                    Node::Follower(i) if i >= n => {
+                        return Err(TopologyError::NoSuchNode {
+                            to: k,
+                            from: e.from,
+                        })
+                    }
+                    Node::Leader(j) if j >= m => {
+                        return Err(TopologyError::NoSuchNode {
+                            to: k,
+                            from: e.from,
+                        })
+                    }
+                    Node::Follower(i) if i == k => {
+                        return Err(TopologyError::SelfLoop {
+                            name: topo.follower_names[k].clone(),
+                        })
+                    }
+                    _ => {}
+                }
+                if !(e.weight.is_finite() && e.weight > 0.0) {
+                    return Err(TopologyError::BadWeight {
+                        to: topo.follower_names[k].clone(),
+                        from: topo.name(e.from).to_string(),
+                        weight: e.weight,
+                    });
+                }
+                if edges[..idx].iter().any(|p| p.from == e.from) {
+                    return Err(TopologyError::DuplicateEdge {
+                        to: topo.follower_names[k].clone(),
+                        from: topo.name(e.from).to_string(),
+                    });
+                }
+            }
+        }
+        let unreachable = topo.unreachable_followers();
+        if !unreachable.is_empty() {
+            return Err(TopologyError::Unreachable {
+                followers: unreachable
+                    .into_iter()
+                    .map(|k| topo.follower_names[k].clone())
+                    .collect(),
+            });
+        }
+        Ok(topo)
+    }
+
+    /// Number of followers N.
+    pub fn followers(&self) -> usize {
+        self.follower_names.len()
+    }
+
+    /// Number of leaders M.
+    pub fn leaders(&self) -> usize {
+        self.leader_names.len()
+    }
+
+    /// Follower names, in index order.
+    pub fn follower_names(&self) -> &[String] {
+        &self.follower_names
+    }
+
+    /// Leader names, in index order.
+    pub fn leader_names(&self) -> &[String] {
+        &self.leader_names
+    }
+
+    /// A node's name.
+    pub fn name(&self, node: Node) -> &str {
+        match node {
+            Node::Follower(i) => &self.follower_names[i],
+            Node::Leader(j) => &self.leader_names[j],
+        }
+    }
+
+    /// What follower k receives from.
+    pub fn in_edges(&self, k: usize) -> &[InEdge] {
+        &self.in_edges[k]
+    }
+
+    /// Number of edges.
+    pub fn edge_count(&self) -> usize {
+        self.in_edges.iter().map(Vec::len).sum()
+    }
+
+    /// Followers with no directed path from any leader (Assumption 1), by index, ascending.
+    /// Linear in nodes + edges: a breadth-first search along edges sender → receiver.
+    pub fn unreachable_followers(&self) -> Vec<usize> {
+        let n = self.followers();
+        // out-lists among followers, built once
+        let mut out: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let mut reached = vec![false; n];
+        let mut queue = std::collections::VecDeque::new();
+        for (k, edges) in self.in_edges.iter().enumerate() {
+            for e in edges {
+                match e.from {
+                    Node::Follower(i) if i < n => out[i].push(k),
+                    Node::Leader(_) if !reached[k] => {
+                        reached[k] = true;
+                        queue.push_back(k);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        while let Some(i) = queue.pop_front() {
+            for &k in &out[i] {
+                if !reached[k] {
+                    reached[k] = true;
+                    queue.push_back(k);
+                }
+            }
+        }
+        (0..n).filter(|&k| !reached[k]).collect()
+    }
+
+    /// The Laplacian blocks (L1, L2) of Section 2.1, dense. For diagnostics and small fleets.
+    pub fn laplacian_blocks(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (n, m) = (self.followers(), self.leaders());
+        let mut l1 = DMatrix::zeros(n, m);
+        let mut l2 = DMatrix::zeros(n, n);
+        for (k, edges) in self.in_edges.iter().enumerate() {
+            for e in edges {
+                l2[(k, k)] += e.weight;
+                match e.from {
+                    Node::Follower(i) => l2[(k, i)] -= e.weight,
+                    Node::Leader(j) => l1[(k, j)] -= e.weight,
+                }
+            }
+        }
+        (l1, l2)
+    }
+
+    /// W = −L2⁻¹ L1 (Lemma 1), checked: W ≥ 0 entrywise and unit row sums, to 1e-9.
+    pub fn containment_weights(&self) -> Result<DMatrix<f64>, TopologyError> {
+        let (l1, l2) = self.laplacian_blocks();
+        let w = l2
+            .lu()
+            .solve(&(-l1))
+            .ok_or_else(|| TopologyError::BadWeights {
+                row: 0,
+                name: self.follower_names[0].clone(),
+                what: "L2 is singular".into(),
+            })?;
+        for k in 0..w.nrows() {
+            let row = w.row(k);
+            let min = row.min();
+            let sum = row.sum();
+            let bad = if !(min >= -1e-12) {
+                Some(format!("negative entry {min:e}"))
+            } else if !((sum - 1.0).abs() <= 1e-9) {
+                Some(format!("row sum {sum} ≠ 1"))
+            } else {
+                None
+            };
+            if let Some(what) = bad {
+                return Err(TopologyError::BadWeights {
+                    row: k,
+                    name: self.follower_names[k].clone(),
+                    what,
+                });
+            }
+        }
+        Ok(w)
+    }
+
+    /// The Fig. 3 graph of the paper (SPEC §2): F1 ← {F2, L6}, F2 ← {F3, L6, L9},
+    /// F3 ← {L6, L7, L8, L9}, F4 ← {F3, L8}, F5 ← {F4, L9}, unit weights.
+    pub fn paper_fig3() -> Self {
+        use Node::{Follower as F, Leader as L};
+        let e = |from| InEdge { from, weight: 1.0 };
+        let followers = (1..=5).map(|i| format!("F{i}")).collect();
+        let leaders = (6..=9).map(|i| format!("L{i}")).collect();
+        let edges = vec![
+            vec![e(F(1)), e(L(0))],
+            vec![e(F(2)), e(L(0)), e(L(3))],
+            vec![e(L(0)), e(L(1)), e(L(2)), e(L(3))],
+            vec![e(F(2)), e(L(2))],
+            vec![e(F(3)), e(L(3))],
+        ];
+        Topology::new(followers, leaders, edges).expect("the Fig. 3 graph satisfies Assumption 1")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(p: &str, n: usize) -> Vec<String> {
+        (1..=n).map(|i| format!("{p}{i}")).collect()
+    }
+
+    #[test]
+    fn fig3_weights_equal_spec() {
+        let w = Topology::paper_fig3().containment_weights().unwrap();
+        let expected = [
+            [34.0, 2.0, 2.0, 10.0],
+            [20.0, 4.0, 4.0, 20.0],
+            [12.0, 12.0, 12.0, 12.0],
+            [6.0, 6.0, 30.0, 6.0],
+            [3.0, 3.0, 15.0, 27.0],
+        ];
+        for k in 0..5 {
+            for j in 0..4 {
+                let err = (w[(k, j)] - expected[k][j] / 48.0).abs();
+                assert!(
+                    err < 1e-12,
+                    "W[{k},{j}] = {} vs {}/48",
+                    w[(k, j)],
+                    expected[k][j]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn fig3_l2_is_not_symmetric() {
+        // SPEC §2: Lemma 1's symmetry claim is false on the paper's own directed graph.
+        let (_, l2) = Topology::paper_fig3().laplacian_blocks();
+        assert!((l2.clone() - l2.transpose()).abs().max() > 0.5);
+    }
+
+    #[test]
+    fn unreachable_follower_is_named() {
+        // F3 and F4 listen only to each other: a cycle with no leader upstream.
+        let e = |from| InEdge { from, weight: 1.0 };
+        let err = Topology::new(
+            names("F", 4),
+            names("L", 2),
+            vec![
+                vec![e(Node::Leader(0))],
+                vec![e(Node::Follower(0)), e(Node::Leader(1))],
+                vec![e(Node::Follower(3))],
+                vec![e(Node::Follower(2))],
+            ],
+        )
+        .unwrap_err();
+        assert_eq!(
+            err,
+            TopologyError::Unreachable {
+                followers: vec!["F3".into(), "F4".into()]
+            }
+        );
+        assert!(err.to_string().contains("F3, F4"));
+    }
+
+    #[test]
+    fn structural_errors_name_the_culprit() {
+        let e = |from| InEdge { from, weight: 1.0 };
+        let self_loop = Topology::new(
+            names("F", 1),
+            names("L", 1),
+            vec![vec![e(Node::Leader(0)), e(Node::Follower(0))]],
+        );
+        assert!(matches!(self_loop, Err(TopologyError::SelfLoop { name }) if name == "F1"));
+        let dup = Topology::new(
+            names("F", 1),
+            names("L", 1),
+            vec![vec![e(Node::Leader(0)), e(Node::Leader(0))]],
+        );
+        assert!(matches!(dup, Err(TopologyError::DuplicateEdge { .. })));
+        let bad_w = Topology::new(
+            names("F", 1),
+            names("L", 1),
+            vec![vec![InEdge {
+                from: Node::Leader(0),
+                weight: f64::NAN,
+            }]],
+        );
+        assert!(matches!(bad_w, Err(TopologyError::BadWeight { .. })));
+    }
+
+    #[test]
+    fn weights_are_stochastic_on_a_cyclic_weighted_graph() {
+        // A ring of followers with one leader feeding F1 and another feeding F3.
+        let n = 6;
+        let mut edges: Vec<Vec<InEdge>> = (0..n)
+            .map(|k| {
+                vec![InEdge {
+                    from: Node::Follower((k + n - 1) % n),
+                    weight: 0.5 + k as f64,
+                }]
+            })
+            .collect();
+        edges[0].push(InEdge {
+            from: Node::Leader(0),
+            weight: 2.0,
+        });
+        edges[2].push(InEdge {
+            from: Node::Leader(1),
+            weight: 0.3,
+        });
+        let w = Topology::new(names("F", n), names("L", 2), edges)
+            .unwrap()
+            .containment_weights()
+            .unwrap();
+        for k in 0..n {
+            assert!(w.row(k).min() >= 0.0);
+            assert!((w.row(k).sum() - 1.0).abs() < 1e-12);
+        }
+    }
+}

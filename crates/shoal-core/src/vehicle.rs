@@ -1,0 +1,198 @@
+//! The 5-DOF vehicle model (eqs. 4–7, SPEC §1), Do–Pan diagonal family:
+//!
+//! ```text
+//! m11 u̇ =  m22 v r − m33 w q − d11 u + τ_u + τ_d,u
+//! m22 v̇ = −m11 u r           − d22 v + τ_v + τ_d,v
+//! m33 ẇ =  m11 u q           − d33 w + τ_w + τ_d,w
+//! m55 q̇ = (m33 − m11) u w    − d55 q − k_θ sin θ + τ_q + τ_d,q
+//! m66 ṙ = (m11 − m22) u v    − d66 r + τ_r + τ_d,r
+//! ```
+//! i.e. M ν̇ + C(ν)ν + D ν + g(η) = τ + τ_d. In the transformed coordinates x1 = η, x2 = η̇ the
+//! model reads ẋ2 = Q + B τ with B = J M⁻¹ (eq. 7) and the composite disturbance
+//! Q = J̇ν − J M⁻¹ (C(ν)ν + D ν + g(η) − τ_d).
+//!
+//! SPEC §1 leaves the signs of the pitch row open (Munk term, restoring term): both are
+//! parameters (`munk_sign`, and `k_theta` may be negative).
+
+use crate::kinematics::Attitude;
+use crate::Vec5;
+use serde::{Deserialize, Serialize};
+
+/// Parameters of one vehicle of the Do–Pan diagonal 5-DOF family.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleParams {
+    /// Diagonal of the inertia matrix M, [m11, m22, m33, m55, m66] (kg, kg·m²).
+    pub mass: Vec5,
+    /// Diagonal of the linear damping matrix D, [d11, d22, d33, d55, d66].
+    pub damping: Vec5,
+    /// Pitch restoring coefficient k_θ = ρ g ∇ GM_L (N·m); the restoring moment is −k_θ sin θ.
+    pub k_theta: f64,
+    /// Sign of the Munk moment (m33 − m11) u w in the pitch row (SPEC §1: open), +1 or −1.
+    #[serde(default = "one")]
+    pub munk_sign: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Named parameter sets of SPEC §1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// The published Do–Pan family: m = [215, 265, 265, 80, 80].
+    DoPan,
+    /// Masses fitted to the authors' logged transients: m = [120, 300, 300, 80, 80].
+    PaperFit,
+}
+
+impl Preset {
+    /// Every preset, for listings and tests.
+    pub const ALL: [Preset; 2] = [Preset::DoPan, Preset::PaperFit];
+
+    /// The preset's name as written in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::DoPan => "do_pan",
+            Preset::PaperFit => "paper_fit",
+        }
+    }
+
+    /// The preset's parameters (SPEC §1 table).
+    pub fn params(self) -> VehicleParams {
+        let mass = match self {
+            Preset::DoPan => Vec5::new(215.0, 265.0, 265.0, 80.0, 80.0),
+            Preset::PaperFit => Vec5::new(120.0, 300.0, 300.0, 80.0, 80.0),
+        };
+        VehicleParams {
+            mass,
+            damping: Vec5::new(70.0, 100.0, 100.0, 50.0, 50.0),
+            k_theta: 69.42,
+            munk_sign: 1.0,
+        }
+    }
+}
+
+impl VehicleParams {
+    /// C(ν)ν + D ν + g(η): everything on the left of (6) but M ν̇.
+    #[inline]
+    pub fn hydro_and_restoring(&self, eta_earth: &Vec5, nu_body: &Vec5) -> Vec5 {
+        let m = &self.mass;
+        let d = &self.damping;
+        let (u, v, w, q, r) = (nu_body[0], nu_body[1], nu_body[2], nu_body[3], nu_body[4]);
+        Vec5::new(
+            -m[1] * v * r + m[2] * w * q + d[0] * u,
+            m[0] * u * r + d[1] * v,
+            -m[0] * u * q + d[2] * w,
+            -self.munk_sign * (m[2] - m[0]) * u * w + d[3] * q + self.k_theta * eta_earth[3].sin(),
+            -(m[0] - m[1]) * u * v + d[4] * r,
+        )
+    }
+
+    /// ν̇ = M⁻¹ (τ + τ_d − C(ν)ν − Dν − g(η)), eq. (6). `force_body` is τ + τ_d.
+    #[inline]
+    pub fn nu_dot(&self, eta_earth: &Vec5, nu_body: &Vec5, force_body: &Vec5) -> Vec5 {
+        (force_body - self.hydro_and_restoring(eta_earth, nu_body)).component_div(&self.mass)
+    }
+
+    /// B x = J(η) M⁻¹ x (eq. 7).
+    #[inline]
+    pub fn b_apply(&self, att: &Attitude, tau_body: &Vec5) -> Vec5 {
+        att.apply(&tau_body.component_div(&self.mass))
+    }
+
+    /// B⁻¹ y = M J(η)⁻¹ y.
+    #[inline]
+    pub fn b_inverse_apply(&self, att: &Attitude, y_earth: &Vec5) -> Vec5 {
+        att.apply_inverse(y_earth).component_mul(&self.mass)
+    }
+
+    /// The composite disturbance Q as the controller must see it (eq. 7, SPEC §1): the part of
+    /// ẋ2 that is not B_nominal τ,
+    ///
+    /// Q = J̇ν + J M_true⁻¹(τ + τ_d − Cν − Dν − g) − J M_nominal⁻¹ τ.
+    ///
+    /// With `self == nominal` this is the paper's J̇ν − J M⁻¹(Cν + Dν + g − τ_d); a mismatched
+    /// nominal model adds J (M_true⁻¹ − M_nominal⁻¹) τ, which is exactly what the observer (26)
+    /// then has to estimate. `self` is the true plant.
+    pub fn composite_disturbance(
+        &self,
+        nominal: &VehicleParams,
+        att: &Attitude,
+        eta_earth: &Vec5,
+        nu_body: &Vec5,
+        tau_applied: &Vec5,
+        tau_disturbance: &Vec5,
+    ) -> Vec5 {
+        let nu_dot = self.nu_dot(eta_earth, nu_body, &(tau_applied + tau_disturbance));
+        att.j_dot_times(nu_body) + att.apply(&nu_dot) - nominal.b_apply(att, tau_applied)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_match_spec_table() {
+        let p = Preset::PaperFit.params();
+        assert_eq!(p.mass, Vec5::new(120.0, 300.0, 300.0, 80.0, 80.0));
+        let d = Preset::DoPan.params();
+        assert_eq!(d.mass[0], 215.0);
+        assert_eq!(d.damping, Vec5::new(70.0, 100.0, 100.0, 50.0, 50.0));
+        assert_eq!(d.k_theta, 69.42);
+    }
+
+    #[test]
+    fn coriolis_terms_do_no_work() {
+        // νᵀ C(ν) ν = 0 for the Do–Pan family when the Munk sign is +1: only damping and
+        // restoring change the kinetic energy.
+        let p = Preset::DoPan.params();
+        let eta = Vec5::zeros();
+        let nu = Vec5::new(0.7, -0.3, 0.2, 0.1, -0.25);
+        let undamped = VehicleParams {
+            damping: Vec5::zeros(),
+            k_theta: 0.0,
+            ..p
+        };
+        let power = nu.dot(&undamped.hydro_and_restoring(&eta, &nu));
+        assert!(power.abs() < 1e-12, "Coriolis power {power}");
+    }
+
+    #[test]
+    fn b_and_its_inverse_compose_to_identity() {
+        let p = Preset::PaperFit.params();
+        let att = Attitude::of(&Vec5::new(0.0, 0.0, 0.0, 0.4, 1.1)).unwrap();
+        let y = Vec5::new(1.0, -2.0, 0.5, 0.3, -0.7);
+        assert!(
+            (p.b_apply(&att, &p.b_inverse_apply(&att, &y)) - y)
+                .abs()
+                .max()
+                < 1e-12
+        );
+    }
+
+    #[test]
+    fn composite_disturbance_closes_the_transformed_model() {
+        // ẋ2 computed by a finite difference of x2 = J(η)ν along the true dynamics equals
+        // Q + B_nominal τ, also when the nominal model is wrong.
+        let truth = Preset::DoPan.params();
+        let nominal = Preset::PaperFit.params();
+        let eta = Vec5::new(1.0, 2.0, -3.0, 0.3, -0.8);
+        let nu = Vec5::new(0.6, -0.2, 0.3, 0.05, 0.1);
+        let tau = Vec5::new(40.0, -20.0, 10.0, 5.0, -3.0);
+        let tau_d = Vec5::new(0.5, -0.2, 0.1, 0.3, 0.0);
+        let att = Attitude::of(&eta).unwrap();
+        let q = truth.composite_disturbance(&nominal, &att, &eta, &nu, &tau, &tau_d);
+        let x2 = |eta: &Vec5, nu: &Vec5| Attitude::of(eta).unwrap().apply(nu);
+        let h = 1e-6;
+        let nu_dot = truth.nu_dot(&eta, &nu, &(tau + tau_d));
+        let eta_dot = att.apply(&nu);
+        let fd = (x2(&(eta + eta_dot * h), &(nu + nu_dot * h))
+            - x2(&(eta - eta_dot * h), &(nu - nu_dot * h)))
+            / (2.0 * h);
+        let err = (fd - (q + nominal.b_apply(&att, &tau))).abs().max();
+        assert!(err < 1e-6, "ẋ2 − (Q + Bτ) = {err}");
+    }
+}
