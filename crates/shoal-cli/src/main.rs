@@ -1,1 +1,303 @@
-fn main() {}
+//! `shoal`: distributed containment control of AUV fleets (Yin, Yan & Xu 2024).
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use shoal_core::gains::{AlphaFeedforward, AuxiliaryVariant, E2Reference};
+use shoal_core::plant::Integrator;
+use shoal_sim::metrics::{claims_table, ClaimRow, RunMetrics};
+use shoal_sim::recorder::CsvSink;
+use shoal_sim::{Scenario, ScenarioError, Validated};
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+mod output;
+
+#[derive(Parser)]
+#[command(
+    name = "shoal",
+    version,
+    about = "Distributed containment control of AUV fleets (Yin, Yan & Xu 2024)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario (the embedded paper scenario when no FILE is given) and write its outputs.
+    Run(RunArgs),
+    /// Print the embedded paper scenario (a starting point for your own scenario files).
+    Scenario,
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scenario file (TOML). Default: the paper's Section 4 scenario, embedded.
+    file: Option<PathBuf>,
+    /// Output directory; replaced atomically when the run completes.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Recording interval of timeseries.csv in seconds (a multiple of dt).
+    #[arg(long)]
+    record_every: Option<f64>,
+    /// Override the simulated horizon (s).
+    #[arg(long)]
+    horizon: Option<f64>,
+    /// Override the plant integrator.
+    #[arg(long, value_enum)]
+    integrator: Option<IntegratorArg>,
+    /// Override SPEC §5.1's α feed-forward (`raw` is the paper-literal form).
+    #[arg(long, value_enum)]
+    alpha_feedforward: Option<AlphaArg>,
+    /// Override SPEC §5.1's e2 reference.
+    #[arg(long, value_enum)]
+    e2_reference: Option<E2Arg>,
+    /// Override the auxiliary system of (35).
+    #[arg(long, value_enum)]
+    auxiliary: Option<AuxArg>,
+    /// Exit with code 3 when a claim of the scenario fails.
+    #[arg(long)]
+    check_claims: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum IntegratorArg {
+    Euler,
+    Rk4,
+}
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum AlphaArg {
+    Raw,
+    Xhat2,
+}
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum E2Arg {
+    Alpha,
+    AlphaD,
+}
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum AuxArg {
+    Paper,
+    Off,
+}
+
+/// Exit codes: 0 success, 1 the run failed, 2 bad input, 3 a claim failed (with --check-claims).
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(args) => cmd_run(args),
+        Command::Scenario => {
+            print!("{}", shoal_sim::PAPER_TOML);
+            Ok(ExitCode::SUCCESS)
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            let bad_input = e.chain().any(|c| {
+                c.downcast_ref::<ScenarioError>().is_some()
+                    || c.downcast_ref::<BadInput>().is_some()
+            });
+            ExitCode::from(if bad_input { 2 } else { 1 })
+        }
+    }
+}
+
+/// An error in what the user gave us (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct BadInput(String);
+
+fn load(file: Option<&Path>) -> Result<Scenario> {
+    match file {
+        None => Ok(Scenario::paper()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| BadInput(format!("cannot read scenario {}: {e}", p.display())))?;
+            Scenario::from_toml(&text).with_context(|| format!("in scenario {}", p.display()))
+        }
+    }
+}
+
+fn apply_overrides(s: &mut Scenario, a: &RunArgs) {
+    if let Some(r) = a.record_every {
+        s.simulation.record_every = r;
+    }
+    if let Some(h) = a.horizon {
+        s.simulation.horizon = h;
+    }
+    if let Some(i) = a.integrator {
+        s.simulation.integrator = match i {
+            IntegratorArg::Euler => Integrator::Euler,
+            IntegratorArg::Rk4 => Integrator::Rk4,
+        };
+    }
+    if let Some(x) = a.alpha_feedforward {
+        s.controller.alpha_feedforward = match x {
+            AlphaArg::Raw => AlphaFeedforward::Raw,
+            AlphaArg::Xhat2 => AlphaFeedforward::Xhat2,
+        };
+    }
+    if let Some(x) = a.e2_reference {
+        s.controller.e2_reference = match x {
+            E2Arg::Alpha => E2Reference::Alpha,
+            E2Arg::AlphaD => E2Reference::AlphaD,
+        };
+    }
+    if let Some(x) = a.auxiliary {
+        s.controller.auxiliary = match x {
+            AuxArg::Paper => AuxiliaryVariant::Paper,
+            AuxArg::Off => AuxiliaryVariant::Off,
+        };
+    }
+}
+
+fn cmd_run(args: RunArgs) -> Result<ExitCode> {
+    let mut scenario = load(args.file.as_deref())?;
+    apply_overrides(&mut scenario, &args);
+    let source = args
+        .file
+        .as_ref()
+        .map_or("embedded paper scenario".to_string(), |p| {
+            p.display().to_string()
+        });
+    let validated: Validated = scenario
+        .validate()
+        .with_context(|| format!("in scenario {source}"))?;
+    let staging = output::Staging::new(&args.out).map_err(|e| BadInput(format!("{e:#}")))?;
+
+    let sim = &validated.scenario.simulation;
+    eprintln!(
+        "shoal: {} — {} followers, {} leaders, {} edges; {} s at dt = {} s ({} steps, {:?})",
+        validated.scenario.name,
+        validated.topology.followers(),
+        validated.topology.leaders(),
+        validated.topology.edge_count(),
+        sim.horizon,
+        sim.dt,
+        validated.steps,
+        sim.integrator,
+    );
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(validated.steps);
+        b.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% t = {msg} s  [{elapsed} < {eta}]")
+                .expect("valid template"),
+        );
+        b
+    };
+    let dt = sim.dt;
+    let started = Instant::now();
+    let csv_path = staging.path().join("timeseries.csv");
+    let file = std::fs::File::create(&csv_path)
+        .with_context(|| format!("creating {}", csv_path.display()))?;
+    let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 20, file));
+    let result = shoal_sim::run(&validated, &mut sink, &mut |n, _| {
+        bar.set_position(n);
+        bar.set_message(format!("{:.1}", n as f64 * dt));
+    });
+    bar.finish_and_clear();
+    let metrics = match result {
+        Ok(m) => m,
+        Err(e) => {
+            let kept = staging.abandon_as_diverged();
+            let note = kept.map_or(String::new(), |p| {
+                format!(" (the partial data is kept in {})", p.display())
+            });
+            return Err(anyhow::Error::new(e).context(format!("the run of {source} stopped{note}")));
+        }
+    };
+    let wall = started.elapsed().as_secs_f64();
+    let rows = claims_table(&validated, &metrics);
+    print_table(&rows);
+    let summary = summary_json(&validated, &metrics, &rows, wall);
+    std::fs::write(
+        staging.path().join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )
+    .context("writing summary.json")?;
+    let out = staging.commit()?;
+    let failed = rows.iter().filter(|r| r.pass == Some(false)).count();
+    let checked = rows.iter().filter(|r| r.pass.is_some()).count();
+    eprintln!(
+        "{} of {} claims pass; simulated {} s in {:.2} s wall; outputs in {}",
+        checked - failed,
+        checked,
+        metrics.t_end,
+        wall,
+        out.display()
+    );
+    Ok(if failed > 0 && args.check_claims {
+        ExitCode::from(3)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn print_table(rows: &[ClaimRow]) {
+    let w0 = rows
+        .iter()
+        .map(|r| r.quantity.chars().count())
+        .max()
+        .unwrap_or(8)
+        .max(8);
+    let w1 = rows
+        .iter()
+        .map(|r| r.expected.chars().count())
+        .max()
+        .unwrap_or(10)
+        .max(10);
+    let w2 = rows
+        .iter()
+        .map(|r| r.measured.chars().count())
+        .max()
+        .unwrap_or(8)
+        .max(8);
+    let pad = |s: &str, w: usize| format!("{s}{}", " ".repeat(w.saturating_sub(s.chars().count())));
+    println!(
+        "{}  {}  {}  result",
+        pad("quantity", w0),
+        pad("paper says", w1),
+        pad("measured", w2)
+    );
+    println!("{}", "-".repeat(w0 + w1 + w2 + 12));
+    for r in rows {
+        let verdict = match r.pass {
+            Some(true) => "pass",
+            Some(false) => "FAIL",
+            None => "info",
+        };
+        println!(
+            "{}  {}  {}  {verdict}",
+            pad(&r.quantity, w0),
+            pad(&r.expected, w1),
+            pad(&r.measured, w2)
+        );
+    }
+}
+
+fn summary_json(
+    v: &Validated,
+    m: &RunMetrics,
+    rows: &[ClaimRow],
+    wall_seconds: f64,
+) -> serde_json::Value {
+    serde_json::json!({
+        "shoal_version": env!("CARGO_PKG_VERSION"),
+        "scenario": v.scenario,
+        "claims": rows,
+        "metrics": m,
+        "wall_seconds": wall_seconds,
+        "columns_doc": "see README.md, section 'Outputs'",
+    })
+}

@@ -270,9 +270,9 @@ impl Topology {
             let row = w.row(k);
             let min = row.min();
             let sum = row.sum();
-            let bad = if !(min >= -1e-12) {
+            let bad = if min.is_nan() || min < -1e-12 {
                 Some(format!("negative entry {min:e}"))
-            } else if !((sum - 1.0).abs() <= 1e-9) {
+            } else if sum.is_nan() || (sum - 1.0).abs() > 1e-9 {
                 Some(format!("row sum {sum} ≠ 1"))
             } else {
                 None

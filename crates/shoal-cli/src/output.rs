@@ -1,0 +1,87 @@
+//! Atomic output directories: a run writes into a hidden staging directory beside the target
+//! and renames it into place only when everything is written, so a failed run never leaves a
+//! half-written output directory under the requested name.
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+/// A staging directory that becomes `target` on [`Staging::commit`].
+pub struct Staging {
+    target: PathBuf,
+    staging: PathBuf,
+    done: bool,
+}
+
+impl Staging {
+    /// Creates `.NAME.partial-PID` next to `target` (creating the parent if needed).
+    pub fn new(target: &Path) -> Result<Self> {
+        let parent = match target.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let name = target
+            .file_name()
+            .with_context(|| format!("output path {} has no directory name", target.display()))?
+            .to_string_lossy()
+            .to_string();
+        std::fs::create_dir_all(&parent)
+            .with_context(|| format!("cannot create the output's parent {}", parent.display()))?;
+        if target.exists() && !target.is_dir() {
+            anyhow::bail!(
+                "output path {} exists and is not a directory",
+                target.display()
+            );
+        }
+        let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
+        if staging.exists() {
+            std::fs::remove_dir_all(&staging).ok();
+        }
+        std::fs::create_dir(&staging)
+            .with_context(|| format!("cannot write the output directory {}", staging.display()))?;
+        Ok(Staging {
+            target: target.to_path_buf(),
+            staging,
+            done: false,
+        })
+    }
+
+    /// Where to write.
+    pub fn path(&self) -> &Path {
+        &self.staging
+    }
+
+    /// Moves the staging directory to the target, replacing a previous output.
+    pub fn commit(mut self) -> Result<PathBuf> {
+        if self.target.exists() {
+            let old = self.staging.with_extension("old");
+            std::fs::rename(&self.target, &old).with_context(|| {
+                format!("cannot move the previous {} aside", self.target.display())
+            })?;
+            std::fs::remove_dir_all(&old).ok();
+        }
+        std::fs::rename(&self.staging, &self.target)
+            .with_context(|| format!("cannot move the outputs to {}", self.target.display()))?;
+        self.done = true;
+        Ok(self.target.clone())
+    }
+
+    /// Keeps what was written under `NAME.diverged` (a name that says so); returns it.
+    pub fn abandon_as_diverged(mut self) -> Option<PathBuf> {
+        let name = format!("{}.diverged", self.target.file_name()?.to_string_lossy());
+        let kept = self.target.with_file_name(name);
+        if kept.exists() {
+            std::fs::remove_dir_all(&kept).ok();
+        }
+        let ok = std::fs::rename(&self.staging, &kept).is_ok();
+        self.done = true;
+        ok.then_some(kept)
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        if !self.done {
+            std::fs::remove_dir_all(&self.staging).ok();
+        }
+    }
+}

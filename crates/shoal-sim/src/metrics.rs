@@ -1,0 +1,348 @@
+//! Streaming metrics of a run, updated at *every* step (not only recorded ones), and the claims
+//! table that compares them with what a scenario expects (for the paper: SPEC §6).
+
+use crate::fleet::FollowerSample;
+use crate::scenario::{channel_index, Validated};
+use serde::Serialize;
+
+/// Per-follower metrics.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FollowerMetrics {
+    /// Follower name.
+    pub name: String,
+    /// ‖E_c(0)‖.
+    pub ec0: f64,
+    /// max ‖E_c‖ over t ≥ `containment_after`.
+    pub max_ec_after: f64,
+    /// max ‖E_e‖ over t ≥ `estimation_after`.
+    pub max_ee_after: f64,
+    /// Time from which ‖E_c‖ < settle_tolerance until the end; `None` if it ends above.
+    pub settle_time: Option<f64>,
+    /// ‖E_c‖ at the last step.
+    pub final_ec: f64,
+    /// ∫‖E_c‖ dt (IAE).
+    pub iae_ec: f64,
+    /// max |τ_i| over the run and all channels.
+    pub max_abs_tau: f64,
+    /// max |τ_i| over t ≥ `containment_after`.
+    pub max_abs_tau_after: f64,
+    /// Saturated channel-samples over t ≥ `saturation_free_after`.
+    pub saturated_after: u64,
+    /// Whether every |τ_i| ≤ τ_max,i at every step.
+    pub within_bounds: bool,
+}
+
+/// Saturated share of input channel-samples over one window.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SaturationWindow {
+    /// Start (s).
+    pub from: f64,
+    /// End (s).
+    pub to: f64,
+    /// Saturated channel-samples.
+    pub saturated: u64,
+    /// All channel-samples.
+    pub total: u64,
+    /// saturated / total.
+    pub share: f64,
+}
+
+/// All metrics of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunMetrics {
+    /// The times the metrics refer to.
+    pub containment_after: f64,
+    /// See [`FollowerMetrics::max_ee_after`].
+    pub estimation_after: f64,
+    /// See [`FollowerMetrics::saturated_after`].
+    pub saturation_free_after: f64,
+    /// See [`FollowerMetrics::settle_time`].
+    pub settle_tolerance: f64,
+    /// Per follower.
+    pub followers: Vec<FollowerMetrics>,
+    /// Fleet-wide saturated shares.
+    pub saturation: Vec<SaturationWindow>,
+    /// max |ω3 − Q| in the observer claim's channel and follower over t ≥ after.
+    pub observer_max_error: Option<f64>,
+    /// Simulated time at the last step.
+    pub t_end: f64,
+    /// Steps taken (including t = 0).
+    pub steps: u64,
+}
+
+/// Accumulates [`RunMetrics`] step by step in O(N) memory.
+#[derive(Debug, Clone)]
+pub struct MetricsAccumulator {
+    m: RunMetrics,
+    dt: f64,
+    tau_max: shoal_core::Vec5,
+    window_starts: Vec<f64>,
+    observer: Option<(usize, usize, f64)>,
+    last_above: Vec<Option<f64>>,
+}
+
+impl MetricsAccumulator {
+    /// For a validated scenario. Times default to 40 s (containment, saturation) and 6 s
+    /// (estimation), the paper's, when the scenario's `[claims]` does not set them.
+    pub fn new(v: &Validated) -> Self {
+        let cl = &v.scenario.claims;
+        let names = v.topology.follower_names();
+        let observer = cl.observer.as_ref().map(|o| {
+            (
+                names.iter().position(|n| n == &o.follower).unwrap_or(0),
+                channel_index(&o.channel).unwrap_or(0),
+                o.after,
+            )
+        });
+        let horizon = v.scenario.simulation.horizon;
+        let starts = cl.saturation_windows.clone();
+        let saturation = starts
+            .iter()
+            .enumerate()
+            .map(|(i, &from)| SaturationWindow {
+                from,
+                to: starts.get(i + 1).copied().unwrap_or(horizon),
+                saturated: 0,
+                total: 0,
+                share: 0.0,
+            })
+            .collect();
+        MetricsAccumulator {
+            m: RunMetrics {
+                containment_after: cl.containment_after.unwrap_or(40.0),
+                estimation_after: cl.estimation_after.unwrap_or(6.0),
+                saturation_free_after: cl.saturation_free_after.unwrap_or(40.0),
+                settle_tolerance: cl.settle_tolerance,
+                followers: names
+                    .iter()
+                    .map(|n| FollowerMetrics {
+                        name: n.clone(),
+                        ec0: f64::NAN,
+                        max_ec_after: 0.0,
+                        max_ee_after: 0.0,
+                        settle_time: None,
+                        final_ec: f64::NAN,
+                        iae_ec: 0.0,
+                        max_abs_tau: 0.0,
+                        max_abs_tau_after: 0.0,
+                        saturated_after: 0,
+                        within_bounds: true,
+                    })
+                    .collect(),
+                saturation,
+                observer_max_error: observer.map(|_| 0.0),
+                t_end: 0.0,
+                steps: 0,
+            },
+            dt: v.scenario.simulation.dt,
+            tau_max: v.gains.tau_max,
+            window_starts: starts,
+            observer,
+            last_above: vec![None; names.len()],
+        }
+    }
+
+    /// Folds in one step's samples at time t.
+    pub fn update(&mut self, t: f64, samples: &[FollowerSample]) {
+        let m = &mut self.m;
+        let first = m.steps == 0;
+        // the window containing t: the last start ≤ t
+        let window = self.window_starts.iter().rposition(|&s| s <= t);
+        for (k, s) in samples.iter().enumerate() {
+            let fm = &mut m.followers[k];
+            let ec = s.ec.norm();
+            let ee = s.ee.norm();
+            if first {
+                fm.ec0 = ec;
+            }
+            fm.final_ec = ec;
+            fm.iae_ec += ec * self.dt;
+            if t >= m.containment_after {
+                fm.max_ec_after = fm.max_ec_after.max(ec);
+            }
+            if t >= m.estimation_after {
+                fm.max_ee_after = fm.max_ee_after.max(ee);
+            }
+            if ec >= m.settle_tolerance {
+                self.last_above[k] = Some(t);
+            }
+            let tau_abs = s.tau_applied.abs().max();
+            fm.max_abs_tau = fm.max_abs_tau.max(tau_abs);
+            if t >= m.containment_after {
+                fm.max_abs_tau_after = fm.max_abs_tau_after.max(tau_abs);
+            }
+            if (0..5).any(|i| s.tau_applied[i].abs() > self.tau_max[i]) {
+                fm.within_bounds = false;
+            }
+            let n_sat = s.saturated.iter().filter(|&&b| b).count() as u64;
+            if t >= m.saturation_free_after {
+                fm.saturated_after += n_sat;
+            }
+            if let Some(w) = window {
+                m.saturation[w].saturated += n_sat;
+                m.saturation[w].total += 5;
+            }
+        }
+        if let Some((k, ch, after)) = self.observer {
+            if t >= after {
+                let err = (samples[k].qhat[ch] - samples[k].q_true[ch]).abs();
+                let e = m.observer_max_error.get_or_insert(0.0);
+                *e = e.max(err);
+            }
+        }
+        m.t_end = t;
+        m.steps += 1;
+    }
+
+    /// The final metrics.
+    pub fn finish(mut self) -> RunMetrics {
+        for (k, fm) in self.m.followers.iter_mut().enumerate() {
+            fm.settle_time = match self.last_above[k] {
+                None => Some(0.0),
+                Some(t) if t >= self.m.t_end => None,
+                Some(t) => Some(t + self.dt),
+            };
+        }
+        for w in &mut self.m.saturation {
+            w.share = if w.total > 0 {
+                w.saturated as f64 / w.total as f64
+            } else {
+                0.0
+            };
+        }
+        self.m
+    }
+}
+
+/// One row of the claims table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClaimRow {
+    /// What is measured.
+    pub quantity: String,
+    /// What the scenario (for the paper: the paper or the authors' logs) says.
+    pub expected: String,
+    /// What this run measured.
+    pub measured: String,
+    /// Pass/fail; `None` for information rows.
+    pub pass: Option<bool>,
+}
+
+/// The claims table of a finished run.
+pub fn claims_table(v: &Validated, m: &RunMetrics) -> Vec<ClaimRow> {
+    let cl = &v.scenario.claims;
+    let mut rows = Vec::new();
+    let mut row = |quantity: String, expected: String, measured: String, pass: Option<bool>| {
+        rows.push(ClaimRow {
+            quantity,
+            expected,
+            measured,
+            pass,
+        })
+    };
+    for fm in &m.followers {
+        if let Some(&e) = cl.ec0.get(&fm.name) {
+            row(
+                format!("‖E_c(0)‖ {}", fm.name),
+                format!("{e} ± {:e}", cl.ec0_tolerance),
+                format!("{:.6}", fm.ec0),
+                Some((fm.ec0 - e).abs() <= cl.ec0_tolerance),
+            );
+        }
+    }
+    if let Some(bound) = cl.containment_bound {
+        for fm in &m.followers {
+            row(
+                format!("max ‖E_c‖ {}, t ≥ {} s", fm.name, m.containment_after),
+                format!("< {bound}"),
+                format!("{:.5}", fm.max_ec_after),
+                Some(fm.max_ec_after < bound),
+            );
+        }
+    }
+    if let Some(bound) = cl.estimation_bound {
+        for fm in &m.followers {
+            row(
+                format!("max ‖E_e‖ {}, t ≥ {} s", fm.name, m.estimation_after),
+                format!("≤ {bound}"),
+                format!("{:.5}", fm.max_ee_after),
+                Some(fm.max_ee_after <= bound),
+            );
+        }
+    }
+    let max_tau = m
+        .followers
+        .iter()
+        .map(|f| f.max_abs_tau)
+        .fold(0.0, f64::max);
+    row(
+        "max |τ|, all followers, whole run".into(),
+        format!("≤ τ_max ({})", fmt_vec(&v.gains.tau_max)),
+        format!("{max_tau:.2}"),
+        Some(m.followers.iter().all(|f| f.within_bounds)),
+    );
+    if cl.saturation_free_after.is_some() {
+        let n: u64 = m.followers.iter().map(|f| f.saturated_after).sum();
+        row(
+            format!("saturated input samples, t ≥ {} s", m.saturation_free_after),
+            "0".into(),
+            n.to_string(),
+            Some(n == 0),
+        );
+    }
+    if let (Some(o), Some(err)) = (&cl.observer, m.observer_max_error) {
+        row(
+            format!(
+                "max |ω3,{} − Q_{}| {}, t ≥ {} s",
+                o.channel, o.channel, o.follower, o.after
+            ),
+            format!("< {}", o.bound),
+            format!("{err:.5}"),
+            Some(err < o.bound),
+        );
+    }
+    // information rows
+    for (i, w) in m.saturation.iter().enumerate() {
+        let reference = cl
+            .saturation_share_reference
+            .as_ref()
+            .map(|r| format!("{:.0} % (reference)", r[i] * 100.0))
+            .unwrap_or_else(|| "—".into());
+        row(
+            format!("saturated share {}–{} s", w.from, w.to),
+            reference,
+            format!("{:.1} %", w.share * 100.0),
+            None,
+        );
+    }
+    let max_after = m
+        .followers
+        .iter()
+        .map(|f| f.max_abs_tau_after)
+        .fold(0.0, f64::max);
+    row(
+        format!("max |τ|, t ≥ {} s", m.containment_after),
+        "—".into(),
+        format!("{max_after:.1}"),
+        None,
+    );
+    let settle = m
+        .followers
+        .iter()
+        .map(|f| f.settle_time)
+        .try_fold(0.0f64, |a, s| s.map(|s| a.max(s)));
+    row(
+        format!("all ‖E_c‖ < {} from", m.settle_tolerance),
+        "—".into(),
+        settle.map_or("never".into(), |s| format!("{s:.2} s")),
+        None,
+    );
+    rows
+}
+
+fn fmt_vec(v: &shoal_core::Vec5) -> String {
+    if v.iter().all(|&x| x == v[0]) {
+        format!("{}", v[0])
+    } else {
+        format!("{:?}", v.as_slice())
+    }
+}
