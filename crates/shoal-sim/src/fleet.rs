@@ -20,14 +20,14 @@ use shoal_core::{CoreError, Vec5};
 
 /// A run that had to stop: which vehicle, when, and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{vehicle} failed at t = {t:.3} s: {source}")]
+#[error("{vehicle} failed at t = {t:.3} s: {cause}")]
 pub struct StepError {
     /// The vehicle's name.
     pub vehicle: String,
     /// Simulated time of the failing step.
     pub t: f64,
     /// What went wrong.
-    pub source: CoreError,
+    pub cause: CoreError,
 }
 
 /// What one follower did in one step: the columns of `timeseries.csv`.
@@ -184,10 +184,10 @@ impl Fleet {
         let t = self.time();
         let dt = self.dt;
         for (j, leader) in self.leaders.iter_mut().enumerate() {
-            self.leader_states[j] = leader.state(t).map_err(|source| StepError {
+            self.leader_states[j] = leader.state(t).map_err(|cause| StepError {
                 vehicle: self.leader_names[j].clone(),
                 t,
-                source,
+                cause,
             })?;
         }
         for (k, f) in self.followers.iter().enumerate() {
@@ -195,10 +195,10 @@ impl Fleet {
         }
         let m = self.leader_states.len();
         for (k, f) in self.followers.iter_mut().enumerate() {
-            let fail = |source| StepError {
+            let fail = |cause| StepError {
                 vehicle: f.name.clone(),
                 t,
-                source,
+                cause,
             };
             f.leader_inbox.clear();
             f.leader_inbox

@@ -909,8 +909,9 @@ mod tests {
 
     #[test]
     fn unreachable_follower_is_named_in_the_error() {
-        let err = with(|s| s.graph.edges[4] = "F5 <- F4".into()).unwrap(); // still reachable via F4
-        drop(err);
+        // F5 listening to F4 only is fine: F4 hears L8
+        assert!(with(|s| s.graph.edges[4] = "F5 <- F4".into()).is_ok());
+        // F4 and F5 listening only to each other are cut off from every leader
         let msg = with(|s| {
             s.graph.edges[3] = "F4 <- F5".into();
             s.graph.edges[4] = "F5 <- F4".into();

@@ -1,0 +1,140 @@
+//! The `shoal` binary as a user runs it.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn shoal(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shoal"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run shoal")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn run_writes_timeseries_and_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = shoal(&["run", "-q", "--horizon", "3", "--out", "res"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("‖E_c(0)‖ F3"), "{stdout}");
+    assert!(stdout.contains("12.113"), "{stdout}");
+
+    let csv = std::fs::read_to_string(dir.path().join("res/timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    // time + 5 followers × 33 (η 5, ν 5, 2 norms, τ 5, τ_cmd 5, Q 5, ω3 5, ‖γ‖) + 4 leaders × 5
+    assert_eq!(header.len(), 1 + 5 * 33 + 4 * 5);
+    assert_eq!(header[0], "time");
+    for col in [
+        "F1.x",
+        "F1.theta",
+        "F1.r",
+        "F1.ec_norm",
+        "F1.ee_norm",
+        "F1.tau_u",
+        "F1.tau_cmd_r",
+        "F3.q_x",
+        "F3.qhat_psi",
+        "F5.gamma_norm",
+        "L6.x",
+        "L9.psi",
+    ] {
+        assert!(header.contains(&col), "missing column {col}");
+    }
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 31, "0, 0.1, …, 3.0 s");
+    assert!(rows.iter().all(|r| r.len() == header.len()));
+    assert_eq!(rows[10][0], 1.0);
+    // first row: F1 at its initial position, E_c(0) of the paper
+    let col = |name: &str| header.iter().position(|&h| h == name).unwrap();
+    assert_eq!(rows[0][col("F1.x")], -5.0);
+    assert!((rows[0][col("F1.ec_norm")] - 2.6056).abs() < 1e-4);
+    // applied inputs never exceed 300, commanded ones do at the start
+    let tau_cols: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i].contains(".tau_") && !header[i].contains("cmd"))
+        .collect();
+    assert_eq!(tau_cols.len(), 25);
+    assert!(rows
+        .iter()
+        .all(|r| tau_cols.iter().all(|&i| r[i].abs() <= 300.0)));
+
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("res/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["scenario"]["name"], "paper");
+    assert_eq!(summary["scenario"]["simulation"]["horizon"], 3.0);
+    assert!(summary["claims"].as_array().unwrap().len() > 10);
+    assert_eq!(summary["metrics"]["followers"][2]["name"], "F3");
+    // no staging directory is left behind
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(leftovers, vec!["res".to_string()]);
+}
+
+#[test]
+fn bad_scenario_exits_2_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = shoal_sim::PAPER_TOML.replace("delta2 = 5.0", "delta2 = -5.0");
+    std::fs::write(dir.path().join("bad.toml"), text).unwrap();
+    let o = shoal(&["run", "-q", "bad.toml", "--out", "res"], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("controller.delta2"), "{}", stderr(&o));
+    assert!(!dir.path().join("res").exists());
+
+    let typo = shoal_sim::PAPER_TOML.replace("horizon = 550.0", "horizont = 550.0");
+    std::fs::write(dir.path().join("typo.toml"), typo).unwrap();
+    let o = shoal(&["run", "-q", "typo.toml"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("horizont"), "{}", stderr(&o));
+
+    let o = shoal(&["run", "-q", "missing.toml"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("missing.toml"), "{}", stderr(&o));
+}
+
+#[test]
+fn diverging_run_exits_1_and_leaves_no_output_under_the_requested_name() {
+    // A 0.5 s Euler step on this plant (m/d ≈ 1.7 s, gains H1 = 5) is unstable: the loop blows up.
+    let dir = tempfile::tempdir().unwrap();
+    let text = shoal_sim::PAPER_TOML
+        .replace("dt = 0.001 ", "dt = 0.5 ")
+        .replace("record_every = 0.1 ", "record_every = 0.5 ");
+    std::fs::write(dir.path().join("unstable.toml"), text).unwrap();
+    let o = shoal(&["run", "-q", "unstable.toml", "--out", "res"], dir.path());
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains(" failed at t = "), "{err}");
+    assert!(err.contains('F'), "names the follower: {err}");
+    assert!(!dir.path().join("res").exists());
+    assert!(dir.path().join("res.diverged/timeseries.csv").exists());
+}
+
+#[test]
+fn unwritable_output_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("file"), "x").unwrap();
+    let o = shoal(
+        &["run", "-q", "--horizon", "1", "--out", "file/res"],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("file"), "{}", stderr(&o));
+}
+
+#[test]
+fn scenario_command_prints_the_embedded_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = shoal(&["scenario"], dir.path());
+    assert!(o.status.success());
+    assert_eq!(String::from_utf8(o.stdout).unwrap(), shoal_sim::PAPER_TOML);
+}
