@@ -210,6 +210,7 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     let metrics = match result {
         Ok(m) => m,
         Err(e) => {
+            drop(sink); // flush what was recorded before moving it aside
             let kept = staging.abandon_as_diverged();
             let note = kept.map_or(String::new(), |p| {
                 format!(" (the partial data is kept in {})", p.display())
