@@ -200,7 +200,7 @@ impl MetricsAccumulator {
             fm.settle_time = match self.last_above[k] {
                 None => Some(0.0),
                 Some(t) if t >= self.m.t_end => None,
-                Some(t) => Some(t + self.dt),
+                Some(t) => Some(((t + self.dt) * 1e9).round() / 1e9),
             };
         }
         for w in &mut self.m.saturation {
