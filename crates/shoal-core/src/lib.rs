@@ -20,6 +20,7 @@ pub mod disturbance;
 pub mod error;
 pub mod estimator;
 pub mod gains;
+pub mod hull;
 pub mod kinematics;
 pub mod leader;
 pub mod observer;
