@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+mod check;
 mod output;
 
 #[derive(Parser)]
@@ -30,8 +31,20 @@ struct Cli {
 enum Command {
     /// Run a scenario (the embedded paper scenario when no FILE is given) and write its outputs.
     Run(RunArgs),
+    /// Parse and validate a scenario without running it; print the fleet, the graph and the
+    /// conditions of the paper's theorems.
+    Check(CheckArgs),
     /// Print the embedded paper scenario (a starting point for your own scenario files).
     Scenario,
+}
+
+#[derive(clap::Args)]
+struct CheckArgs {
+    /// Scenario file (TOML). Default: the embedded paper scenario.
+    file: Option<PathBuf>,
+    /// Treat a violated theorem condition as an error (exit code 2).
+    #[arg(long)]
+    strict: bool,
 }
 
 #[derive(clap::Args)]
@@ -93,6 +106,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => cmd_run(args),
+        Command::Check(args) => check::cmd_check(args),
         Command::Scenario => {
             print!("{}", shoal_sim::PAPER_TOML);
             Ok(ExitCode::SUCCESS)
@@ -116,14 +130,39 @@ fn main() -> ExitCode {
 #[error("{0}")]
 struct BadInput(String);
 
-fn load(file: Option<&Path>) -> Result<Scenario> {
-    match file {
-        None => Ok(Scenario::paper()),
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| BadInput(format!("cannot read scenario {}: {e}", p.display())))?;
-            Scenario::from_toml(&text).with_context(|| format!("in scenario {}", p.display()))
-        }
+/// A scenario and the text it came from (for error locations).
+struct Loaded {
+    scenario: Scenario,
+    text: String,
+    source: String,
+}
+
+fn load(file: Option<&Path>) -> Result<Loaded> {
+    let (text, source) = match file {
+        None => (
+            shoal_sim::PAPER_TOML.to_string(),
+            "embedded paper scenario".to_string(),
+        ),
+        Some(p) => (
+            std::fs::read_to_string(p)
+                .map_err(|e| BadInput(format!("cannot read scenario {}: {e}", p.display())))?,
+            p.display().to_string(),
+        ),
+    };
+    let scenario = Scenario::from_toml(&text).with_context(|| format!("in scenario {source}"))?;
+    Ok(Loaded {
+        scenario,
+        text,
+        source,
+    })
+}
+
+impl Loaded {
+    fn validate(&self) -> Result<Validated> {
+        self.scenario
+            .validate()
+            .map_err(|e| e.locate_in(&self.text))
+            .with_context(|| format!("in scenario {}", self.source))
     }
 }
 
@@ -161,17 +200,10 @@ fn apply_overrides(s: &mut Scenario, a: &RunArgs) {
 }
 
 fn cmd_run(args: RunArgs) -> Result<ExitCode> {
-    let mut scenario = load(args.file.as_deref())?;
-    apply_overrides(&mut scenario, &args);
-    let source = args
-        .file
-        .as_ref()
-        .map_or("embedded paper scenario".to_string(), |p| {
-            p.display().to_string()
-        });
-    let validated: Validated = scenario
-        .validate()
-        .with_context(|| format!("in scenario {source}"))?;
+    let mut loaded = load(args.file.as_deref())?;
+    apply_overrides(&mut loaded.scenario, &args);
+    let source = loaded.source.clone();
+    let validated: Validated = loaded.validate()?;
     let staging = output::Staging::new(&args.out).map_err(|e| BadInput(format!("{e:#}")))?;
 
     let sim = &validated.scenario.simulation;

@@ -30,6 +30,20 @@ fn one() -> f64 {
     1.0
 }
 
+/// Anything that produces a body-frame disturbance τ_d(t, ν): the built-in models below, or a
+/// model defined elsewhere (e.g. formulas from a scenario file).
+pub trait DisturbanceModel: Send + Sync + std::fmt::Debug {
+    /// τ_d(t, ν) in the body frame.
+    fn force(&self, t: f64, nu_body: &Vec5) -> Vec5;
+}
+
+impl DisturbanceModel for Disturbance {
+    #[inline]
+    fn force(&self, t: f64, nu_body: &Vec5) -> Vec5 {
+        Disturbance::force(self, t, nu_body)
+    }
+}
+
 /// The disturbance acting on a plant.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]

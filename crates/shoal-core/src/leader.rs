@@ -49,8 +49,9 @@ pub struct SineAxis {
 }
 
 impl SineAxis {
+    /// (value, first derivative, second derivative) at t.
     #[inline]
-    fn eval(&self, t: f64) -> (f64, f64, f64) {
+    pub fn eval(&self, t: f64) -> (f64, f64, f64) {
         let (s, c) = (self.omega * t + self.phase).sin_cos();
         let a = self.amplitude;
         let w = self.omega;
@@ -163,13 +164,13 @@ pub fn leader_state(
 /// A virtual leader: a path plus the unwrapping memory of its heading.
 #[derive(Debug)]
 pub struct Leader {
-    path: Box<dyn Path>,
+    path: std::sync::Arc<dyn Path>,
     psi_prev: Option<f64>,
 }
 
 impl Leader {
     /// A leader following `path`.
-    pub fn new(path: Box<dyn Path>) -> Self {
+    pub fn new(path: std::sync::Arc<dyn Path>) -> Self {
         Leader {
             path,
             psi_prev: None,
@@ -243,7 +244,7 @@ mod tests {
             },
             z: SineAxis::default(),
         };
-        let mut leader = Leader::new(Box::new(path));
+        let mut leader = Leader::new(std::sync::Arc::new(path));
         let mut prev = leader.state(0.0).unwrap().phi[4];
         for i in 1..2000 {
             let psi = leader.state(i as f64 * 0.01).unwrap().phi[4];

@@ -1,7 +1,7 @@
 //! The simulated vehicle: the *true* model of eq. (6) integrated over one step with the input
 //! held constant (zero-order hold, as a real actuator loop would apply it).
 
-use crate::disturbance::Disturbance;
+use crate::disturbance::DisturbanceModel;
 use crate::error::ensure_finite;
 use crate::kinematics::Attitude;
 use crate::vehicle::VehicleParams;
@@ -35,7 +35,7 @@ impl Plant {
     #[inline]
     fn rates(
         &self,
-        dist: &Disturbance,
+        dist: &dyn DisturbanceModel,
         t: f64,
         eta: &Vec5,
         nu: &Vec5,
@@ -50,7 +50,7 @@ impl Plant {
     pub fn step(
         &mut self,
         tau_applied: &Vec5,
-        dist: &Disturbance,
+        dist: &dyn DisturbanceModel,
         t: f64,
         dt: f64,
         integrator: Integrator,
@@ -97,6 +97,7 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::disturbance::Disturbance;
     use crate::vehicle::Preset;
 
     fn surge_only() -> Plant {

@@ -9,7 +9,7 @@
 use crate::scenario::Validated;
 use nalgebra::DMatrix;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement};
-use shoal_core::disturbance::Disturbance;
+use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::estimator::Estimate;
 use shoal_core::kinematics::Attitude;
 use shoal_core::leader::{Leader, LeaderState};
@@ -17,6 +17,7 @@ use shoal_core::plant::{Integrator, Plant};
 use shoal_core::topology::Node;
 use shoal_core::vehicle::VehicleParams;
 use shoal_core::{CoreError, Vec5};
+use std::sync::Arc;
 
 /// A run that had to stop: which vehicle, when, and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -59,6 +60,7 @@ pub struct FollowerSample {
 
 struct Follower {
     name: String,
+    disturbance: Arc<dyn DisturbanceModel>,
     controller: Controller,
     plant: Plant,
     nominal: VehicleParams,
@@ -75,7 +77,6 @@ pub struct Fleet {
     followers: Vec<Follower>,
     /// W (N×M), row-major copy for the η_d computation.
     w: DMatrix<f64>,
-    disturbance: Disturbance,
     integrator: Integrator,
     dt: f64,
     step_index: u64,
@@ -123,6 +124,7 @@ impl Fleet {
                 };
                 Follower {
                     name: spec.name.clone(),
+                    disturbance: v.disturbances[k].clone(),
                     controller: Controller::new(config),
                     plant: Plant {
                         params: truth,
@@ -141,10 +143,9 @@ impl Fleet {
         let m = v.paths.len();
         Fleet {
             leader_names: topo.leader_names().to_vec(),
-            leaders: v.paths.iter().map(|p| Leader::new(Box::new(*p))).collect(),
+            leaders: v.paths.iter().map(|p| Leader::new(p.clone())).collect(),
             followers,
             w,
-            disturbance: v.disturbance,
             integrator: v.scenario.simulation.integrator,
             dt: v.scenario.simulation.dt,
             step_index: 0,
@@ -219,7 +220,7 @@ impl Fleet {
                 eta_desired += self.leader_states[j].phi * self.w[(k, j)];
             }
             let att = Attitude::of(&meas.eta_earth).map_err(fail)?;
-            let tau_d = self.disturbance.force(t, &meas.nu_body);
+            let tau_d = f.disturbance.force(t, &meas.nu_body);
             let q_true = f.plant.params.composite_disturbance(
                 &f.nominal,
                 &att,
@@ -242,7 +243,13 @@ impl Fleet {
                 gamma_norm: out.gamma.norm(),
             };
             f.plant
-                .step(&out.tau_applied, &self.disturbance, t, dt, self.integrator)
+                .step(
+                    &out.tau_applied,
+                    f.disturbance.as_ref(),
+                    t,
+                    dt,
+                    self.integrator,
+                )
                 .map_err(fail)?;
         }
         self.step_index += 1;

@@ -4,7 +4,10 @@
 //! turns it into a [`scenario::Validated`] one, [`run::run`] simulates it, streaming recorded
 //! steps to a [`recorder::Sink`] and returning [`metrics::RunMetrics`].
 
+pub mod check;
+pub mod expr;
 pub mod fleet;
+pub mod locate;
 pub mod metrics;
 pub mod recorder;
 pub mod run;

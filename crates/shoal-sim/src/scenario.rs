@@ -16,6 +16,7 @@ use shoal_core::topology::{InEdge, Node, Topology, TopologyError};
 use shoal_core::vehicle::{Preset, VehicleParams};
 use shoal_core::Vec5;
 use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
 
 /// The paper scenario, byte for byte `scenarios/paper.toml`.
 pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper.toml");
@@ -27,12 +28,14 @@ pub enum ScenarioError {
     #[error("{0}")]
     Parse(String),
     /// A value is out of its domain.
-    #[error("{field}: {problem}")]
+    #[error("{field}{}: {problem}", at.map_or(String::new(), |(l, c)| format!(" (line {l}, column {c})")))]
     Invalid {
         /// Dotted path of the field, e.g. `controller.delta1` or `followers[F3].eta0`.
         field: String,
         /// What is wrong with it.
         problem: String,
+        /// Line and column (1-based) in the scenario file, when known.
+        at: Option<(usize, usize)>,
     },
     /// The graph is malformed or violates Assumption 1.
     #[error("graph: {0}")]
@@ -43,6 +46,24 @@ fn invalid(field: impl Into<String>, problem: impl Into<String>) -> ScenarioErro
     ScenarioError::Invalid {
         field: field.into(),
         problem: problem.into(),
+        at: None,
+    }
+}
+
+impl ScenarioError {
+    /// Fills in the line and column of an `Invalid` error from the scenario's source text.
+    pub fn locate_in(self, text: &str) -> Self {
+        match self {
+            ScenarioError::Invalid {
+                field,
+                problem,
+                at: None,
+            } => {
+                let at = crate::locate::locate(text, &field);
+                ScenarioError::Invalid { field, problem, at }
+            }
+            other => other,
+        }
     }
 }
 
@@ -227,6 +248,28 @@ pub enum DisturbanceSpec {
     },
     /// The same family with explicit amplitudes.
     SignCosSin(SignCosSin),
+    /// One formula per body channel in `t, u, v, w, q, r` (missing channels are 0).
+    Formula {
+        /// τ_d,u
+        #[serde(default = "zero_text")]
+        u: String,
+        /// τ_d,v
+        #[serde(default = "zero_text")]
+        v: String,
+        /// τ_d,w
+        #[serde(default = "zero_text")]
+        w: String,
+        /// τ_d,q
+        #[serde(default = "zero_text")]
+        q: String,
+        /// τ_d,r
+        #[serde(default = "zero_text")]
+        r: String,
+    },
+}
+
+fn zero_text() -> String {
+    "0".into()
 }
 
 fn one() -> f64 {
@@ -234,9 +277,39 @@ fn one() -> f64 {
 }
 
 impl DisturbanceSpec {
-    /// The core disturbance.
-    pub fn disturbance(&self) -> Disturbance {
-        match self {
+    /// Resolves and checks the model; `field` names the table in errors.
+    pub fn model(
+        &self,
+        field: &str,
+    ) -> Result<Arc<dyn shoal_core::disturbance::DisturbanceModel>, ScenarioError> {
+        if let DisturbanceSpec::Formula { u, v, w, q, r } = self {
+            let f = crate::expr::FormulaDisturbance::new([u, v, w, q, r])
+                .map_err(|(i, e)| invalid(format!("{field}.{}", shoal_core::NU_CHANNELS[i]), e))?;
+            return Ok(Arc::new(f));
+        }
+        let d = self.builtin().expect("non-formula models are built in");
+        if let Disturbance::SignCosSin(d) = &d {
+            check_num(&format!("{field}.scale"), d.scale, Domain::Finite)?;
+            check_vec(&format!("{field}.sign_amp"), &d.sign_amp, Domain::Finite)?;
+            check_vec(&format!("{field}.cos_amp"), &d.cos_amp, Domain::Finite)?;
+            check_vec(&format!("{field}.sin_amp"), &d.sin_amp, Domain::Finite)?;
+            check_num(
+                &format!("{field}.cos_period"),
+                d.cos_period,
+                Domain::Positive,
+            )?;
+            check_num(
+                &format!("{field}.sin_period"),
+                d.sin_period,
+                Domain::Positive,
+            )?;
+        }
+        Ok(Arc::new(d))
+    }
+
+    /// The built-in core model, `None` for formulas.
+    pub fn builtin(&self) -> Option<Disturbance> {
+        Some(match self {
             DisturbanceSpec::None => Disturbance::None,
             DisturbanceSpec::Paper { scale } => match Disturbance::paper() {
                 Disturbance::SignCosSin(d) => {
@@ -245,7 +318,8 @@ impl DisturbanceSpec {
                 other => other,
             },
             DisturbanceSpec::SignCosSin(d) => Disturbance::SignCosSin(*d),
-        }
+            DisturbanceSpec::Formula { .. } => return None,
+        })
     }
 }
 
@@ -309,18 +383,153 @@ impl AxisSpec {
     }
 }
 
-/// `[[leaders]]`.
+/// One axis of a leader path: a table (see [`AxisSpec`]), a formula of `t`, or a number.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum AxisSource {
+    /// `x = "0.6*t + 21"`: a formula of t, differentiated symbolically.
+    Formula(String),
+    /// `x = { rate = 0.6 }`.
+    Sine(AxisSpec),
+}
+
+impl<'de> Deserialize<'de> for AxisSource {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = AxisSource;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a formula of t (a string), a number, or a table {offset, rate, amplitude, period, phase}")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<AxisSource, E> {
+                Ok(AxisSource::Formula(v.to_string()))
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<AxisSource, E> {
+                Ok(AxisSource::Sine(AxisSpec {
+                    offset: v,
+                    ..Default::default()
+                }))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<AxisSource, E> {
+                self.visit_f64(v as f64)
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<AxisSource, A::Error> {
+                AxisSpec::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(AxisSource::Sine)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A leader trajectory of the paper's Table 2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LeaderPreset {
+    /// L#6: x = 0.6t, y = 280 sin(πt/560), z = −0.25t + 11.
+    PaperL6,
+    /// L#7: x = 0.6t, y = 280 sin(πt/560) + 14√3, z = −0.25t − 31.
+    PaperL7,
+    /// L#8: x = 0.6t + 21, y = 280 sin(πt/560) − 7√3, z = −0.25t − 31.
+    PaperL8,
+    /// L#9: x = 0.6t − 21, y = 280 sin(πt/560) − 7√3, z = −0.25t − 31.
+    PaperL9,
+}
+
+/// `[[leaders]]`: a preset, or x, y, z (each a table, a formula of t, or a number).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LeaderSpec {
     /// Unique name.
     pub name: String,
+    /// A Table 2 trajectory (instead of x, y, z).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<LeaderPreset>,
     /// x(t)
-    pub x: AxisSpec,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x: Option<AxisSource>,
     /// y(t)
-    pub y: AxisSpec,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y: Option<AxisSource>,
     /// z(t)
-    pub z: AxisSpec,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z: Option<AxisSource>,
+}
+
+/// One axis of a resolved leader path.
+#[derive(Debug, Clone)]
+enum AxisFn {
+    Sine(SineAxis),
+    Formula(Box<crate::expr::FormulaAxis>),
+}
+
+/// A resolved leader path: three axes, each a sine axis or a formula with exact derivatives.
+#[derive(Debug, Clone)]
+pub struct LeaderPath {
+    axes: [AxisFn; 3],
+}
+
+impl shoal_core::leader::Path for LeaderPath {
+    fn sample(&self, t: f64) -> shoal_core::leader::PathSample {
+        let mut out = [(0.0, 0.0, 0.0); 3];
+        for (o, a) in out.iter_mut().zip(&self.axes) {
+            *o = match a {
+                AxisFn::Sine(s) => s.eval(t),
+                AxisFn::Formula(f) => f.eval(t),
+            };
+        }
+        shoal_core::leader::PathSample {
+            p: shoal_core::Vec3::new(out[0].0, out[1].0, out[2].0),
+            v: shoal_core::Vec3::new(out[0].1, out[1].1, out[2].1),
+            a: shoal_core::Vec3::new(out[0].2, out[1].2, out[2].2),
+        }
+    }
+}
+
+impl LeaderSpec {
+    /// Resolves the path; errors name the leader and the axis.
+    pub fn path(&self) -> Result<LeaderPath, ScenarioError> {
+        let name = &self.name;
+        let axes = [&self.x, &self.y, &self.z];
+        match (self.preset, axes.iter().any(|a| a.is_some())) {
+            (Some(_), true) => Err(invalid(
+                format!("leaders[{name}].preset"),
+                "give either a preset or x, y, z, not both",
+            )),
+            (Some(p), false) => {
+                let idx = match p {
+                    LeaderPreset::PaperL6 => 0,
+                    LeaderPreset::PaperL7 => 1,
+                    LeaderPreset::PaperL8 => 2,
+                    LeaderPreset::PaperL9 => 3,
+                };
+                let sp = SinePath::paper_leaders()[idx];
+                Ok(LeaderPath {
+                    axes: [AxisFn::Sine(sp.x), AxisFn::Sine(sp.y), AxisFn::Sine(sp.z)],
+                })
+            }
+            (None, _) => {
+                let mut out = Vec::with_capacity(3);
+                for (axis, src) in ["x", "y", "z"].iter().zip(axes) {
+                    let field = format!("leaders[{name}].{axis}");
+                    out.push(match src {
+                        None => {
+                            return Err(invalid(field, "required (or give a preset)"));
+                        }
+                        Some(AxisSource::Sine(a)) => AxisFn::Sine(a.to_axis(&field)?),
+                        Some(AxisSource::Formula(text)) => AxisFn::Formula(Box::new(
+                            crate::expr::FormulaAxis::new(text).map_err(|e| invalid(field, e))?,
+                        )),
+                    });
+                }
+                let [x, y, z]: [AxisFn; 3] = out.try_into().expect("three axes");
+                Ok(LeaderPath { axes: [x, y, z] })
+            }
+        }
+    }
 }
 
 /// `[[followers]]`.
@@ -340,6 +549,9 @@ pub struct FollowerSpec {
     /// ν(0) = [u, v, w, q, r], zero by default.
     #[serde(default)]
     pub nu0: [f64; 5],
+    /// This follower's disturbance, instead of the scenario's `[disturbance]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<DisturbanceSpec>,
 }
 
 /// `[graph]`.
@@ -501,9 +713,9 @@ pub struct Validated {
     /// Per follower: (nominal, true) parameters.
     pub models: Vec<(VehicleParams, VehicleParams)>,
     /// Leader paths.
-    pub paths: Vec<SinePath>,
-    /// Disturbance.
-    pub disturbance: Disturbance,
+    pub paths: Vec<Arc<dyn shoal_core::leader::Path>>,
+    /// Per follower: the disturbance acting on its plant.
+    pub disturbances: Vec<Arc<dyn shoal_core::disturbance::DisturbanceModel>>,
     /// Number of steps: horizon / dt, rounded.
     pub steps: u64,
     /// Record every this many steps.
@@ -519,6 +731,13 @@ impl Scenario {
     /// Parses TOML. Unknown fields, wrong types and missing fields are errors naming them.
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
         toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))
+    }
+
+    /// Parses and validates TOML; validation errors carry the line and column of the field.
+    pub fn validated_from_toml(text: &str) -> Result<Validated, ScenarioError> {
+        Self::from_toml(text)?
+            .validate()
+            .map_err(|e| e.locate_in(text))
     }
 
     /// Serialises back to TOML (for summaries).
@@ -658,27 +877,44 @@ impl Scenario {
             }
         }
 
-        let mut paths = Vec::with_capacity(self.leaders.len());
+        let mut paths: Vec<Arc<dyn shoal_core::leader::Path>> =
+            Vec::with_capacity(self.leaders.len());
         for l in &self.leaders {
-            let field = |axis: &str| format!("leaders[{}].{axis}", l.name);
-            paths.push(SinePath {
-                x: l.x.to_axis(&field("x"))?,
-                y: l.y.to_axis(&field("y"))?,
-                z: l.z.to_axis(&field("z"))?,
-            });
+            let path = l.path()?;
+            // the heading must exist over the whole horizon: probe the path once per second
+            let n_probe = (sim.horizon.ceil() as usize).clamp(1, 100_000);
+            for i in 0..=n_probe {
+                let t = sim.horizon * i as f64 / n_probe as f64;
+                let sample = shoal_core::leader::Path::sample(&path, t);
+                let finite = sample
+                    .p
+                    .iter()
+                    .chain(sample.v.iter())
+                    .chain(sample.a.iter())
+                    .all(|v| v.is_finite());
+                if !finite {
+                    return Err(invalid(
+                        format!("leaders[{}]", l.name),
+                        format!("the path is not finite at t = {t} s"),
+                    ));
+                }
+                if let Err(e) = shoal_core::leader::leader_state(&sample, t, None) {
+                    return Err(invalid(format!("leaders[{}]", l.name), e.to_string()));
+                }
+            }
+            paths.push(Arc::new(path));
         }
 
         let topology = self.topology()?;
         topology.containment_weights()?;
 
-        let disturbance = self.disturbance.disturbance();
-        if let Disturbance::SignCosSin(d) = &disturbance {
-            check_num("disturbance.scale", d.scale, Domain::Finite)?;
-            check_vec("disturbance.sign_amp", &d.sign_amp, Domain::Finite)?;
-            check_vec("disturbance.cos_amp", &d.cos_amp, Domain::Finite)?;
-            check_vec("disturbance.sin_amp", &d.sin_amp, Domain::Finite)?;
-            check_num("disturbance.cos_period", d.cos_period, Domain::Positive)?;
-            check_num("disturbance.sin_period", d.sin_period, Domain::Positive)?;
+        let shared = self.disturbance.model("disturbance")?;
+        let mut disturbances = Vec::with_capacity(self.followers.len());
+        for f in &self.followers {
+            disturbances.push(match &f.disturbance {
+                Some(d) => d.model(&format!("followers[{}].disturbance", f.name))?,
+                None => shared.clone(),
+            });
         }
 
         self.validate_claims()?;
@@ -690,7 +926,7 @@ impl Scenario {
             options: c.options(),
             models,
             paths,
-            disturbance,
+            disturbances,
             steps: steps_f as u64,
             record_stride: stride_f.round() as u64,
         })
@@ -776,31 +1012,39 @@ impl Scenario {
             .collect();
         let mut in_edges: Vec<Vec<InEdge>> = vec![Vec::new(); self.followers.len()];
         for (line_no, line) in self.graph.edges.iter().enumerate() {
-            let field = format!("graph.edges[{line_no}] ({line:?})");
-            let (to, from) = line
-                .split_once("<-")
-                .ok_or_else(|| invalid(&field, "expected \"RECEIVER <- SENDER, SENDER, ...\""))?;
+            let field = format!("graph.edges[{line_no}]");
+            let (to, from) = line.split_once("<-").ok_or_else(|| {
+                invalid(
+                    &field,
+                    format!("{line:?}: expected \"RECEIVER <- SENDER, SENDER, ...\""),
+                )
+            })?;
             let to = to.trim();
             let k = match (follower_index.get(to), leader_index.get(to)) {
                 (Some(&k), _) => k,
                 (None, Some(_)) => {
                     return Err(invalid(
                         &field,
-                        format!("{to} is a leader; leaders receive from nobody"),
+                        format!("{line:?}: {to} is a leader; leaders receive from nobody"),
                     ))
                 }
-                (None, None) => return Err(invalid(&field, format!("unknown vehicle {to:?}"))),
+                (None, None) => {
+                    return Err(invalid(&field, format!("{line:?}: unknown vehicle {to:?}")))
+                }
             };
             for sender in from.split(',') {
                 let sender = sender.trim();
                 if sender.is_empty() {
-                    return Err(invalid(&field, "empty sender name"));
+                    return Err(invalid(&field, format!("{line:?}: empty sender name")));
                 }
                 let (name, weight) = match sender.split_once('*') {
                     Some((n, w)) => (
                         n.trim(),
                         w.trim().parse::<f64>().map_err(|_| {
-                            invalid(&field, format!("weight {:?} is not a number", w.trim()))
+                            invalid(
+                                &field,
+                                format!("{line:?}: weight {:?} is not a number", w.trim()),
+                            )
                         })?,
                     ),
                     None => (sender, 1.0),
@@ -809,7 +1053,10 @@ impl Scenario {
                     (Some(&i), _) => Node::Follower(i),
                     (None, Some(&j)) => Node::Leader(j),
                     (None, None) => {
-                        return Err(invalid(&field, format!("unknown vehicle {name:?}")))
+                        return Err(invalid(
+                            &field,
+                            format!("{line:?}: unknown vehicle {name:?}"),
+                        ))
                     }
                 };
                 in_edges[k].push(InEdge { from: node, weight });
@@ -839,14 +1086,12 @@ mod tests {
         assert_eq!(v.record_stride, 100);
         assert_eq!(v.gains, Gains::paper());
         assert_eq!(v.topology, Topology::paper_fig3());
-        assert_eq!(v.disturbance, Disturbance::paper());
+        assert_eq!(v.scenario.disturbance.builtin(), Some(Disturbance::paper()));
+        assert_eq!(v.disturbances.len(), 5);
         let spec = SinePath::paper_leaders();
         for (p, s) in v.paths.iter().zip(spec.iter()) {
             for &t in &[0.0, 123.4, 550.0] {
-                let (a, b) = (
-                    shoal_core::leader::Path::sample(p, t),
-                    shoal_core::leader::Path::sample(s, t),
-                );
+                let (a, b) = (p.sample(t), shoal_core::leader::Path::sample(s, t));
                 assert!((a.p - b.p).abs().max() < 1e-12);
                 assert!((a.v - b.v).abs().max() < 1e-14);
             }

@@ -13,7 +13,7 @@ fn estimator_converges_to_eta_d_within_6_s_on_fig3() {
     let w = topo.containment_weights().unwrap();
     let mut leaders: Vec<Leader> = SinePath::paper_leaders()
         .into_iter()
-        .map(|p| Leader::new(Box::new(p)))
+        .map(|p| Leader::new(std::sync::Arc::new(p)))
         .collect();
     let mut est = vec![Estimator::default(); 5];
     let (dt, delta1, delta2) = (1e-3, 5.0, 5.0);
