@@ -27,8 +27,8 @@ fn run_writes_timeseries_and_summary() {
     let csv = std::fs::read_to_string(dir.path().join("res/timeseries.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    // time + 5 followers × 33 (η 5, ν 5, 2 norms, τ 5, τ_cmd 5, Q 5, ω3 5, ‖γ‖) + 4 leaders × 5
-    assert_eq!(header.len(), 1 + 5 * 33 + 4 * 5);
+    // time + 5 followers × 33 (η 5, ν 5, 2 norms, τ 5, τ_cmd 5, Q 5, ω3 5, ‖γ‖, hull distance) + 4 leaders × 5
+    assert_eq!(header.len(), 1 + 5 * 34 + 4 * 5);
     assert_eq!(header[0], "time");
     for col in [
         "F1.x",

@@ -30,6 +30,10 @@ pub struct FollowerMetrics {
     pub saturated_after: u64,
     /// Whether every |τ_i| ≤ τ_max,i at every step.
     pub within_bounds: bool,
+    /// Distance to the leaders' convex hull at the last recorded step (m).
+    pub final_hull_distance: f64,
+    /// max distance to the hull over recorded steps with t ≥ `containment_after` (m).
+    pub max_hull_distance_after: f64,
 }
 
 /// Saturated share of input channel-samples over one window.
@@ -127,6 +131,8 @@ impl MetricsAccumulator {
                         max_abs_tau_after: 0.0,
                         saturated_after: 0,
                         within_bounds: true,
+                        final_hull_distance: f64::NAN,
+                        max_hull_distance_after: 0.0,
                     })
                     .collect(),
                 saturation,
@@ -194,6 +200,17 @@ impl MetricsAccumulator {
         m.steps += 1;
     }
 
+    /// Folds in the hull distances of a recorded step (computed at the recording rate only: a
+    /// hull query costs far more than a control step).
+    pub fn update_recorded(&mut self, step: &crate::recorder::Recorded) {
+        for (fm, &d) in self.m.followers.iter_mut().zip(step.hull_distance) {
+            fm.final_hull_distance = d;
+            if step.t >= self.m.containment_after {
+                fm.max_hull_distance_after = fm.max_hull_distance_after.max(d);
+            }
+        }
+    }
+
     /// The final metrics.
     pub fn finish(mut self) -> RunMetrics {
         for (k, fm) in self.m.followers.iter_mut().enumerate() {
@@ -256,6 +273,23 @@ pub fn claims_table(v: &Validated, m: &RunMetrics) -> Vec<ClaimRow> {
                 format!("< {bound}"),
                 format!("{:.5}", fm.max_ec_after),
                 Some(fm.max_ec_after < bound),
+            );
+        }
+    }
+    if let Some(bound) = cl.containment_bound {
+        let worst = m.followers.iter().max_by(|a, b| {
+            a.max_hull_distance_after
+                .total_cmp(&b.max_hull_distance_after)
+        });
+        if let Some(w) = worst {
+            row(
+                format!(
+                    "max distance to the leaders' hull, t ≥ {} s",
+                    m.containment_after
+                ),
+                format!("< {bound} m (inside)"),
+                format!("{:.2e} m ({})", w.max_hull_distance_after, w.name),
+                Some(w.max_hull_distance_after < bound),
             );
         }
     }

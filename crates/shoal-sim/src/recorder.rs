@@ -5,24 +5,33 @@
 //! `x y z theta psi` (η), `u v w q r` (ν), `ec_norm` (‖E_c‖), `ee_norm` (‖E_e‖),
 //! `tau_u … tau_r` (applied), `tau_cmd_u … tau_cmd_r` (commanded, before saturation),
 //! `q_x … q_psi` (true composite disturbance Q, η-space), `qhat_x … qhat_psi` (its estimate ω3),
-//! `gamma_norm` (‖γ‖); then per leader `NAME.x NAME.y NAME.z NAME.theta NAME.psi` (φ).
+//! `gamma_norm` (‖γ‖), `hull_distance` (distance of (x, y, z) to the convex hull of the leaders'
+//! positions, 0 inside); then per leader `NAME.x NAME.y NAME.z NAME.theta NAME.psi` (φ).
 
 use crate::fleet::FollowerSample;
 use shoal_core::leader::LeaderState;
 use shoal_core::{ETA_CHANNELS, NU_CHANNELS};
 use std::io::{self, Write};
 
+/// One recorded step, as handed to a [`Sink`].
+#[derive(Debug, Clone, Copy)]
+pub struct Recorded<'a> {
+    /// Simulated time.
+    pub t: f64,
+    /// Per follower.
+    pub followers: &'a [FollowerSample],
+    /// Per leader.
+    pub leaders: &'a [LeaderState],
+    /// Per follower: distance of its position to the convex hull of the leaders' positions (m).
+    pub hull_distance: &'a [f64],
+}
+
 /// Where recorded steps go.
 pub trait Sink {
     /// Called once before the first row with the follower and leader names.
     fn begin(&mut self, followers: &[String], leaders: &[String]) -> io::Result<()>;
     /// One recorded step.
-    fn record(
-        &mut self,
-        t: f64,
-        followers: &[FollowerSample],
-        leaders: &[LeaderState],
-    ) -> io::Result<()>;
+    fn record(&mut self, step: &Recorded) -> io::Result<()>;
     /// Called after the last row.
     fn finish(&mut self) -> io::Result<()>;
 }
@@ -34,7 +43,7 @@ impl Sink for NullSink {
     fn begin(&mut self, _: &[String], _: &[String]) -> io::Result<()> {
         Ok(())
     }
-    fn record(&mut self, _: f64, _: &[FollowerSample], _: &[LeaderState]) -> io::Result<()> {
+    fn record(&mut self, _: &Recorded) -> io::Result<()> {
         Ok(())
     }
     fn finish(&mut self) -> io::Result<()> {
@@ -58,6 +67,7 @@ pub fn columns(followers: &[String], leaders: &[String]) -> Vec<String> {
         ETA_CHANNELS.iter().for_each(|c| push(&format!("q_{c}")));
         ETA_CHANNELS.iter().for_each(|c| push(&format!("qhat_{c}")));
         push("gamma_norm");
+        push("hull_distance");
     }
     for l in leaders {
         ETA_CHANNELS
@@ -89,16 +99,12 @@ impl<W: Write> Sink for CsvSink<W> {
         writeln!(self.out, "{}", columns(followers, leaders).join(","))
     }
 
-    fn record(
-        &mut self,
-        t: f64,
-        followers: &[FollowerSample],
-        leaders: &[LeaderState],
-    ) -> io::Result<()> {
+    fn record(&mut self, step: &Recorded) -> io::Result<()> {
+        let (t, followers, leaders) = (step.t, step.followers, step.leaders);
         let o = &mut self.out;
         // time is written rounded to the nanosecond so that 0.1-s rows read 12.3, not 12.300000000000001
         write!(o, "{}", (t * 1e9).round() / 1e9)?;
-        for s in followers {
+        for (s, hull) in followers.iter().zip(step.hull_distance) {
             for v in s.eta_earth.iter().chain(s.nu_body.iter()) {
                 write!(o, ",{v}")?;
             }
@@ -112,7 +118,7 @@ impl<W: Write> Sink for CsvSink<W> {
             {
                 write!(o, ",{v}")?;
             }
-            write!(o, ",{}", s.gamma_norm)?;
+            write!(o, ",{},{hull}", s.gamma_norm)?;
         }
         for l in leaders {
             for v in l.phi.iter() {

@@ -1,11 +1,9 @@
 //! The paper scenario end to end, asserting SPEC §6, and the defects of SPEC §5.1 as tests.
 
 use shoal_core::gains::{AlphaFeedforward, E2Reference};
-use shoal_core::leader::LeaderState;
 use shoal_core::plant::Integrator;
-use shoal_sim::fleet::FollowerSample;
 use shoal_sim::metrics::{claims_table, RunMetrics};
-use shoal_sim::recorder::{NullSink, Sink};
+use shoal_sim::recorder::{NullSink, Recorded, Sink};
 use shoal_sim::{run, Scenario};
 use std::io;
 
@@ -28,7 +26,8 @@ impl Sink for EveryStep {
         self.max_ee_after_6 = vec![0.0; followers.len()];
         Ok(())
     }
-    fn record(&mut self, t: f64, fs: &[FollowerSample], _: &[LeaderState]) -> io::Result<()> {
+    fn record(&mut self, step: &Recorded) -> io::Result<()> {
+        let (t, fs) = (step.t, step.followers);
         self.steps += 1;
         for (k, s) in fs.iter().enumerate() {
             self.max_tau = self.max_tau.max(s.tau_applied.abs().max());
@@ -115,11 +114,20 @@ fn full_paper_scenario_meets_spec_section_6() {
         sink.max_dob_err_f3_after_20
     );
     assert_eq!(m.observer_max_error, Some(sink.max_dob_err_f3_after_20));
+    // every follower is inside the leaders' tetrahedron after 40 s (sampled at 1 kHz here)
+    for fm in &m.followers {
+        assert!(
+            fm.max_hull_distance_after < 1e-9,
+            "{} outside by {}",
+            fm.name,
+            fm.max_hull_distance_after
+        );
+    }
     // SPEC §5.2: from γ(0) = 0 the printed auxiliary system never moves
     assert_eq!(sink.gamma_max, 0.0);
     // and the claims table agrees: every checked claim passes
     let rows = claims_table(&v, &m);
-    assert!(rows.iter().filter(|r| r.pass.is_some()).count() >= 18);
+    assert!(rows.iter().filter(|r| r.pass.is_some()).count() >= 19);
     for r in &rows {
         assert_ne!(r.pass, Some(false), "claim failed: {r:?}");
     }
