@@ -5,8 +5,11 @@
 use proptest::prelude::*;
 use shoal_sim::Scenario;
 
-/// (followers, leaders, in-neighbour lists as (is_leader, index, weight)).
-fn graphs() -> impl Strategy<Value = (usize, usize, Vec<Vec<(bool, usize, f64)>>)> {
+/// Per follower, its in-neighbours as (is_leader, index, weight).
+type Adjacency = Vec<Vec<(bool, usize, f64)>>;
+
+/// (followers, leaders, adjacency).
+fn graphs() -> impl Strategy<Value = (usize, usize, Adjacency)> {
     (1usize..9, 1usize..5).prop_flat_map(|(n, m)| {
         let senders = n + m;
         let lists = proptest::collection::vec(
