@@ -138,3 +138,71 @@ fn scenario_command_prints_the_embedded_file() {
     assert!(o.status.success());
     assert_eq!(String::from_utf8(o.stdout).unwrap(), shoal_sim::PAPER_TOML);
 }
+
+#[test]
+fn check_prints_the_graph_and_the_theorem_conditions() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = shoal(&["check"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "5 followers, 4 leaders",
+        "F3     in-degree 4",
+        "W: 0.2500 0.2500 0.2500 0.2500",
+        "[ok] Theorem 1: δ2 = 5 > μ = 0.0088",
+        "[ok] Theorem 3: λmin(H2) = 1.7 > 3/2",
+        "[ok] Theorem 3: λmin(H4) = 1 > ½‖H3‖² + ½ = 0.625",
+        "[ok] Assumption 1",
+        "δ1·dt = 0.0050",
+    ] {
+        assert!(out.contains(needle), "missing {needle:?} in\n{out}");
+    }
+}
+
+#[test]
+fn check_warns_on_a_violated_condition_and_fails_with_strict() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = shoal_sim::PAPER_TOML.replace("h2 = 1.7", "h2 = 1.2");
+    std::fs::write(dir.path().join("weak.toml"), text).unwrap();
+    let o = shoal(&["check", "weak.toml"], dir.path());
+    assert!(o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("[VIOLATED] Theorem 3: λmin(H2) = 1.2 > 3/2")
+    );
+    assert!(stderr(&o).contains("warning"));
+    let o = shoal(&["check", "--strict", "weak.toml"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("violated"), "{}", stderr(&o));
+}
+
+#[test]
+fn validation_errors_carry_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = shoal_sim::PAPER_TOML.replace("\"F4 <- F3, L8\"", "\"F4 <- F3, L10\"");
+    let line = text.lines().position(|l| l.contains("L10")).unwrap() + 1;
+    std::fs::write(dir.path().join("edge.toml"), text).unwrap();
+    for cmd in ["check", "run"] {
+        let o = shoal(
+            &[cmd, "edge.toml", "--out", "res"][..if cmd == "check" { 2 } else { 4 }],
+            dir.path(),
+        );
+        assert_eq!(o.status.code(), Some(2), "{cmd}");
+        let err = stderr(&o);
+        assert!(
+            err.contains(&format!("graph.edges[3] (line {line}, column 3)")),
+            "{err}"
+        );
+        assert!(err.contains("unknown vehicle \"L10\""), "{err}");
+    }
+    assert!(!dir.path().join("res").exists());
+}
+
+#[test]
+fn shipped_example_scenarios_pass_check_strict() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    for name in ["paper", "large-fleet", "helix", "mismatch"] {
+        let f = root.join(format!("{name}.toml"));
+        let o = shoal(&["check", "--strict", f.to_str().unwrap()], &root);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+    }
+}

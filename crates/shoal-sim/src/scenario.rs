@@ -1167,6 +1167,22 @@ mod tests {
     }
 
     #[test]
+    fn a_follower_may_override_the_disturbance() {
+        let text = PAPER_TOML.replacen(
+            "name = \"F2\"\nvehicle = \"auv\"",
+            "name = \"F2\"\nvehicle = \"auv\"\ndisturbance = { model = \"none\" }",
+            1,
+        );
+        let v = Scenario::validated_from_toml(&text).unwrap();
+        let nu = Vec5::new(1.0, 1.0, 1.0, 1.0, 1.0);
+        assert_eq!(v.disturbances[1].force(3.0, &nu), Vec5::zeros());
+        assert_eq!(
+            v.disturbances[0].force(3.0, &nu),
+            Disturbance::paper().force(3.0, &nu)
+        );
+    }
+
+    #[test]
     fn unknown_field_is_a_parse_error_naming_it() {
         let text = PAPER_TOML.replace("delta1 = 5.0", "delta_1 = 5.0");
         let msg = Scenario::from_toml(&text).unwrap_err().to_string();
