@@ -15,6 +15,7 @@ use std::time::Instant;
 
 mod check;
 mod output;
+mod plot;
 
 #[derive(Parser)]
 #[command(
@@ -34,8 +35,22 @@ enum Command {
     /// Parse and validate a scenario without running it; print the fleet, the graph and the
     /// conditions of the paper's theorems.
     Check(CheckArgs),
+    /// Re-render the figures and report of a saved run from its timeseries.csv and summary.json.
+    Plot(PlotArgs),
     /// Print the embedded paper scenario (a starting point for your own scenario files).
     Scenario,
+}
+
+#[derive(clap::Args)]
+struct PlotArgs {
+    /// A run's output directory (holding timeseries.csv and summary.json).
+    dir: PathBuf,
+    /// Skip the fleet animation.
+    #[arg(long)]
+    no_gif: bool,
+    /// Follower and channel of Fig. 7, e.g. `F3:x` (channels x, y, z, theta, psi).
+    #[arg(long)]
+    observer: Option<String>,
 }
 
 #[derive(clap::Args)]
@@ -72,6 +87,12 @@ struct RunArgs {
     /// Override the auxiliary system of (35).
     #[arg(long, value_enum)]
     auxiliary: Option<AuxArg>,
+    /// Write no figures, animation or report (timeseries.csv and summary.json only).
+    #[arg(long)]
+    no_figures: bool,
+    /// Skip the fleet animation (fleet.gif).
+    #[arg(long)]
+    no_gif: bool,
     /// Exit with code 3 when a claim of the scenario fails.
     #[arg(long)]
     check_claims: bool,
@@ -107,6 +128,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => cmd_run(args),
         Command::Check(args) => check::cmd_check(args),
+        Command::Plot(args) => plot::cmd_plot(args),
         Command::Scenario => {
             print!("{}", shoal_sim::PAPER_TOML);
             Ok(ExitCode::SUCCESS)
@@ -254,16 +276,33 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     let rows = claims_table(&validated, &metrics);
     print_table(&rows);
     let summary = summary_json(&validated, &metrics, &rows, wall);
-    std::fs::write(
-        staging.path().join("summary.json"),
-        serde_json::to_string_pretty(&summary)?,
-    )
-    .context("writing summary.json")?;
+    let summary_path = staging.path().join("summary.json");
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
+        .context("writing summary.json")?;
+    let mut figures_seconds = None;
+    if !args.no_figures {
+        let started = Instant::now();
+        let mut cfg = shoal_plot::PlotConfig::from_scenario(&validated.scenario);
+        cfg.gif = !args.no_gif;
+        plot::render_into(
+            staging.path(),
+            &csv_path,
+            &summary,
+            &validated.scenario,
+            &cfg,
+        )?;
+        figures_seconds = Some(started.elapsed().as_secs_f64());
+        let mut summary = summary.clone();
+        summary["figures_seconds"] = serde_json::json!(figures_seconds);
+        std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
+            .context("writing summary.json")?;
+    }
     let out = staging.commit()?;
     let failed = rows.iter().filter(|r| r.pass == Some(false)).count();
     let checked = rows.iter().filter(|r| r.pass.is_some()).count();
+    let figures_note = figures_seconds.map_or(String::new(), |f| format!(", figures in {f:.2} s"));
     eprintln!(
-        "{} of {} claims pass; simulated {} s in {:.2} s wall; outputs in {}",
+        "{} of {} claims pass; simulated {} s in {:.2} s wall{figures_note}; outputs in {}",
         checked - failed,
         checked,
         metrics.t_end,

@@ -206,3 +206,84 @@ fn shipped_example_scenarios_pass_check_strict() {
         assert!(o.status.success(), "{name}: {}", stderr(&o));
     }
 }
+
+#[test]
+fn run_writes_figures_and_plot_re_renders_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = shoal(&["run", "-q", "--horizon", "6", "--out", "res"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let res = dir.path().join("res");
+    for f in [
+        "fig4_trajectories",
+        "fig5_containment_error",
+        "fig6_estimation_error",
+        "fig7_disturbance_observer",
+        "fig8_control_inputs",
+        "hull_distance",
+    ] {
+        for ext in ["png", "svg"] {
+            let p = res.join(format!("{f}.{ext}"));
+            assert!(
+                std::fs::metadata(&p)
+                    .map(|m| m.len() > 1000)
+                    .unwrap_or(false),
+                "{}",
+                p.display()
+            );
+        }
+    }
+    assert!(res.join("fleet.gif").exists());
+    let report = std::fs::read_to_string(res.join("report.html")).unwrap();
+    assert!(report.contains("fig8_control_inputs"));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(res.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["figures_seconds"].as_f64().unwrap() > 0.0);
+
+    // re-render from the saved run, with another observer channel and no animation
+    std::fs::remove_file(res.join("fig7_disturbance_observer.svg")).unwrap();
+    std::fs::remove_file(res.join("fleet.gif")).unwrap();
+    let o = shoal(
+        &["plot", "res", "--no-gif", "--observer", "F2:z"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(res.join("fig7_disturbance_observer.svg")).unwrap();
+    assert!(svg.contains("F#2 channel z"), "Fig. 7 shows F2's z channel");
+    assert!(!res.join("fleet.gif").exists());
+    assert!(std::fs::read_dir(&res).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .starts_with(".plot-partial")));
+
+    let o = shoal(&["plot", "res", "--observer", "F9:x"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("F9"));
+    let o = shoal(&["plot", "nowhere"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not a shoal run directory"));
+}
+
+#[test]
+fn no_figures_writes_only_the_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = shoal(
+        &[
+            "run",
+            "-q",
+            "--horizon",
+            "2",
+            "--no-figures",
+            "--out",
+            "res",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut names: Vec<String> = std::fs::read_dir(dir.path().join("res"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, vec!["summary.json", "timeseries.csv"]);
+}
