@@ -39,77 +39,93 @@ pub fn render_gif(data: &RunData, cfg: &PlotConfig, path: &Path) -> Result<(), P
         }
     }
     half *= 1.1;
-    let root = d(BitMapBackend::gif(path, SIZE, 100))?.into_drawing_area();
+    let file = std::fs::File::create(path).map_err(|e| PlotError::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    let mut encoder = d(gif::Encoder::new(file, SIZE.0 as u16, SIZE.1 as u16, &[]))?;
+    d(encoder.set_repeat(gif::Repeat::Infinite))?;
+    let mut buffer = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     let trail = (n / frames).max(1);
     for f in 0..frames {
-        let row = if frames > 1 {
-            f * (n - 1) / (frames - 1)
+        // quadratic spacing in time: the convergence of the first seconds gets many frames
+        let u = if frames > 1 {
+            f as f64 / (frames - 1) as f64
         } else {
-            0
+            0.0
         };
+        let row = ((u * u) * (n - 1) as f64).round() as usize;
         let (cx, cy) = centroid(row)?;
-        d(root.fill(&WHITE))?;
-        let mut chart = d(ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "{} — t = {:.1} s (top view, following the leaders)",
-                    cfg.title,
-                    data.time()[row]
-                ),
-                ("sans-serif", 15),
-            )
-            .margin(8)
-            .x_label_area_size(28)
-            .y_label_area_size(40)
-            .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half))?;
-        d(chart
-            .configure_mesh()
-            .light_line_style(RGBColor(238, 238, 238))
-            .label_style(("sans-serif", 11))
-            .draw())?;
-        let pts = leader_points(data, row)?;
-        let flat: Vec<(f64, f64)> = pts.iter().map(|p| (p.x, p.y)).collect();
-        let mut poly: Vec<(f64, f64)> =
-            convex_hull_2d(&flat).into_iter().map(|i| flat[i]).collect();
-        if poly.len() >= 3 {
-            d(chart.draw_series(std::iter::once(Polygon::new(
-                poly.clone(),
-                RGBColor(180, 200, 240).mix(0.5),
-            ))))?;
-        }
-        if let Some(&first) = poly.first() {
-            poly.push(first);
-        }
-        d(chart.draw_series(LineSeries::new(
-            poly,
-            ShapeStyle::from(&RGBColor(0, 70, 160)).stroke_width(2),
-        )))?;
-        d(chart.draw_series(
-            flat.iter()
-                .map(|&p| TriangleMarker::new(p, 6, BLACK.filled())),
-        ))?;
-        for (k, fol) in data.followers.iter().enumerate() {
-            let (x, y) = (data.of(fol, "x")?, data.of(fol, "y")?);
-            let c = follower_color(k);
-            let from = row.saturating_sub(trail);
-            d(chart.draw_series(LineSeries::new(
-                (from..=row).map(|i| (x[i], y[i])),
-                c.mix(0.5),
-            )))?;
-            d(chart.draw_series(std::iter::once(Circle::new(
-                (x[row], y[row]),
-                4,
-                c.filled(),
-            ))))?;
-            if data.followers.len() <= 12 {
-                d(chart.draw_series(std::iter::once(Text::new(
-                    display_name(fol),
-                    (x[row], y[row]),
-                    ("sans-serif", 11).into_font(),
+        {
+            let root = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
+            d(root.fill(&WHITE))?;
+            let mut chart = d(ChartBuilder::on(&root)
+                .caption(
+                    format!(
+                        "{} — t = {:.1} s (top view, following the leaders)",
+                        cfg.title,
+                        data.time()[row]
+                    ),
+                    ("sans-serif", 15),
+                )
+                .margin(8)
+                .x_label_area_size(28)
+                .y_label_area_size(40)
+                .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half))?;
+            d(chart
+                .configure_mesh()
+                .light_line_style(RGBColor(238, 238, 238))
+                .label_style(("sans-serif", 11))
+                .draw())?;
+            let pts = leader_points(data, row)?;
+            let flat: Vec<(f64, f64)> = pts.iter().map(|p| (p.x, p.y)).collect();
+            let mut poly: Vec<(f64, f64)> =
+                convex_hull_2d(&flat).into_iter().map(|i| flat[i]).collect();
+            if poly.len() >= 3 {
+                d(chart.draw_series(std::iter::once(Polygon::new(
+                    poly.clone(),
+                    RGBColor(180, 200, 240).mix(0.5),
                 ))))?;
             }
+            if let Some(&first) = poly.first() {
+                poly.push(first);
+            }
+            d(chart.draw_series(LineSeries::new(
+                poly,
+                ShapeStyle::from(&RGBColor(0, 70, 160)).stroke_width(2),
+            )))?;
+            d(chart.draw_series(
+                flat.iter()
+                    .map(|&p| TriangleMarker::new(p, 6, BLACK.filled())),
+            ))?;
+            for (k, fol) in data.followers.iter().enumerate() {
+                let (x, y) = (data.of(fol, "x")?, data.of(fol, "y")?);
+                let c = follower_color(k);
+                let from = row.saturating_sub(trail);
+                d(chart.draw_series(LineSeries::new(
+                    (from..=row).map(|i| (x[i], y[i])),
+                    c.mix(0.5),
+                )))?;
+                d(chart.draw_series(std::iter::once(Circle::new(
+                    (x[row], y[row]),
+                    4,
+                    c.filled(),
+                ))))?;
+                if data.followers.len() <= 12 {
+                    d(chart.draw_series(std::iter::once(Text::new(
+                        display_name(fol),
+                        (x[row], y[row]),
+                        ("sans-serif", 11).into_font(),
+                    ))))?;
+                }
+            }
+            d(root.present())?;
         }
-        d(root.present())?;
+        // NeuQuant at its fastest setting (30): plotters' own GIF writer uses 10, which made
+        // the animation cost as much as the whole 550 s simulation
+        let mut frame = gif::Frame::from_rgb_speed(SIZE.0 as u16, SIZE.1 as u16, &buffer, 30);
+        frame.delay = 10; // centiseconds
+        d(encoder.write_frame(&frame))?;
     }
     Ok(())
 }
