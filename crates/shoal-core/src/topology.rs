@@ -255,37 +255,121 @@ impl Topology {
         (l1, l2)
     }
 
-    /// W = −L2⁻¹ L1 (Lemma 1), checked: W ≥ 0 entrywise and unit row sums, to 1e-9.
+    /// W = −L2⁻¹ L1 (Lemma 1), computed without any N×N matrix and checked: W ≥ 0 entrywise,
+    /// unit row sums (to 1e-9) and residual ‖L2 W + L1‖∞ ≤ 1e-9.
+    ///
+    /// Row k of L2 W = −L1 reads d_k W_k = Σ_leaders a_kj e_j + Σ_followers a_ki W_i with d_k the
+    /// in-degree. L2 is a nonsingular M-matrix under Assumption 1, so Gauss–Seidel sweeps over
+    /// these rows converge (Varga, *Matrix Iterative Analysis*, Thm. 3.10). Rows are swept in
+    /// breadth-first order from the leaders, which makes an acyclic graph converge in one sweep.
+    /// Cost: O((N + E)·M) per sweep, memory O(N·M).
     pub fn containment_weights(&self) -> Result<DMatrix<f64>, TopologyError> {
-        let (l1, l2) = self.laplacian_blocks();
-        let w = l2
-            .lu()
-            .solve(&(-l1))
-            .ok_or_else(|| TopologyError::BadWeights {
-                row: 0,
-                name: self.follower_names[0].clone(),
-                what: "L2 is singular".into(),
-            })?;
-        for k in 0..w.nrows() {
-            let row = w.row(k);
-            let min = row.min();
-            let sum = row.sum();
-            let bad = if min.is_nan() || min < -1e-12 {
-                Some(format!("negative entry {min:e}"))
-            } else if sum.is_nan() || (sum - 1.0).abs() > 1e-9 {
-                Some(format!("row sum {sum} ≠ 1"))
-            } else {
-                None
-            };
-            if let Some(what) = bad {
-                return Err(TopologyError::BadWeights {
-                    row: k,
-                    name: self.follower_names[k].clone(),
-                    what,
-                });
+        let (n, m) = (self.followers(), self.leaders());
+        let fail = |row: usize, what: String| TopologyError::BadWeights {
+            row,
+            name: self.follower_names[row].clone(),
+            what,
+        };
+        let order = self.bfs_order();
+        let degree: Vec<f64> = self
+            .in_edges
+            .iter()
+            .map(|e| e.iter().map(|x| x.weight).sum())
+            .collect();
+        let mut w = vec![0.0f64; n * m];
+        let mut row = vec![0.0f64; m];
+        const MAX_SWEEPS: usize = 100_000;
+        let mut converged = false;
+        for _sweep in 0..MAX_SWEEPS {
+            let mut change: f64 = 0.0;
+            for &k in &order {
+                row.iter_mut().for_each(|r| *r = 0.0);
+                for e in &self.in_edges[k] {
+                    match e.from {
+                        Node::Leader(j) => row[j] += e.weight,
+                        Node::Follower(i) => {
+                            for j in 0..m {
+                                row[j] += e.weight * w[i * m + j];
+                            }
+                        }
+                    }
+                }
+                for j in 0..m {
+                    let v = row[j] / degree[k];
+                    change = change.max((v - w[k * m + j]).abs());
+                    w[k * m + j] = v;
+                }
+            }
+            if change <= 1e-15 {
+                converged = true;
+                break;
             }
         }
-        Ok(w)
+        if !converged {
+            return Err(fail(
+                0,
+                format!("Gauss–Seidel did not converge in {MAX_SWEEPS} sweeps"),
+            ));
+        }
+        for k in 0..n {
+            let r = &w[k * m..(k + 1) * m];
+            let min = r.iter().copied().fold(f64::INFINITY, f64::min);
+            let sum: f64 = r.iter().sum();
+            if min.is_nan() || min < -1e-12 {
+                return Err(fail(k, format!("negative entry {min:e}")));
+            }
+            if sum.is_nan() || (sum - 1.0).abs() > 1e-9 {
+                return Err(fail(k, format!("row sum {sum} ≠ 1")));
+            }
+            // residual of row k of L2 W + L1 = 0
+            for j in 0..m {
+                let mut res = degree[k] * r[j];
+                for e in &self.in_edges[k] {
+                    res -= e.weight
+                        * match e.from {
+                            Node::Leader(l) => f64::from(u8::from(l == j)),
+                            Node::Follower(i) => w[i * m + j],
+                        };
+                }
+                if res.abs() > 1e-9 * degree[k] {
+                    return Err(fail(k, format!("residual {res:e} in column {j}")));
+                }
+            }
+        }
+        Ok(DMatrix::from_row_slice(n, m, &w))
+    }
+
+    /// Followers in breadth-first order from the leaders (unreachable ones last).
+    fn bfs_order(&self) -> Vec<usize> {
+        let n = self.followers();
+        let mut out: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let mut seen = vec![false; n];
+        let mut order = Vec::with_capacity(n);
+        for (k, edges) in self.in_edges.iter().enumerate() {
+            for e in edges {
+                match e.from {
+                    Node::Follower(i) => out[i].push(k),
+                    Node::Leader(_) if !seen[k] => {
+                        seen[k] = true;
+                        order.push(k);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let mut head = 0;
+        while head < order.len() {
+            let i = order[head];
+            head += 1;
+            for &k in &out[i] {
+                if !seen[k] {
+                    seen[k] = true;
+                    order.push(k);
+                }
+            }
+        }
+        order.extend((0..n).filter(|&k| !seen[k]));
+        order
     }
 
     /// The Fig. 3 graph of the paper (SPEC §2): F1 ← {F2, L6}, F2 ← {F3, L6, L9},
@@ -335,6 +419,42 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn sparse_weights_equal_the_dense_solve() {
+        // a pseudo-random graph with cycles: the Gauss–Seidel W equals −L2⁻¹L1 by dense LU
+        let n = 60;
+        let mut x = 12345u64;
+        let mut rnd = |k: u64| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) % k
+        };
+        let mut edges: Vec<Vec<InEdge>> = vec![Vec::new(); n];
+        for (k, e) in edges.iter_mut().enumerate() {
+            if k % 7 == 0 {
+                e.push(InEdge {
+                    from: Node::Leader((k / 7) % 3),
+                    weight: 1.0,
+                });
+            }
+            while e.len() < 3 {
+                let i = rnd(n as u64) as usize;
+                if i != k && !e.iter().any(|p| p.from == Node::Follower(i)) {
+                    e.push(InEdge {
+                        from: Node::Follower(i),
+                        weight: 0.5 + rnd(4) as f64,
+                    });
+                }
+            }
+        }
+        let t = Topology::new(names("F", n), names("L", 3), edges).unwrap();
+        let w = t.containment_weights().unwrap();
+        let (l1, l2) = t.laplacian_blocks();
+        let dense = l2.lu().solve(&(-l1)).unwrap();
+        assert!((w - dense).abs().max() < 1e-12);
     }
 
     #[test]

@@ -7,6 +7,7 @@
 pub mod check;
 pub mod expr;
 pub mod fleet;
+pub mod gen;
 pub mod locate;
 pub mod metrics;
 pub mod recorder;

@@ -1,0 +1,136 @@
+//! Benchmarks of the hot paths (issue 5). Run: `cargo bench -p shoal-sim --bench step`.
+//! Throughput numbers are reported per follower-step where that is the unit.
+
+use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use shoal_core::controller::{Controller, ControllerConfig, Measurement};
+use shoal_core::disturbance::Disturbance;
+use shoal_core::estimator::Estimate;
+use shoal_core::gains::{ControllerOptions, Gains};
+use shoal_core::leader::{leader_state, Path, SinePath};
+use shoal_core::plant::{Integrator, Plant};
+use shoal_core::vehicle::Preset;
+use shoal_core::Vec5;
+use shoal_sim::fleet::Fleet;
+use shoal_sim::gen::{random_fleet, FleetSpec};
+use shoal_sim::recorder::{CsvSink, NullSink};
+use shoal_sim::{run, Scenario};
+use std::time::Duration;
+
+fn controller() -> Controller {
+    Controller::new(ControllerConfig {
+        gains: Gains::paper(),
+        options: ControllerOptions::default(),
+        nominal: Preset::PaperFit.params(),
+        leader_weights: vec![1.0, 1.0],
+        follower_weights: vec![1.0],
+    })
+}
+
+fn single(c: &mut Criterion) {
+    let leaders = SinePath::paper_leaders();
+    let l: Vec<_> = leaders[..2]
+        .iter()
+        .map(|p| leader_state(&p.sample(3.0), 3.0, None).unwrap())
+        .collect();
+    let est = [Estimate {
+        xhat1: Vec5::new(1.0, 2.0, 3.0, 0.1, 0.2),
+        xhat2: Vec5::new(0.5, 0.1, -0.2, 0.0, 0.01),
+    }];
+    let meas = Measurement {
+        eta_earth: Vec5::new(-5.0, -2.0, 0.5, 0.05, 0.3),
+        nu_body: Vec5::new(0.4, 0.1, -0.1, 0.01, 0.02),
+    };
+    let mut g = c.benchmark_group("single");
+    g.throughput(Throughput::Elements(1));
+    let mut ctl = controller();
+    g.bench_function("controller_step", |b| {
+        b.iter(|| black_box(ctl.step(black_box(&meas), &l, &est, 1e-3).unwrap()))
+    });
+    let dist = Disturbance::paper();
+    for (name, integ) in [
+        ("plant_step_euler", Integrator::Euler),
+        ("plant_step_rk4", Integrator::Rk4),
+    ] {
+        let mut plant = Plant {
+            params: Preset::PaperFit.params(),
+            eta_earth: meas.eta_earth,
+            nu_body: meas.nu_body,
+        };
+        let tau = Vec5::new(10.0, -5.0, 3.0, 1.0, -1.0);
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                plant
+                    .step(black_box(&tau), &dist, 3.0, 1e-3, integ)
+                    .unwrap();
+                plant.eta_earth = meas.eta_earth;
+                plant.nu_body = meas.nu_body;
+            })
+        });
+    }
+    // one follower-step as the simulator does it: controller + plant (Euler)
+    let mut ctl = controller();
+    let mut plant = Plant {
+        params: Preset::PaperFit.params(),
+        eta_earth: meas.eta_earth,
+        nu_body: meas.nu_body,
+    };
+    g.bench_function("follower_step_euler", |b| {
+        b.iter(|| {
+            let m = Measurement {
+                eta_earth: plant.eta_earth,
+                nu_body: plant.nu_body,
+            };
+            let out = ctl.step(&m, &l, &est, 1e-3).unwrap();
+            plant
+                .step(&out.tau_applied, &dist, 3.0, 1e-3, Integrator::Euler)
+                .unwrap();
+        })
+    });
+    g.finish();
+}
+
+fn fleet_steps(c: &mut Criterion) {
+    let mut g = c.benchmark_group("fleet_step");
+    g.measurement_time(Duration::from_secs(4));
+    for n in [5usize, 100, 1_000, 10_000] {
+        let s = if n == 5 {
+            Scenario::paper()
+        } else {
+            random_fleet(&FleetSpec {
+                followers: n,
+                leaders: 6,
+                seed: 7,
+                horizon: 1000.0,
+                mean_in_degree: 2.5,
+            })
+        };
+        let v = s.validate().unwrap();
+        let mut fleet = Fleet::new(&v);
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| fleet.step().unwrap())
+        });
+    }
+    g.finish();
+}
+
+fn end_to_end(c: &mut Criterion) {
+    let mut g = c.benchmark_group("paper_550s");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(15));
+    let v = Scenario::paper().validate().unwrap();
+    g.throughput(Throughput::Elements(5 * (v.steps + 1)));
+    g.bench_function("no_recording", |b| {
+        b.iter(|| run(&v, &mut NullSink, &mut |_, _| {}).unwrap())
+    });
+    g.bench_function("csv_10hz", |b| {
+        b.iter(|| {
+            let mut sink = CsvSink::new(std::io::BufWriter::new(std::io::sink()));
+            run(&v, &mut sink, &mut |_, _| {}).unwrap()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, single, fleet_steps, end_to_end);
+criterion_main!(benches);
