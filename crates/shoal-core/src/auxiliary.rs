@@ -18,14 +18,21 @@ pub struct AuxiliarySystem {
 }
 
 impl AuxiliarySystem {
-    /// γ̇ of (35) as printed. `e2_b_dtau` is e2ᵀ B Δτ, `delta_tau` is Δτ = τ − τ_s.
-    pub fn rate_paper(&self, h4: &Vec5, b: f64, e2_b_dtau: f64, delta_tau: &Vec5) -> Vec5 {
+    /// γ̇ of (35) as printed. `delta_tau` is Δτ = τ − τ_s; `e2_b_dtau` computes e2ᵀ B Δτ, called
+    /// only outside the ball (inside, γ̇ = 0 and the product is not needed).
+    pub fn rate_paper(
+        &self,
+        h4: &Vec5,
+        b: f64,
+        delta_tau: &Vec5,
+        e2_b_dtau: impl FnOnce() -> f64,
+    ) -> Vec5 {
         let g2 = self.gamma.norm_squared();
         if g2.sqrt() < b || g2 == 0.0 {
             return Vec5::zeros();
         }
         -h4.component_mul(&self.gamma)
-            - self.gamma * ((e2_b_dtau.abs() + 0.5 * delta_tau.norm_squared()) / g2)
+            - self.gamma * ((e2_b_dtau().abs() + 0.5 * delta_tau.norm_squared()) / g2)
             + delta_tau
     }
 
@@ -44,10 +51,15 @@ mod tests {
         let aux = AuxiliarySystem {
             gamma: Vec5::repeat(0.001),
         };
-        let rate = aux.rate_paper(&Vec5::repeat(1.0), 0.01, 50.0, &Vec5::repeat(-100.0));
+        let rate = aux.rate_paper(&Vec5::repeat(1.0), 0.01, &Vec5::repeat(-100.0), || 50.0);
         assert_eq!(rate, Vec5::zeros());
         assert_eq!(
-            AuxiliarySystem::default().rate_paper(&Vec5::repeat(1.0), 0.0, 1.0, &Vec5::repeat(1.0)),
+            AuxiliarySystem::default().rate_paper(
+                &Vec5::repeat(1.0),
+                0.0,
+                &Vec5::repeat(1.0),
+                || 1.0
+            ),
             Vec5::zeros(),
             "γ = 0 with b = 0 must not divide by zero"
         );
@@ -62,7 +74,7 @@ mod tests {
             gamma: Vec5::new(b, 0.0, 0.0, 0.0, 0.0),
         };
         let dtau = Vec5::new(-200.0, 0.0, 0.0, 0.0, 0.0);
-        let rate = aux.rate_paper(&Vec5::repeat(1.0), b, 10.0, &dtau);
+        let rate = aux.rate_paper(&Vec5::repeat(1.0), b, &dtau, || 10.0);
         aux.advance(&rate, 1e-3);
         assert!(aux.gamma.norm() > 1e3 * b, "‖γ‖ = {}", aux.gamma.norm());
     }

@@ -68,6 +68,10 @@ pub struct ControllerConfig {
 #[derive(Debug, Clone)]
 pub struct Controller {
     config: ControllerConfig,
+    /// diag(C)^{1/2}, cached.
+    sqrt_c: Vec5,
+    /// 1 / diag(M_nominal), cached: B x = J (x ∘ inv_mass).
+    inv_mass: Vec5,
     estimator: Estimator,
     differentiator: TrackingDifferentiator,
     observer: DisturbanceObserver,
@@ -79,6 +83,8 @@ impl Controller {
     /// the differentiator starts on α(0) at the first step.
     pub fn new(config: ControllerConfig) -> Self {
         Controller {
+            sqrt_c: config.gains.c.map(f64::sqrt),
+            inv_mass: config.nominal.mass.map(|m| 1.0 / m),
             config,
             estimator: Estimator::default(),
             differentiator: TrackingDifferentiator::new(),
@@ -175,14 +181,14 @@ impl Controller {
         ensure_finite("tau_cmd", &tau_cmd)?;
         let tau_applied = saturate(&tau_cmd, &g.tau_max);
         let delta_tau = tau_applied - tau_cmd;
-        let b_tau = cfg.nominal.b_apply(&att, &tau_applied);
+        let inv_mass = &self.inv_mass;
+        let b_tau = att.apply(&tau_applied.component_mul(inv_mass));
 
         // (35) auxiliary system
         let gamma_dot = match cfg.options.auxiliary {
-            AuxiliaryVariant::Paper => {
-                let e2_b_dtau = e2.dot(&cfg.nominal.b_apply(&att, &delta_tau));
-                self.auxiliary.rate_paper(&g.h4, g.b, e2_b_dtau, &delta_tau)
-            }
+            AuxiliaryVariant::Paper => self.auxiliary.rate_paper(&g.h4, g.b, &delta_tau, || {
+                e2.dot(&att.apply(&delta_tau.component_mul(inv_mass)))
+            }),
             AuxiliaryVariant::Off => Vec5::zeros(),
         };
 
@@ -190,7 +196,7 @@ impl Controller {
         self.estimator.advance(&rates, dt);
         self.differentiator.advance(g.eps_d, &alpha, dt);
         self.observer
-            .advance(g.beta1, g.beta2, &g.c, &x2, &b_tau, dt);
+            .advance(g.beta1, g.beta2, &g.c, &self.sqrt_c, &x2, &b_tau, dt);
         self.auxiliary.advance(&gamma_dot, dt);
         ensure_finite("gamma", &self.auxiliary.gamma)?;
 

@@ -52,6 +52,10 @@ impl SineAxis {
     /// (value, first derivative, second derivative) at t.
     #[inline]
     pub fn eval(&self, t: f64) -> (f64, f64, f64) {
+        if self.amplitude == 0.0 {
+            // a line: no trigonometry (most axes of Table 2 are)
+            return (self.offset + self.rate * t, self.rate, 0.0);
+        }
         let (s, c) = (self.omega * t + self.phase).sin_cos();
         let a = self.amplitude;
         let w = self.omega;

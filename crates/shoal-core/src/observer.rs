@@ -21,22 +21,27 @@ pub struct DisturbanceObserver {
 }
 
 impl DisturbanceObserver {
-    /// ω2 of (26) at the current state and measurement x2.
-    pub fn omega2(&self, beta1: f64, c_diag: &Vec5, x2: &Vec5) -> Vec5 {
-        -sig_half(&(self.omega1 - x2)).component_mul(&c_diag.map(f64::sqrt)) * beta1 + self.omega3
+    /// ω2 of (26) at the current state and measurement x2; `sqrt_c` is diag(C)^{1/2}.
+    #[inline]
+    pub fn omega2(&self, beta1: f64, sqrt_c: &Vec5, x2: &Vec5) -> Vec5 {
+        -sig_half(&(self.omega1 - x2)).component_mul(sqrt_c) * beta1 + self.omega3
     }
 
-    /// One explicit Euler step of (26). `b_tau` is B τ with the *applied* (saturated) τ.
+    /// One explicit Euler step of (26). `b_tau` is B τ with the *applied* (saturated) τ;
+    /// `c_diag` is diag(C) and `sqrt_c` its square root (precomputed by the caller: this runs at
+    /// every step).
+    #[allow(clippy::too_many_arguments)]
     pub fn advance(
         &mut self,
         beta1: f64,
         beta2: f64,
         c_diag: &Vec5,
+        sqrt_c: &Vec5,
         x2: &Vec5,
         b_tau: &Vec5,
         dt: f64,
     ) {
-        let omega2 = self.omega2(beta1, c_diag, x2);
+        let omega2 = self.omega2(beta1, sqrt_c, x2);
         let omega3_dot = -sgn_vec(&(self.omega3 - omega2)).component_mul(c_diag) * beta2;
         self.omega1 += (omega2 + b_tau) * dt;
         self.omega3 += omega3_dot * dt;
@@ -77,7 +82,7 @@ mod tests {
                 max_err_late = max_err_late.max(err);
             }
             let b_tau = u(t);
-            obs.advance(beta1, beta2, &c, &x2, &b_tau, dt);
+            obs.advance(beta1, beta2, &c, &c.map(f64::sqrt), &x2, &b_tau, dt);
             x2 += (q(t) + b_tau) * dt;
         }
         let t_conv = first_within.expect("observer never came within 0.02 of Q");

@@ -19,6 +19,18 @@ pub enum Integrator {
     Rk4,
 }
 
+/// The plant's rates at the start of a step (the first stage of any integrator): what the
+/// simulator needs to compute the true composite disturbance Q without evaluating them again.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantRates {
+    /// J(η) at the start of the step.
+    pub attitude: Attitude,
+    /// τ_d(t, ν).
+    pub tau_disturbance: Vec5,
+    /// ν̇ under the applied τ.
+    pub nu_dot: Vec5,
+}
+
 /// The state of one vehicle: η (earth, NED) and ν (body).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plant {
@@ -46,7 +58,8 @@ impl Plant {
         Ok((att.apply(nu), self.params.nu_dot(eta, nu, &force)))
     }
 
-    /// Advances (η, ν) from t to t + dt under the applied input `tau_applied`.
+    /// Advances (η, ν) from t to t + dt under the applied input `tau_applied`, and returns the
+    /// rates at the start of the step.
     pub fn step(
         &mut self,
         tau_applied: &Vec5,
@@ -54,16 +67,19 @@ impl Plant {
         t: f64,
         dt: f64,
         integrator: Integrator,
-    ) -> Result<(), CoreError> {
+    ) -> Result<PlantRates, CoreError> {
         let (eta, nu) = (self.eta_earth, self.nu_body);
+        let attitude = Attitude::of(&eta)?;
+        let tau_disturbance = dist.force(t, &nu);
+        let nu_dot = self
+            .params
+            .nu_dot(&eta, &nu, &(tau_applied + tau_disturbance));
+        let eta_dot = attitude.apply(&nu);
         let (eta_new, nu_new) = match integrator {
-            Integrator::Euler => {
-                let (de, dn) = self.rates(dist, t, &eta, &nu, tau_applied)?;
-                (eta + de * dt, nu + dn * dt)
-            }
+            Integrator::Euler => (eta + eta_dot * dt, nu + nu_dot * dt),
             Integrator::Rk4 => {
                 let h = dt;
-                let (k1e, k1n) = self.rates(dist, t, &eta, &nu, tau_applied)?;
+                let (k1e, k1n) = (eta_dot, nu_dot);
                 let (k2e, k2n) = self.rates(
                     dist,
                     t + h / 2.0,
@@ -90,7 +106,11 @@ impl Plant {
         ensure_finite("nu_body", &nu_new)?;
         self.eta_earth = eta_new;
         self.nu_body = nu_new;
-        Ok(())
+        Ok(PlantRates {
+            attitude,
+            tau_disturbance,
+            nu_dot,
+        })
     }
 }
 

@@ -126,8 +126,21 @@ impl VehicleParams {
         tau_disturbance: &Vec5,
     ) -> Vec5 {
         let nu_dot = self.nu_dot(eta_earth, nu_body, &(tau_applied + tau_disturbance));
-        att.j_dot_times(nu_body) + att.apply(&nu_dot) - nominal.b_apply(att, tau_applied)
+        composite_disturbance_from_rates(att, nu_body, &nu_dot, &nominal.mass, tau_applied)
     }
+}
+
+/// Q = J̇ν + J ν̇_true − J M_nominal⁻¹ τ from rates already computed (e.g. by the plant's step):
+/// the same quantity as [`VehicleParams::composite_disturbance`] without evaluating ν̇ again.
+#[inline]
+pub fn composite_disturbance_from_rates(
+    att: &Attitude,
+    nu_body: &Vec5,
+    nu_dot_true: &Vec5,
+    nominal_mass: &Vec5,
+    tau_applied: &Vec5,
+) -> Vec5 {
+    att.j_dot_times(nu_body) + att.apply(&(nu_dot_true - tau_applied.component_div(nominal_mass)))
 }
 
 #[cfg(test)]

@@ -11,11 +11,10 @@ use nalgebra::DMatrix;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement};
 use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::estimator::Estimate;
-use shoal_core::kinematics::Attitude;
 use shoal_core::leader::{Leader, LeaderState};
 use shoal_core::plant::{Integrator, Plant};
 use shoal_core::topology::Node;
-use shoal_core::vehicle::VehicleParams;
+use shoal_core::vehicle::{composite_disturbance_from_rates, VehicleParams};
 use shoal_core::{CoreError, Vec5};
 use std::sync::Arc;
 
@@ -219,15 +218,22 @@ impl Fleet {
             for j in 0..m {
                 eta_desired += self.leader_states[j].phi * self.w[(k, j)];
             }
-            let att = Attitude::of(&meas.eta_earth).map_err(fail)?;
-            let tau_d = f.disturbance.force(t, &meas.nu_body);
-            let q_true = f.plant.params.composite_disturbance(
-                &f.nominal,
-                &att,
-                &meas.eta_earth,
+            let rates = f
+                .plant
+                .step(
+                    &out.tau_applied,
+                    f.disturbance.as_ref(),
+                    t,
+                    dt,
+                    self.integrator,
+                )
+                .map_err(fail)?;
+            let q_true = composite_disturbance_from_rates(
+                &rates.attitude,
                 &meas.nu_body,
+                &rates.nu_dot,
+                &f.nominal.mass,
                 &out.tau_applied,
-                &tau_d,
             );
             self.samples[k] = FollowerSample {
                 eta_earth: meas.eta_earth,
@@ -242,15 +248,6 @@ impl Fleet {
                 qhat: out.qhat,
                 gamma_norm: out.gamma.norm(),
             };
-            f.plant
-                .step(
-                    &out.tau_applied,
-                    f.disturbance.as_ref(),
-                    t,
-                    dt,
-                    self.integrator,
-                )
-                .map_err(fail)?;
         }
         self.step_index += 1;
         Ok(())

@@ -102,30 +102,38 @@ impl<W: Write> Sink for CsvSink<W> {
     fn record(&mut self, step: &Recorded) -> io::Result<()> {
         let (t, followers, leaders) = (step.t, step.followers, step.leaders);
         let o = &mut self.out;
-        // time is written rounded to the nanosecond so that 0.1-s rows read 12.3, not 12.300000000000001
-        write!(o, "{}", (t * 1e9).round() / 1e9)?;
-        for (s, hull) in followers.iter().zip(step.hull_distance) {
-            for v in s.eta_earth.iter().chain(s.nu_body.iter()) {
-                write!(o, ",{v}")?;
+        let mut buf = ryu::Buffer::new();
+        // ryu writes the shortest representation that reads back to the same f64 (as `{}` does,
+        // three times faster); time is rounded to the nanosecond so 0.1-s rows read 12.3
+        o.write_all(buf.format((t * 1e9).round() / 1e9).as_bytes())?;
+        let mut put = |o: &mut W, v: f64| -> io::Result<()> {
+            o.write_all(b",")?;
+            o.write_all(buf.format(v).as_bytes())
+        };
+        for (s, &hull) in followers.iter().zip(step.hull_distance) {
+            for &v in s.eta_earth.iter().chain(s.nu_body.iter()) {
+                put(o, v)?;
             }
-            write!(o, ",{},{}", s.ec.norm(), s.ee.norm())?;
-            for v in s
+            put(o, s.ec.norm())?;
+            put(o, s.ee.norm())?;
+            for &v in s
                 .tau_applied
                 .iter()
                 .chain(s.tau_cmd.iter())
                 .chain(s.q_true.iter())
                 .chain(s.qhat.iter())
             {
-                write!(o, ",{v}")?;
+                put(o, v)?;
             }
-            write!(o, ",{},{hull}", s.gamma_norm)?;
+            put(o, s.gamma_norm)?;
+            put(o, hull)?;
         }
         for l in leaders {
-            for v in l.phi.iter() {
-                write!(o, ",{v}")?;
+            for &v in l.phi.iter() {
+                put(o, v)?;
             }
         }
-        writeln!(o)
+        o.write_all(b"\n")
     }
 
     fn finish(&mut self) -> io::Result<()> {
