@@ -14,6 +14,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 mod check;
+mod compare;
 mod output;
 mod plot;
 
@@ -35,10 +36,32 @@ enum Command {
     /// Parse and validate a scenario without running it; print the fleet, the graph and the
     /// conditions of the paper's theorems.
     Check(CheckArgs),
+    /// Run one scenario under several controller variants (ablations) and compare them.
+    Compare(CompareArgs),
     /// Re-render the figures and report of a saved run from its timeseries.csv and summary.json.
     Plot(PlotArgs),
     /// Print the embedded paper scenario (a starting point for your own scenario files).
     Scenario,
+}
+
+#[derive(clap::Args)]
+struct CompareArgs {
+    /// Scenario file (TOML). Default: the embedded paper scenario.
+    file: Option<PathBuf>,
+    /// Output directory: compare.csv, compare.png/.svg, and a section of its report.html if
+    /// there is one (run `shoal run --out DIR` first to get the report).
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Comma-separated variants (default: all): full, no-observer, no-aux, paper-aux, no-td,
+    /// centralised, paper-alpha, scenario.
+    #[arg(long)]
+    variants: Option<String>,
+    /// Override the horizon (s).
+    #[arg(long)]
+    horizon: Option<f64>,
+    /// No figures (and no report section).
+    #[arg(long)]
+    no_figures: bool,
 }
 
 #[derive(clap::Args)]
@@ -129,6 +152,7 @@ fn main() -> ExitCode {
         Command::Run(args) => cmd_run(args),
         Command::Check(args) => check::cmd_check(args),
         Command::Plot(args) => plot::cmd_plot(args),
+        Command::Compare(args) => compare::cmd_compare(args),
         Command::Scenario => {
             print!("{}", shoal_sim::PAPER_TOML);
             Ok(ExitCode::SUCCESS)

@@ -11,8 +11,11 @@ use crate::auxiliary::AuxiliarySystem;
 use crate::control::{control_law_earth, saturate, saturated_channels};
 use crate::differentiator::TrackingDifferentiator;
 use crate::error::ensure_finite;
-use crate::estimator::{Estimate, Estimator};
-use crate::gains::{AlphaFeedforward, AuxiliaryVariant, ControllerOptions, E2Reference, Gains};
+use crate::estimator::{Estimate, Estimator, EstimatorRates};
+use crate::gains::{
+    AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, ControllerOptions, E2Reference, Gains,
+    ObserverVariant, Reference,
+};
 use crate::kinematics::Attitude;
 use crate::leader::LeaderState;
 use crate::observer::DisturbanceObserver;
@@ -76,6 +79,8 @@ pub struct Controller {
     differentiator: TrackingDifferentiator,
     observer: DisturbanceObserver,
     auxiliary: AuxiliarySystem,
+    /// α of the previous step (backward-difference variant).
+    alpha_prev: Option<Vec5>,
 }
 
 impl Controller {
@@ -90,6 +95,7 @@ impl Controller {
             differentiator: TrackingDifferentiator::new(),
             observer: DisturbanceObserver::default(),
             auxiliary: AuxiliarySystem::default(),
+            alpha_prev: None,
         }
     }
 
@@ -123,6 +129,20 @@ impl Controller {
         followers: &[Estimate],
         dt: f64,
     ) -> Result<StepOutput, CoreError> {
+        self.step_with_reference(meas, leaders, followers, None, dt)
+    }
+
+    /// [`Self::step`] with an exact reference (η_d, η̇_d), which the centralised variant
+    /// (`Reference::Centralised`) requires instead of its estimator; the distributed variant
+    /// ignores it.
+    pub fn step_with_reference(
+        &mut self,
+        meas: &Measurement,
+        leaders: &[LeaderState],
+        followers: &[Estimate],
+        reference: Option<(Vec5, Vec5)>,
+        dt: f64,
+    ) -> Result<StepOutput, CoreError> {
         let cfg = &self.config;
         let g = &cfg.gains;
         if leaders.len() != cfg.leader_weights.len() {
@@ -145,13 +165,26 @@ impl Controller {
         let x1 = meas.eta_earth;
         let x2 = att.apply(&meas.nu_body);
 
-        // (9) distributed estimator
-        let rates = self.estimator.rates(
-            g.delta1,
-            g.delta2,
-            cfg.leader_weights.iter().copied().zip(leaders),
-            cfg.follower_weights.iter().copied().zip(followers),
-        );
+        // (9) distributed estimator, or the exact reference of the centralised baseline
+        let rates = match (cfg.options.reference, reference) {
+            (Reference::Distributed, _) => self.estimator.rates(
+                g.delta1,
+                g.delta2,
+                cfg.leader_weights.iter().copied().zip(leaders),
+                cfg.follower_weights.iter().copied().zip(followers),
+            ),
+            (Reference::Centralised, Some((eta_d, eta_d_dot))) => {
+                self.estimator.estimate = Estimate {
+                    xhat1: eta_d,
+                    xhat2: eta_d_dot,
+                };
+                EstimatorRates {
+                    xhat1_dot: eta_d_dot,
+                    xhat2_dot: Vec5::zeros(),
+                }
+            }
+            (Reference::Centralised, None) => return Err(CoreError::MissingReference),
+        };
         let est = self.estimator.estimate;
 
         // (19)–(22) virtual control
@@ -162,18 +195,28 @@ impl Controller {
         };
         let alpha = -g.h1.component_mul(&e1) + feedforward;
 
-        // (24) tracking differentiator (initialised on α(0))
+        // (24) tracking differentiator (initialised on α(0)), or a backward difference
         self.differentiator.initialise(&alpha);
-        let alpha_t = self.differentiator.alpha_t;
+        let alpha_t = match cfg.options.alpha_derivative {
+            AlphaDerivative::TrackingDifferentiator => self.differentiator.alpha_t,
+            AlphaDerivative::BackwardDifference => match self.alpha_prev {
+                Some(prev) => (alpha - prev) / dt,
+                None => Vec5::zeros(),
+            },
+        };
+        self.alpha_prev = Some(alpha);
         let e2 = match cfg.options.e2_reference {
             E2Reference::Alpha => x2 - alpha,
             E2Reference::AlphaD => x2 - self.differentiator.alpha_d,
         };
 
         // (34) control law and saturation
-        let omega3 = self.observer.omega3;
+        let omega3 = match cfg.options.observer {
+            ObserverVariant::SuperTwisting => self.observer.omega3,
+            ObserverVariant::Off => Vec5::zeros(),
+        };
         let gamma = match cfg.options.auxiliary {
-            AuxiliaryVariant::Paper => self.auxiliary.gamma,
+            AuxiliaryVariant::Paper | AuxiliaryVariant::Bounded => self.auxiliary.gamma,
             AuxiliaryVariant::Off => Vec5::zeros(),
         };
         let bracket = control_law_earth(&g.h2, &g.h3, &e1, &e2, &omega3, &alpha_t, &gamma);
@@ -184,20 +227,26 @@ impl Controller {
         let inv_mass = &self.inv_mass;
         let b_tau = att.apply(&tau_applied.component_mul(inv_mass));
 
-        // (35) auxiliary system
-        let gamma_dot = match cfg.options.auxiliary {
-            AuxiliaryVariant::Paper => self.auxiliary.rate_paper(&g.h4, g.b, &delta_tau, || {
-                e2.dot(&att.apply(&delta_tau.component_mul(inv_mass)))
-            }),
-            AuxiliaryVariant::Off => Vec5::zeros(),
-        };
-
         // advance every block from this step's values
         self.estimator.advance(&rates, dt);
         self.differentiator.advance(g.eps_d, &alpha, dt);
-        self.observer
-            .advance(g.beta1, g.beta2, &g.c, &self.sqrt_c, &x2, &b_tau, dt);
-        self.auxiliary.advance(&gamma_dot, dt);
+        if cfg.options.observer == ObserverVariant::SuperTwisting {
+            self.observer
+                .advance(g.beta1, g.beta2, &g.c, &self.sqrt_c, &x2, &b_tau, dt);
+        }
+        // (35) auxiliary system
+        let e2_b_dtau = || e2.dot(&att.apply(&delta_tau.component_mul(inv_mass)));
+        match cfg.options.auxiliary {
+            AuxiliaryVariant::Paper => {
+                let gamma_dot = self.auxiliary.rate_paper(&g.h4, g.b, &delta_tau, e2_b_dtau);
+                self.auxiliary.advance(&gamma_dot, dt);
+            }
+            AuxiliaryVariant::Bounded => {
+                self.auxiliary
+                    .step_bounded(&g.h4, g.b, &delta_tau, e2_b_dtau, dt);
+            }
+            AuxiliaryVariant::Off => {}
+        }
         ensure_finite("gamma", &self.auxiliary.gamma)?;
 
         Ok(StepOutput {

@@ -28,6 +28,9 @@ pub enum CoreError {
         /// In-neighbours configured.
         expected: usize,
     },
+    /// The centralised variant was stepped without its exact reference.
+    #[error("the centralised reference variant needs (η_d, η̇_d) at every step")]
+    MissingReference,
     /// A leader moving vertically has no defined heading ψ = atan2(ẏ, ẋ) (SPEC §3).
     #[error("leader velocity is vertical at t = {t} s: heading ψ = atan2(ẏ, ẋ) is undefined")]
     VerticalLeader {

@@ -86,8 +86,45 @@ pub enum AuxiliaryVariant {
     /// Paper-literal (35) with (γᵀ)⁺ = γ/‖γ‖², integrated by explicit Euler. Inert from γ(0) = 0.
     #[default]
     Paper,
+    /// Numerically sound form (docs/anti-windup.md): inside the ball γ̇ = −H4γ + Δτ, so it
+    /// engages on saturation from γ = 0; outside, (35) with its radial term integrated exactly
+    /// and clamped at the ball, so a step never throws γ across it.
+    Bounded,
     /// γ ≡ 0: the anti-windup term H3 γ is removed from (34).
     Off,
+}
+
+/// Which disturbance observer runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverVariant {
+    /// The super-twisting observer (26).
+    #[default]
+    SuperTwisting,
+    /// ω3 ≡ 0: no disturbance compensation (ablation).
+    Off,
+}
+
+/// Where the α̇ of (34) comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AlphaDerivative {
+    /// The tracking differentiator (24).
+    #[default]
+    TrackingDifferentiator,
+    /// A backward difference (α_n − α_{n−1})/dt, 0 at the first step (ablation).
+    BackwardDifference,
+}
+
+/// Where the desired position comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Reference {
+    /// The distributed estimator (9) over the graph.
+    #[default]
+    Distributed,
+    /// η_d and η̇_d given exactly to every follower (a centralised baseline; ablation).
+    Centralised,
 }
 
 /// The named variant options of the controller.
@@ -103,6 +140,15 @@ pub struct ControllerOptions {
     /// SPEC §5.2 (default: `paper`).
     #[serde(default)]
     pub auxiliary: AuxiliaryVariant,
+    /// The disturbance observer (default: super-twisting).
+    #[serde(default)]
+    pub observer: ObserverVariant,
+    /// Source of α̇ (default: the tracking differentiator).
+    #[serde(default)]
+    pub alpha_derivative: AlphaDerivative,
+    /// Source of the desired position (default: distributed).
+    #[serde(default)]
+    pub reference: Reference,
 }
 
 impl ControllerOptions {
@@ -113,6 +159,7 @@ impl ControllerOptions {
             alpha_feedforward: AlphaFeedforward::Raw,
             e2_reference: E2Reference::Alpha,
             auxiliary: AuxiliaryVariant::Paper,
+            ..Default::default()
         }
     }
 }

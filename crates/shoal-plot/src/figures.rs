@@ -112,17 +112,17 @@ fn range_of<'a>(values: impl Iterator<Item = &'a f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-struct Series {
-    label: String,
-    color: RGBColor,
-    points: Vec<(f64, f64)>,
-    dashed: bool,
+pub(crate) struct Series {
+    pub(crate) label: String,
+    pub(crate) color: RGBColor,
+    pub(crate) points: Vec<(f64, f64)>,
+    pub(crate) dashed: bool,
 }
 
 /// A linear or logarithmic time-series panel with labelled series, horizontal bound lines and
 /// vertical time markers.
 #[allow(clippy::too_many_arguments)]
-fn panel<DB: DrawingBackend>(
+pub(crate) fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
     y_label: &str,

@@ -5,6 +5,7 @@
 //! (Bitstream Vera licence, `fonts/DejaVu-LICENSE.txt`) through plotters' `ab_glyph` backend: no
 //! system font or library is needed.
 
+pub mod compare;
 pub mod data;
 pub mod figures;
 pub mod geometry;

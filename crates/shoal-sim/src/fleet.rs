@@ -78,6 +78,8 @@ pub struct Fleet {
     w: DMatrix<f64>,
     integrator: Integrator,
     dt: f64,
+    /// Centralised-reference baseline: every controller is given η_d, η̇_d.
+    centralised: bool,
     step_index: u64,
     leader_states: Vec<LeaderState>,
     estimates: Vec<Estimate>,
@@ -147,6 +149,7 @@ impl Fleet {
             w,
             integrator: v.scenario.simulation.integrator,
             dt: v.scenario.simulation.dt,
+            centralised: v.options.reference == shoal_core::gains::Reference::Centralised,
             step_index: 0,
             leader_states: vec![LeaderState::default(); m],
             estimates: vec![Estimate::default(); n],
@@ -210,14 +213,18 @@ impl Fleet {
                 eta_earth: f.plant.eta_earth,
                 nu_body: f.plant.nu_body,
             };
+            let mut eta_desired = Vec5::zeros();
+            let mut eta_desired_dot = Vec5::zeros();
+            for j in 0..m {
+                let wkj = self.w[(k, j)];
+                eta_desired += self.leader_states[j].phi * wkj;
+                eta_desired_dot += self.leader_states[j].phi_dot * wkj;
+            }
+            let reference = self.centralised.then_some((eta_desired, eta_desired_dot));
             let out = f
                 .controller
-                .step(&meas, &f.leader_inbox, &f.follower_inbox, dt)
+                .step_with_reference(&meas, &f.leader_inbox, &f.follower_inbox, reference, dt)
                 .map_err(fail)?;
-            let mut eta_desired = Vec5::zeros();
-            for j in 0..m {
-                eta_desired += self.leader_states[j].phi * self.w[(k, j)];
-            }
             let rates = f
                 .plant
                 .step(

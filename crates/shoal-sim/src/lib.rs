@@ -5,6 +5,7 @@
 //! steps to a [`recorder::Sink`] and returning [`metrics::RunMetrics`].
 
 pub mod check;
+pub mod compare;
 pub mod expr;
 pub mod fleet;
 pub mod gen;

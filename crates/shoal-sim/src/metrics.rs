@@ -22,6 +22,8 @@ pub struct FollowerMetrics {
     pub final_ec: f64,
     /// ∫‖E_c‖ dt (IAE).
     pub iae_ec: f64,
+    /// ∫‖τ‖ dt, the control effort (applied input).
+    pub effort: f64,
     /// max |τ_i| over the run and all channels.
     pub max_abs_tau: f64,
     /// max |τ_i| over t ≥ `containment_after`.
@@ -66,6 +68,8 @@ pub struct RunMetrics {
     pub followers: Vec<FollowerMetrics>,
     /// Fleet-wide saturated shares.
     pub saturation: Vec<SaturationWindow>,
+    /// Saturated share of all input channel-samples of the run.
+    pub saturated_share: f64,
     /// max |ω3 − Q| in the observer claim's channel and follower over t ≥ after.
     pub observer_max_error: Option<f64>,
     /// Simulated time at the last step.
@@ -83,6 +87,8 @@ pub struct MetricsAccumulator {
     window_starts: Vec<f64>,
     observer: Option<(usize, usize, f64)>,
     last_above: Vec<Option<f64>>,
+    /// (saturated, all) channel-samples of the whole run.
+    saturated_all: (u64, u64),
 }
 
 impl MetricsAccumulator {
@@ -127,6 +133,7 @@ impl MetricsAccumulator {
                         settle_time: None,
                         final_ec: f64::NAN,
                         iae_ec: 0.0,
+                        effort: 0.0,
                         max_abs_tau: 0.0,
                         max_abs_tau_after: 0.0,
                         saturated_after: 0,
@@ -136,6 +143,7 @@ impl MetricsAccumulator {
                     })
                     .collect(),
                 saturation,
+                saturated_share: 0.0,
                 observer_max_error: observer.map(|_| 0.0),
                 t_end: 0.0,
                 steps: 0,
@@ -145,6 +153,7 @@ impl MetricsAccumulator {
             window_starts: starts,
             observer,
             last_above: vec![None; names.len()],
+            saturated_all: (0, 0),
         }
     }
 
@@ -163,6 +172,7 @@ impl MetricsAccumulator {
             }
             fm.final_ec = ec;
             fm.iae_ec += ec * self.dt;
+            fm.effort += s.tau_applied.norm() * self.dt;
             if t >= m.containment_after {
                 fm.max_ec_after = fm.max_ec_after.max(ec);
             }
@@ -184,6 +194,8 @@ impl MetricsAccumulator {
             if t >= m.saturation_free_after {
                 fm.saturated_after += n_sat;
             }
+            self.saturated_all.0 += n_sat;
+            self.saturated_all.1 += 5;
             if let Some(w) = window {
                 m.saturation[w].saturated += n_sat;
                 m.saturation[w].total += 5;
@@ -220,6 +232,12 @@ impl MetricsAccumulator {
                 Some(t) => Some(((t + self.dt) * 1e9).round() / 1e9),
             };
         }
+        let (sat, total) = self.saturated_all;
+        self.m.saturated_share = if total > 0 {
+            sat as f64 / total as f64
+        } else {
+            0.0
+        };
         for w in &mut self.m.saturation {
             w.share = if w.total > 0 {
                 w.saturated as f64 / w.total as f64

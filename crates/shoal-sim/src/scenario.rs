@@ -8,7 +8,8 @@
 use serde::{Deserialize, Serialize};
 use shoal_core::disturbance::{Disturbance, SignCosSin};
 use shoal_core::gains::{
-    AlphaFeedforward, AuxiliaryVariant, ControllerOptions, E2Reference, Gains,
+    AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, ControllerOptions, E2Reference, Gains,
+    ObserverVariant, Reference,
 };
 use shoal_core::leader::{SineAxis, SinePath};
 use shoal_core::plant::Integrator;
@@ -141,9 +142,18 @@ pub struct ControllerSpec {
     /// SPEC §5.1: `alpha` (default, paper) or `alpha_d` (repair).
     #[serde(default)]
     pub e2_reference: E2Reference,
-    /// SPEC §5.2: `paper` (default) or `off`.
+    /// SPEC §5.2: `paper` (default), `bounded` (numerically sound) or `off`.
     #[serde(default)]
     pub auxiliary: AuxiliaryVariant,
+    /// `super_twisting` (default) or `off` (ω3 ≡ 0).
+    #[serde(default)]
+    pub observer: ObserverVariant,
+    /// `tracking_differentiator` (default) or `backward_difference`.
+    #[serde(default)]
+    pub alpha_derivative: AlphaDerivative,
+    /// `distributed` (default) or `centralised` (η_d, η̇_d given exactly).
+    #[serde(default)]
+    pub reference: Reference,
 }
 
 impl ControllerSpec {
@@ -171,6 +181,9 @@ impl ControllerSpec {
             alpha_feedforward: self.alpha_feedforward,
             e2_reference: self.e2_reference,
             auxiliary: self.auxiliary,
+            observer: self.observer,
+            alpha_derivative: self.alpha_derivative,
+            reference: self.reference,
         }
     }
 }

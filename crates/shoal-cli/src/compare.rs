@@ -1,0 +1,175 @@
+//! `shoal compare FILE`: one scenario, several controller variants, one table.
+
+use crate::{load, BadInput, CompareArgs};
+use anyhow::{Context, Result};
+use shoal_sim::compare::{compare, to_csv, variant, Variant, VARIANTS};
+use std::process::ExitCode;
+use std::time::Instant;
+
+fn fmt(v: f64, digits: usize) -> String {
+    if v.is_nan() {
+        "—".into()
+    } else {
+        format!("{v:.digits$}")
+    }
+}
+
+pub fn cmd_compare(args: CompareArgs) -> Result<ExitCode> {
+    let loaded = load(args.file.as_deref())?;
+    if let Some(h) = args.horizon {
+        let mut l = loaded;
+        l.scenario.simulation.horizon = h;
+        return run(args, l);
+    }
+    run(args, loaded)
+}
+
+fn run(args: CompareArgs, loaded: crate::Loaded) -> Result<ExitCode> {
+    // validate the scenario itself first, so errors carry line and column
+    loaded.validate()?;
+    let variants: Vec<Variant> = match &args.variants {
+        None => VARIANTS.to_vec(),
+        Some(list) => list
+            .split(',')
+            .map(|n| {
+                variant(n.trim()).ok_or_else(|| {
+                    BadInput(format!(
+                        "unknown variant {n:?}; known: {}",
+                        VARIANTS
+                            .iter()
+                            .map(|v| v.name)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?,
+    };
+    let s = &loaded.scenario;
+    let after = s.claims.containment_after.unwrap_or(40.0);
+    let tol = s.claims.settle_tolerance;
+    eprintln!(
+        "shoal compare: {} — {} variants, {} s each",
+        s.name,
+        variants.len(),
+        s.simulation.horizon
+    );
+    let started = Instant::now();
+    let results =
+        compare(s, &variants).with_context(|| format!("in scenario {}", loaded.source))?;
+    let wall = started.elapsed().as_secs_f64();
+
+    println!(
+        "{:<12} {:>12} {:>14} {:>10} {:>10} {:>12} {:>12}  diverged",
+        "variant",
+        format!("settle<{tol}"),
+        format!("maxEc t≥{after}"),
+        "IAE",
+        "sat. share",
+        "∫‖τ‖dt",
+        "maxEe"
+    );
+    for r in &results {
+        println!(
+            "{:<12} {:>12} {:>14} {:>10} {:>10} {:>12} {:>12}  {}",
+            r.variant,
+            r.settle_time
+                .map_or("never".to_string(), |t| format!("{t:.2} s")),
+            fmt(r.max_ec_after, 5),
+            fmt(r.iae, 2),
+            if r.saturated_share.is_nan() {
+                "—".to_string()
+            } else {
+                format!("{:.2} %", 100.0 * r.saturated_share)
+            },
+            fmt(r.effort, 0),
+            fmt(r.max_ee_after, 4),
+            match &r.error {
+                Some(e) => format!("yes: {e}"),
+                None => "no".into(),
+            }
+        );
+    }
+
+    let out = &args.out;
+    std::fs::create_dir_all(out)
+        .map_err(|e| BadInput(format!("cannot write {}: {e}", out.display())))?;
+    let csv_path = out.join("compare.csv");
+    let tmp = out.join(".compare.csv.partial");
+    std::fs::write(&tmp, to_csv(&results)).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &csv_path)?;
+    let traces: Vec<shoal_plot::compare::Trace> = results
+        .iter()
+        .map(|r| (r.variant.as_str(), r.trace.as_slice()))
+        .collect();
+    if !args.no_figures {
+        shoal_plot::compare::render_compare(out, &s.name, &traces, (1.5 * after).max(20.0))
+            .context("rendering compare.png / compare.svg")?;
+        let report = out.join("report.html");
+        if report.exists() {
+            insert_report_section(&report, &results, &out.join("compare.svg"), after, tol)?;
+        }
+    }
+    eprintln!(
+        "{} variants in {:.2} s wall; wrote {}",
+        results.len(),
+        wall,
+        csv_path.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Puts (or replaces) the comparison section of an existing report.html.
+fn insert_report_section(
+    report: &std::path::Path,
+    results: &[shoal_sim::compare::VariantResult],
+    svg: &std::path::Path,
+    after: f64,
+    tol: f64,
+) -> Result<()> {
+    use shoal_plot::report::escape;
+    let html = std::fs::read_to_string(report)?;
+    let mut sec = String::from("<!-- shoal-compare:begin --><h2>Controller variants</h2>\n<table><tr><th>variant</th><th>what</th>");
+    sec.push_str(&format!(
+        "<th>all ‖E_c‖ &lt; {tol} from</th><th>max ‖E_c‖, t ≥ {after} s</th><th>IAE</th><th>saturated share</th><th>∫‖τ‖dt</th><th>diverged</th></tr>\n"
+    ));
+    for r in results {
+        sec.push_str(&format!(
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            escape(&r.variant),
+            escape(&r.description),
+            r.settle_time.map_or("never".into(), |t| format!("{t:.2} s")),
+            fmt(r.max_ec_after, 5),
+            fmt(r.iae, 2),
+            fmt(100.0 * r.saturated_share, 2),
+            fmt(r.effort, 0),
+            r.error.as_deref().map_or("no".to_string(), escape)
+        ));
+    }
+    sec.push_str("</table>\n");
+    if let Ok(text) = std::fs::read_to_string(svg) {
+        if let Some(i) = text.find("<svg") {
+            sec.push_str(&format!("<figure id=\"compare\">{}</figure>\n", &text[i..]));
+        }
+    }
+    sec.push_str("<!-- shoal-compare:end -->");
+    let html = match (
+        html.find("<!-- shoal-compare:begin -->"),
+        html.find("<!-- shoal-compare:end -->"),
+    ) {
+        (Some(a), Some(b)) => format!(
+            "{}{}{}",
+            &html[..a],
+            sec,
+            &html[b + "<!-- shoal-compare:end -->".len()..]
+        ),
+        _ => match html.find("<h2>Figures</h2>") {
+            Some(i) => format!("{}{}\n{}", &html[..i], sec, &html[i..]),
+            None => html.replace("</body>", &format!("{sec}\n</body>")),
+        },
+    };
+    let tmp = report.with_extension("html.partial");
+    std::fs::write(&tmp, html)?;
+    std::fs::rename(&tmp, report)?;
+    Ok(())
+}

@@ -1,0 +1,147 @@
+//! Each controller variant of `shoal compare` does what its name says.
+
+use shoal_core::gains::{AuxiliaryVariant, ObserverVariant, Reference};
+use shoal_sim::compare::{compare, variant};
+use shoal_sim::recorder::{Recorded, Sink};
+use shoal_sim::{run, Scenario};
+use std::io;
+
+/// Calls `check` on every step (record_every = dt).
+struct Every<F: FnMut(&Recorded)>(F);
+
+impl<F: FnMut(&Recorded)> Sink for Every<F> {
+    fn begin(&mut self, _: &[String], _: &[String]) -> io::Result<()> {
+        Ok(())
+    }
+    fn record(&mut self, step: &Recorded) -> io::Result<()> {
+        (self.0)(step);
+        Ok(())
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+fn every_step(mut s: Scenario, horizon: f64, check: impl FnMut(&Recorded)) {
+    s.simulation.horizon = horizon;
+    s.simulation.record_every = s.simulation.dt;
+    let v = s.validate().unwrap();
+    run(&v, &mut Every(check), &mut |_, _| {}).unwrap();
+}
+
+fn scenario_file(name: &str) -> Scenario {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../../scenarios/{name}.toml"));
+    Scenario::from_toml(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn no_observer_keeps_omega3_at_zero() {
+    let mut s = Scenario::paper();
+    s.controller.observer = ObserverVariant::Off;
+    let mut q_seen = 0.0f64;
+    every_step(s, 10.0, |st| {
+        for f in st.followers {
+            assert_eq!(f.qhat, shoal_core::Vec5::zeros());
+            q_seen = q_seen.max(f.q_true.norm());
+        }
+    });
+    assert!(q_seen > 0.1, "the disturbance it ignores is real: {q_seen}");
+}
+
+#[test]
+fn centralised_reference_has_zero_estimation_error() {
+    let mut s = Scenario::paper();
+    s.controller.reference = Reference::Centralised;
+    let mut max_ec: f64 = 0.0;
+    every_step(s, 10.0, |st| {
+        for f in st.followers {
+            assert_eq!(
+                f.ee.norm(),
+                0.0,
+                "E_e must be identically 0 at t = {}",
+                st.t
+            );
+            max_ec = max_ec.max(f.ec.norm());
+        }
+    });
+    assert!(max_ec > 1.0, "the followers still have to travel: {max_ec}");
+}
+
+#[test]
+fn no_aux_keeps_gamma_at_zero_while_saturated() {
+    let mut s = scenario_file("tight-thrust");
+    s.controller.auxiliary = AuxiliaryVariant::Off;
+    let mut saturated = 0;
+    every_step(s, 20.0, |st| {
+        for f in st.followers {
+            assert_eq!(f.gamma_norm, 0.0);
+            saturated += f.saturated.iter().filter(|&&x| x).count();
+        }
+    });
+    assert!(
+        saturated > 10_000,
+        "tight-thrust must saturate: {saturated}"
+    );
+}
+
+#[test]
+fn bounded_aux_leaves_the_ball_only_while_saturated_and_stays_finite() {
+    let mut s = scenario_file("tight-thrust");
+    s.controller.auxiliary = AuxiliaryVariant::Bounded;
+    let b = s.controller.b;
+    let n = s.followers.len();
+    let mut prev: Vec<(f64, bool)> = vec![(0.0, false); n];
+    let mut engaged = 0;
+    every_step(s, 60.0, |st| {
+        for (k, f) in st.followers.iter().enumerate() {
+            assert!(f.gamma_norm.is_finite());
+            let (g_prev, sat_prev) = prev[k];
+            if g_prev <= b && f.gamma_norm > b * (1.0 + 1e-9) {
+                assert!(
+                    sat_prev,
+                    "follower {k} left the ball unsaturated at t = {}",
+                    st.t
+                );
+            }
+            engaged += usize::from(f.gamma_norm > 0.0);
+            prev[k] = (f.gamma_norm, f.saturated.iter().any(|&x| x));
+        }
+    });
+    assert!(
+        engaged > 1000,
+        "the bounded form must engage from γ = 0: {engaged} steps"
+    );
+}
+
+#[test]
+fn paper_aux_stays_inert_under_saturation() {
+    let s = scenario_file("tight-thrust");
+    let mut paper = s.clone();
+    paper.controller.auxiliary = AuxiliaryVariant::Paper;
+    every_step(paper, 20.0, |st| {
+        assert!(st.followers.iter().all(|f| f.gamma_norm == 0.0));
+    });
+}
+
+#[test]
+fn compare_is_deterministic_and_reports_divergence() {
+    let mut s = Scenario::paper();
+    s.simulation.horizon = 40.0;
+    let vs = [
+        variant("full").unwrap(),
+        variant("no-aux").unwrap(),
+        variant("no-td").unwrap(),
+    ];
+    let a = compare(&s, &vs).unwrap();
+    let b = compare(&s, &vs).unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.variant, y.variant);
+        assert_eq!(x.iae.to_bits(), y.iae.to_bits());
+        assert_eq!(x.trace, y.trace);
+    }
+    assert!(!a[0].diverged && !a[1].diverged);
+    // without the tracking differentiator the backward difference of a chattering α blows up
+    assert!(a[2].diverged, "{:?}", a[2]);
+    assert!(a[2].error.as_deref().unwrap().contains(" failed at t = "));
+}
