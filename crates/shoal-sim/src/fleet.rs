@@ -59,6 +59,8 @@ pub struct FollowerSample {
 
 struct Follower {
     name: String,
+    /// A failure of the last step (collected in follower order after a parallel step).
+    error: Option<StepError>,
     disturbance: Arc<dyn DisturbanceModel>,
     controller: Controller,
     plant: Plant,
@@ -80,6 +82,7 @@ pub struct Fleet {
     dt: f64,
     /// Centralised-reference baseline: every controller is given η_d, η̇_d.
     centralised: bool,
+    parallel: bool,
     step_index: u64,
     leader_states: Vec<LeaderState>,
     estimates: Vec<Estimate>,
@@ -125,6 +128,7 @@ impl Fleet {
                 };
                 Follower {
                     name: spec.name.clone(),
+                    error: None,
                     disturbance: v.disturbances[k].clone(),
                     controller: Controller::new(config),
                     plant: Plant {
@@ -150,6 +154,7 @@ impl Fleet {
             integrator: v.scenario.simulation.integrator,
             dt: v.scenario.simulation.dt,
             centralised: v.options.reference == shoal_core::gains::Reference::Centralised,
+            parallel: true,
             step_index: 0,
             leader_states: vec![LeaderState::default(); m],
             estimates: vec![Estimate::default(); n],
@@ -182,10 +187,19 @@ impl Fleet {
         &self.leader_states
     }
 
+    /// Steps followers on rayon's pool when there are at least this many (and parallel stepping
+    /// is on): below it a step is too short to pay for the fork-join.
+    pub const PARALLEL_THRESHOLD: usize = 256;
+
+    /// Turns parallel follower stepping on or off (on by default). Results are bit-identical
+    /// either way: every follower reads the same step's messages and writes only its own state.
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on;
+    }
+
     /// One synchronous step at t_n: computes every follower's sample at t_n, then advances.
     pub fn step(&mut self) -> Result<(), StepError> {
         let t = self.time();
-        let dt = self.dt;
         for (j, leader) in self.leaders.iter_mut().enumerate() {
             self.leader_states[j] = leader.state(t).map_err(|cause| StepError {
                 vehicle: self.leader_names[j].clone(),
@@ -196,67 +210,118 @@ impl Fleet {
         for (k, f) in self.followers.iter().enumerate() {
             self.estimates[k] = f.controller.estimate();
         }
-        let m = self.leader_states.len();
-        for (k, f) in self.followers.iter_mut().enumerate() {
-            let fail = |cause| StepError {
-                vehicle: f.name.clone(),
-                t,
-                cause,
-            };
-            f.leader_inbox.clear();
-            f.leader_inbox
-                .extend(f.leader_in.iter().map(|&j| self.leader_states[j]));
-            f.follower_inbox.clear();
-            f.follower_inbox
-                .extend(f.follower_in.iter().map(|&i| self.estimates[i]));
-            let meas = Measurement {
-                eta_earth: f.plant.eta_earth,
-                nu_body: f.plant.nu_body,
-            };
-            let mut eta_desired = Vec5::zeros();
-            let mut eta_desired_dot = Vec5::zeros();
-            for j in 0..m {
-                let wkj = self.w[(k, j)];
-                eta_desired += self.leader_states[j].phi * wkj;
-                eta_desired_dot += self.leader_states[j].phi_dot * wkj;
+        let ctx = StepContext {
+            t,
+            dt: self.dt,
+            leader_states: &self.leader_states,
+            estimates: &self.estimates,
+            w: &self.w,
+            centralised: self.centralised,
+            integrator: self.integrator,
+        };
+        if self.parallel && self.followers.len() >= Self::PARALLEL_THRESHOLD {
+            use rayon::prelude::*;
+            self.followers
+                .par_iter_mut()
+                .zip(self.samples.par_iter_mut())
+                .enumerate()
+                .for_each(|(k, (f, sample))| f.step(k, sample, &ctx));
+        } else {
+            for (k, (f, sample)) in self.followers.iter_mut().zip(&mut self.samples).enumerate() {
+                f.step(k, sample, &ctx);
             }
-            let reference = self.centralised.then_some((eta_desired, eta_desired_dot));
-            let out = f
-                .controller
-                .step_with_reference(&meas, &f.leader_inbox, &f.follower_inbox, reference, dt)
-                .map_err(fail)?;
-            let rates = f
-                .plant
-                .step(
-                    &out.tau_applied,
-                    f.disturbance.as_ref(),
-                    t,
-                    dt,
-                    self.integrator,
-                )
-                .map_err(fail)?;
-            let q_true = composite_disturbance_from_rates(
-                &rates.attitude,
-                &meas.nu_body,
-                &rates.nu_dot,
-                &f.nominal.mass,
-                &out.tau_applied,
-            );
-            self.samples[k] = FollowerSample {
-                eta_earth: meas.eta_earth,
-                nu_body: meas.nu_body,
-                eta_desired,
-                ec: meas.eta_earth - eta_desired,
-                ee: out.estimate.xhat1 - eta_desired,
-                tau_applied: out.tau_applied,
-                tau_cmd: out.tau_cmd,
-                saturated: out.saturated,
-                q_true,
-                qhat: out.qhat,
-                gamma_norm: out.gamma.norm(),
-            };
+        }
+        // the first failure in follower order, whatever the thread count
+        if let Some(e) = self.followers.iter_mut().find_map(|f| f.error.take()) {
+            return Err(e);
         }
         self.step_index += 1;
+        Ok(())
+    }
+}
+
+/// What every follower reads during one step (the same for all: Jacobi-style).
+struct StepContext<'a> {
+    t: f64,
+    dt: f64,
+    leader_states: &'a [LeaderState],
+    estimates: &'a [Estimate],
+    w: &'a DMatrix<f64>,
+    centralised: bool,
+    integrator: Integrator,
+}
+
+impl Follower {
+    /// Steps this follower; a failure is left in `self.error`.
+    fn step(&mut self, k: usize, sample: &mut FollowerSample, ctx: &StepContext) {
+        if let Err(cause) = self.try_step(k, sample, ctx) {
+            self.error = Some(StepError {
+                vehicle: self.name.clone(),
+                t: ctx.t,
+                cause,
+            });
+        }
+    }
+
+    fn try_step(
+        &mut self,
+        k: usize,
+        sample: &mut FollowerSample,
+        ctx: &StepContext,
+    ) -> Result<(), CoreError> {
+        let f = self;
+        f.leader_inbox.clear();
+        f.leader_inbox
+            .extend(f.leader_in.iter().map(|&j| ctx.leader_states[j]));
+        f.follower_inbox.clear();
+        f.follower_inbox
+            .extend(f.follower_in.iter().map(|&i| ctx.estimates[i]));
+        let meas = Measurement {
+            eta_earth: f.plant.eta_earth,
+            nu_body: f.plant.nu_body,
+        };
+        let mut eta_desired = Vec5::zeros();
+        let mut eta_desired_dot = Vec5::zeros();
+        for (j, l) in ctx.leader_states.iter().enumerate() {
+            let wkj = ctx.w[(k, j)];
+            eta_desired += l.phi * wkj;
+            eta_desired_dot += l.phi_dot * wkj;
+        }
+        let reference = ctx.centralised.then_some((eta_desired, eta_desired_dot));
+        let out = f.controller.step_with_reference(
+            &meas,
+            &f.leader_inbox,
+            &f.follower_inbox,
+            reference,
+            ctx.dt,
+        )?;
+        let rates = f.plant.step(
+            &out.tau_applied,
+            f.disturbance.as_ref(),
+            ctx.t,
+            ctx.dt,
+            ctx.integrator,
+        )?;
+        let q_true = composite_disturbance_from_rates(
+            &rates.attitude,
+            &meas.nu_body,
+            &rates.nu_dot,
+            &f.nominal.mass,
+            &out.tau_applied,
+        );
+        *sample = FollowerSample {
+            eta_earth: meas.eta_earth,
+            nu_body: meas.nu_body,
+            eta_desired,
+            ec: meas.eta_earth - eta_desired,
+            ee: out.estimate.xhat1 - eta_desired,
+            tau_applied: out.tau_applied,
+            tau_cmd: out.tau_cmd,
+            saturated: out.saturated,
+            q_true,
+            qhat: out.qhat,
+            gamma_norm: out.gamma.norm(),
+        };
         Ok(())
     }
 }
