@@ -224,7 +224,9 @@ fn cmd_gen_fleet(
     if followers == 0 || leaders == 0 {
         return Err(BadInput("--followers and --leaders must be at least 1".into()).into());
     }
-    if !(horizon.is_finite() && horizon > 0.0) || !(mean_in_degree >= 1.0) {
+    let valid =
+        horizon.is_finite() && horizon > 0.0 && mean_in_degree.is_finite() && mean_in_degree >= 1.0;
+    if !valid {
         return Err(BadInput("--horizon must be > 0 and --mean-in-degree ≥ 1".into()).into());
     }
     let s = shoal_sim::gen::random_fleet(&shoal_sim::gen::FleetSpec {
