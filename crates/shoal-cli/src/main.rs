@@ -17,6 +17,7 @@ mod check;
 mod compare;
 mod output;
 mod plot;
+mod sweep;
 
 #[derive(Parser)]
 #[command(
@@ -39,12 +40,48 @@ enum Command {
     /// Generate scenarios (`shoal gen fleet --followers N --leaders M --seed S`).
     #[command(subcommand)]
     Gen(GenCommand),
+    /// A Monte Carlo study over seeds (the scenario's [sweep] section); `sweep merge` joins shards.
+    Sweep(SweepArgs),
     /// Run one scenario under several controller variants (ablations) and compare them.
     Compare(CompareArgs),
     /// Re-render the figures and report of a saved run from its timeseries.csv and summary.json.
     Plot(PlotArgs),
     /// Print the embedded paper scenario (a starting point for your own scenario files).
     Scenario,
+}
+
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    action: Option<SweepAction>,
+    /// Scenario file with a [sweep] section.
+    file: Option<PathBuf>,
+    /// Run only shard I of N (1-based, e.g. a Slurm array task: --shard $SLURM_ARRAY_TASK_ID/N).
+    #[arg(long)]
+    shard: Option<String>,
+    /// Output directory (sweep.csv, sweep_summary.json).
+    #[arg(long, default_value = "sweep")]
+    out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Subcommand)]
+enum SweepAction {
+    /// Join the outputs of shards 1…N into the result one machine would have written.
+    Merge {
+        /// Output directory of the merged sweep.
+        #[arg(long)]
+        out: PathBuf,
+        /// The shards' output directories.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -182,6 +219,7 @@ fn main() -> ExitCode {
         Command::Check(args) => check::cmd_check(args),
         Command::Plot(args) => plot::cmd_plot(args),
         Command::Compare(args) => compare::cmd_compare(args),
+        Command::Sweep(args) => sweep::cmd_sweep(args),
         Command::Gen(GenCommand::Fleet {
             followers,
             leaders,

@@ -102,3 +102,19 @@ mod tests {
         assert_eq!(Disturbance::None.force(3.0, &nu), Vec5::zeros());
     }
 }
+
+/// Another model scaled by a constant factor (Monte Carlo studies draw the factor).
+#[derive(Debug, Clone)]
+pub struct ScaledDisturbance {
+    /// The factor.
+    pub factor: f64,
+    /// The model it scales.
+    pub inner: std::sync::Arc<dyn DisturbanceModel>,
+}
+
+impl DisturbanceModel for ScaledDisturbance {
+    #[inline]
+    fn force(&self, t: f64, nu_body: &Vec5) -> Vec5 {
+        self.inner.force(t, nu_body) * self.factor
+    }
+}

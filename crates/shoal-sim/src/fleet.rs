@@ -7,7 +7,6 @@
 //! knows W and η_d = (W ⊗ I5) φ_L, and uses them only to measure E_c and E_e.
 
 use crate::scenario::Validated;
-use nalgebra::DMatrix;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement};
 use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::estimator::Estimate;
@@ -76,8 +75,8 @@ pub struct Fleet {
     leader_names: Vec<String>,
     leaders: Vec<Leader>,
     followers: Vec<Follower>,
-    /// W (N×M), row-major copy for the η_d computation.
-    w: DMatrix<f64>,
+    /// W (N×M), row-major: row k is what follower k's η_d needs, contiguous in memory.
+    w: Vec<f64>,
     integrator: Integrator,
     dt: f64,
     /// Centralised-reference baseline: every controller is given η_d, η̇_d.
@@ -93,9 +92,13 @@ impl Fleet {
     /// Builds the fleet of a validated scenario with the paper's initial conditions.
     pub fn new(v: &Validated) -> Self {
         let topo = &v.topology;
-        let w = topo
+        let w_matrix = topo
             .containment_weights()
             .expect("validated scenarios have a valid W");
+        let w: Vec<f64> = (0..w_matrix.nrows())
+            .flat_map(|k| (0..w_matrix.ncols()).map(move |j| (k, j)))
+            .map(|(k, j)| w_matrix[(k, j)])
+            .collect();
         let followers = v
             .scenario
             .followers
@@ -246,7 +249,7 @@ struct StepContext<'a> {
     dt: f64,
     leader_states: &'a [LeaderState],
     estimates: &'a [Estimate],
-    w: &'a DMatrix<f64>,
+    w: &'a [f64],
     centralised: bool,
     integrator: Integrator,
 }
@@ -282,8 +285,8 @@ impl Follower {
         };
         let mut eta_desired = Vec5::zeros();
         let mut eta_desired_dot = Vec5::zeros();
-        for (j, l) in ctx.leader_states.iter().enumerate() {
-            let wkj = ctx.w[(k, j)];
+        let m = ctx.leader_states.len();
+        for (l, &wkj) in ctx.leader_states.iter().zip(&ctx.w[k * m..(k + 1) * m]) {
             eta_desired += l.phi * wkj;
             eta_desired_dot += l.phi_dot * wkj;
         }

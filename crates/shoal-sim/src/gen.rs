@@ -199,6 +199,7 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
         followers,
         graph,
         claims: Claims::default(),
+        sweep: None,
     }
 }
 

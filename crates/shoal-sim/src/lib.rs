@@ -14,6 +14,7 @@ pub mod metrics;
 pub mod recorder;
 pub mod run;
 pub mod scenario;
+pub mod sweep;
 
 pub use run::{run, RunError};
 pub use scenario::{Scenario, ScenarioError, Validated, PAPER_TOML};

@@ -685,6 +685,9 @@ pub struct Scenario {
     /// `[claims]`
     #[serde(default)]
     pub claims: Claims,
+    /// `[sweep]`: the Monte Carlo study of `shoal sweep` (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<crate::sweep::SweepSpec>,
 }
 
 #[derive(Clone, Copy)]

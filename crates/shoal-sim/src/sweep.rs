@@ -1,0 +1,519 @@
+//! `shoal sweep`: a Monte Carlo study over seeds, parallel, deterministic per seed whatever the
+//! thread count, and shardable across machines (`--shard I/N`, then `merge`).
+//!
+//! Each run draws, from a ChaCha8 generator seeded with its seed: an offset of every follower's
+//! initial position (uniform in ±`initial_offset` m per axis), a factor on the disturbance
+//! (uniform in `disturbance_scale`) and a factor on the true plants' masses (uniform in
+//! `mass_scale`, model mismatch; the controllers keep their nominal model).
+
+use crate::scenario::{Scenario, ScenarioError};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use shoal_core::disturbance::ScaledDisturbance;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+
+/// `[sweep]` of a scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// Number of runs (seeds first_seed … first_seed + runs − 1).
+    pub runs: u64,
+    /// First seed.
+    #[serde(default)]
+    pub first_seed: u64,
+    /// Half-width of the uniform offset added to every follower's initial x, y, z (m).
+    #[serde(default)]
+    pub initial_offset: f64,
+    /// Range of the disturbance factor.
+    #[serde(default = "unit_range")]
+    pub disturbance_scale: [f64; 2],
+    /// Range of the factor on the true plants' masses.
+    #[serde(default = "unit_range")]
+    pub mass_scale: [f64; 2],
+    /// "max ‖E_c‖ after" is taken over t ≥ this (s); default: the containment claim time or 40.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_ec_after: Option<f64>,
+}
+
+fn unit_range() -> [f64; 2] {
+    [1.0, 1.0]
+}
+
+/// One run of a sweep: its seed, what was drawn and what it measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepRow {
+    /// Seed.
+    pub seed: u64,
+    /// Largest |offset| drawn over all followers and axes (m).
+    pub max_initial_offset: f64,
+    /// Disturbance factor drawn.
+    pub disturbance_scale: f64,
+    /// Mass factor drawn.
+    pub mass_scale: f64,
+    /// Settling time (s), empty if never.
+    pub settle_time: Option<f64>,
+    /// max over followers of max ‖E_c‖ over t ≥ max_ec_after.
+    pub max_ec_after: f64,
+    /// Saturated share of all input samples.
+    pub saturated_share: f64,
+    /// Whether the run failed.
+    pub diverged: bool,
+}
+
+/// Which slice of the seeds to run: shard `index` (1-based) of `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// 1 … count.
+    pub index: u64,
+    /// Number of shards.
+    pub count: u64,
+}
+
+impl Shard {
+    /// The whole sweep.
+    pub const ALL: Shard = Shard { index: 1, count: 1 };
+
+    /// Parses `I/N` with 1 ≤ I ≤ N.
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("--shard {s:?}: expected I/N, e.g. 3/8"))?;
+        let (i, n): (u64, u64) = (
+            i.trim()
+                .parse()
+                .map_err(|_| format!("--shard {s:?}: {i:?} is not a number"))?,
+            n.trim()
+                .parse()
+                .map_err(|_| format!("--shard {s:?}: {n:?} is not a number"))?,
+        );
+        if n == 0 || i == 0 || i > n {
+            return Err(format!("--shard {s:?}: need 1 ≤ I ≤ N"));
+        }
+        Ok(Shard { index: i, count: n })
+    }
+
+    /// Whether the `k`-th run (0-based) belongs to this shard.
+    pub fn owns(&self, k: u64) -> bool {
+        k % self.count == self.index - 1
+    }
+}
+
+/// Errors of a sweep.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// No `[sweep]` section.
+    #[error("the scenario has no [sweep] section (see docs/scenario.md)")]
+    NoSweep,
+    /// A bad `[sweep]` value or a scenario error.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// Shards that do not belong together.
+    #[error("cannot merge: {0}")]
+    Merge(String),
+}
+
+fn check_range(field: &str, r: [f64; 2], positive: bool) -> Result<(), ScenarioError> {
+    let ok = r.iter().all(|v| v.is_finite()) && r[0] <= r[1] && (!positive || r[0] > 0.0);
+    if ok {
+        Ok(())
+    } else {
+        Err(ScenarioError::Invalid {
+            field: format!("sweep.{field}"),
+            problem: format!(
+                "must be [low, high] with low ≤ high{}, got {r:?}",
+                if positive { " and low > 0" } else { "" }
+            ),
+            at: None,
+        })
+    }
+}
+
+/// Validates `[sweep]`.
+pub fn validate_spec(s: &Scenario) -> Result<SweepSpec, SweepError> {
+    let spec = s.sweep.clone().ok_or(SweepError::NoSweep)?;
+    if spec.runs == 0 {
+        return Err(ScenarioError::Invalid {
+            field: "sweep.runs".into(),
+            problem: "must be at least 1".into(),
+            at: None,
+        }
+        .into());
+    }
+    if !(spec.initial_offset.is_finite() && spec.initial_offset >= 0.0) {
+        return Err(ScenarioError::Invalid {
+            field: "sweep.initial_offset".into(),
+            problem: format!("must be a finite number ≥ 0, got {}", spec.initial_offset),
+            at: None,
+        }
+        .into());
+    }
+    check_range("disturbance_scale", spec.disturbance_scale, false)?;
+    check_range("mass_scale", spec.mass_scale, true)?;
+    s.validate()?;
+    Ok(spec)
+}
+
+fn draw(rng: &mut ChaCha8Rng, r: [f64; 2]) -> f64 {
+    if r[0] == r[1] {
+        r[0]
+    } else {
+        rng.gen_range(r[0]..r[1])
+    }
+}
+
+/// One run of the sweep.
+pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, ScenarioError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut scenario = s.clone();
+    let mut max_offset: f64 = 0.0;
+    for f in &mut scenario.followers {
+        for axis in 0..3 {
+            let o = if spec.initial_offset > 0.0 {
+                rng.gen_range(-spec.initial_offset..spec.initial_offset)
+            } else {
+                0.0
+            };
+            f.eta0[axis] += o;
+            max_offset = max_offset.max(o.abs());
+        }
+    }
+    let d_scale = draw(&mut rng, spec.disturbance_scale);
+    let m_scale = draw(&mut rng, spec.mass_scale);
+    scenario.claims.containment_after = Some(
+        spec.max_ec_after
+            .or(s.claims.containment_after)
+            .unwrap_or(40.0),
+    );
+    let mut v = scenario.validate()?;
+    for d in &mut v.disturbances {
+        *d = Arc::new(ScaledDisturbance {
+            factor: d_scale,
+            inner: d.clone(),
+        });
+    }
+    for (_, truth) in &mut v.models {
+        truth.mass *= m_scale;
+    }
+    let result = crate::run(&v, &mut crate::recorder::NullSink, &mut |_, _| {});
+    Ok(match result {
+        Ok(m) => SweepRow {
+            seed,
+            max_initial_offset: max_offset,
+            disturbance_scale: d_scale,
+            mass_scale: m_scale,
+            settle_time: m
+                .followers
+                .iter()
+                .map(|f| f.settle_time)
+                .try_fold(0.0f64, |a, t| t.map(|t| a.max(t))),
+            max_ec_after: m
+                .followers
+                .iter()
+                .map(|f| f.max_ec_after)
+                .fold(0.0, f64::max),
+            saturated_share: m.saturated_share,
+            diverged: false,
+        },
+        Err(_) => SweepRow {
+            seed,
+            max_initial_offset: max_offset,
+            disturbance_scale: d_scale,
+            mass_scale: m_scale,
+            settle_time: None,
+            max_ec_after: f64::NAN,
+            saturated_share: f64::NAN,
+            diverged: true,
+        },
+    })
+}
+
+/// Runs this shard's seeds in parallel; rows sorted by seed. `progress(done, total)` is called
+/// from worker threads.
+pub fn run_sweep(
+    s: &Scenario,
+    shard: Shard,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<SweepRow>, SweepError> {
+    let spec = validate_spec(s)?;
+    let seeds: Vec<u64> = (0..spec.runs)
+        .filter(|&k| shard.owns(k))
+        .map(|k| spec.first_seed + k)
+        .collect();
+    let done = AtomicUsize::new(0);
+    let total = seeds.len();
+    let rows = seeds
+        .par_iter()
+        .map(|&seed| {
+            let r = run_one(s, &spec, seed);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            r
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(rows)
+}
+
+/// CSV text of rows (deterministic: shortest round-trip floats).
+pub fn rows_to_csv(rows: &[SweepRow]) -> String {
+    let mut buf = ryu::Buffer::new();
+    let mut f = |v: f64| buf.format(v).to_string();
+    let mut out = String::from(
+        "seed,max_initial_offset,disturbance_scale,mass_scale,settle_time,max_ec_after,saturated_share,diverged\n",
+    );
+    for r in rows {
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{},{}\n",
+            r.seed,
+            f(r.max_initial_offset),
+            f(r.disturbance_scale),
+            f(r.mass_scale),
+            r.settle_time.map_or(String::new(), &mut f),
+            f(r.max_ec_after),
+            f(r.saturated_share),
+            r.diverged
+        ));
+    }
+    out
+}
+
+/// Parses what [`rows_to_csv`] wrote.
+pub fn rows_from_csv(text: &str) -> Result<Vec<SweepRow>, String> {
+    let mut lines = text.lines();
+    match lines.next() {
+        Some(h) if h.starts_with("seed,") => {}
+        _ => return Err("not a sweep.csv (bad header)".into()),
+    }
+    lines
+        .enumerate()
+        .map(|(i, l)| {
+            let c: Vec<&str> = l.split(',').collect();
+            let bad = || format!("line {}: {l:?}", i + 2);
+            if c.len() != 8 {
+                return Err(bad());
+            }
+            let num = |s: &str| s.parse::<f64>().map_err(|_| bad());
+            Ok(SweepRow {
+                seed: c[0].parse().map_err(|_| bad())?,
+                max_initial_offset: num(c[1])?,
+                disturbance_scale: num(c[2])?,
+                mass_scale: num(c[3])?,
+                settle_time: if c[4].is_empty() {
+                    None
+                } else {
+                    Some(num(c[4])?)
+                },
+                max_ec_after: num(c[5])?,
+                saturated_share: num(c[6])?,
+                diverged: c[7].parse().map_err(|_| bad())?,
+            })
+        })
+        .collect()
+}
+
+/// Quantiles of one metric.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Quantiles {
+    /// Runs with a value.
+    pub n: usize,
+    /// 5th percentile.
+    pub p05: f64,
+    /// Median.
+    pub p50: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+fn quantiles(mut v: Vec<f64>) -> Option<Quantiles> {
+    v.retain(|x| x.is_finite());
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+    Some(Quantiles {
+        n: v.len(),
+        p05: q(0.05),
+        p50: q(0.5),
+        p95: q(0.95),
+        max: v[v.len() - 1],
+    })
+}
+
+/// The summary of a (merged) sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// The `[sweep]` section.
+    pub spec: SweepSpec,
+    /// Which shard these rows are (1/1 for a whole or merged sweep).
+    pub shard: Shard,
+    /// Rows.
+    pub runs: usize,
+    /// Runs that diverged.
+    pub diverged: usize,
+    /// Runs that never settled (including diverged).
+    pub never_settled: usize,
+    /// Settling time quantiles over the runs that settled.
+    pub settle_time: Option<Quantiles>,
+    /// max ‖E_c‖ quantiles.
+    pub max_ec_after: Option<Quantiles>,
+    /// Saturated-share quantiles.
+    pub saturated_share: Option<Quantiles>,
+}
+
+/// Summarises rows.
+pub fn summarise(
+    scenario: &str,
+    spec: &SweepSpec,
+    shard: Shard,
+    rows: &[SweepRow],
+) -> SweepSummary {
+    SweepSummary {
+        scenario: scenario.to_string(),
+        spec: spec.clone(),
+        shard,
+        runs: rows.len(),
+        diverged: rows.iter().filter(|r| r.diverged).count(),
+        never_settled: rows.iter().filter(|r| r.settle_time.is_none()).count(),
+        settle_time: quantiles(rows.iter().filter_map(|r| r.settle_time).collect()),
+        max_ec_after: quantiles(rows.iter().map(|r| r.max_ec_after).collect()),
+        saturated_share: quantiles(rows.iter().map(|r| r.saturated_share).collect()),
+    }
+}
+
+/// Merges shards: checks they are the shards 1…N of the same sweep, each once, and that every
+/// seed appears exactly once; returns the rows sorted by seed and the summary of the whole.
+pub fn merge(
+    parts: &[(SweepSummary, Vec<SweepRow>)],
+) -> Result<(SweepSummary, Vec<SweepRow>), SweepError> {
+    let bad = |m: String| SweepError::Merge(m);
+    let (first, _) = parts.first().ok_or_else(|| bad("no shards given".into()))?;
+    let count = first.shard.count;
+    let mut seen_shards = vec![false; count as usize];
+    for (s, _) in parts {
+        if s.scenario != first.scenario || s.spec != first.spec {
+            return Err(bad(format!(
+                "shard {}/{} is of another sweep ({:?})",
+                s.shard.index, s.shard.count, s.scenario
+            )));
+        }
+        if s.shard.count != count {
+            return Err(bad(format!(
+                "shard {}/{} is not of {count} shards",
+                s.shard.index, s.shard.count
+            )));
+        }
+        let slot = &mut seen_shards[(s.shard.index - 1) as usize];
+        if *slot {
+            return Err(bad(format!("shard {}/{count} given twice", s.shard.index)));
+        }
+        *slot = true;
+    }
+    if let Some(missing) = seen_shards.iter().position(|&s| !s) {
+        return Err(bad(format!("shard {}/{count} is missing", missing + 1)));
+    }
+    let mut rows: Vec<SweepRow> = parts.iter().flat_map(|(_, r)| r.iter().cloned()).collect();
+    rows.sort_by_key(|r| r.seed);
+    let expected: Vec<u64> = (0..first.spec.runs)
+        .map(|k| first.spec.first_seed + k)
+        .collect();
+    let got: Vec<u64> = rows.iter().map(|r| r.seed).collect();
+    if got != expected {
+        return Err(bad(format!(
+            "the shards hold {} runs, the sweep has {} (seeds {}…): a shard is incomplete or repeated",
+            got.len(),
+            expected.len(),
+            first.spec.first_seed
+        )));
+    }
+    let summary = summarise(&first.scenario, &first.spec, Shard::ALL, &rows);
+    Ok((summary, rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> Scenario {
+        let mut s = Scenario::paper();
+        s.simulation.horizon = 8.0;
+        s.sweep = Some(SweepSpec {
+            runs: 7,
+            first_seed: 100,
+            initial_offset: 2.0,
+            disturbance_scale: [0.5, 3.0],
+            mass_scale: [0.9, 1.3],
+            max_ec_after: Some(5.0),
+        });
+        s
+    }
+
+    #[test]
+    fn sharded_and_merged_equals_unsharded() {
+        let s = small();
+        let spec = s.sweep.clone().unwrap();
+        let whole = run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap();
+        let whole_csv = rows_to_csv(&whole);
+        let whole_summary =
+            serde_json::to_string(&summarise(&s.name, &spec, Shard::ALL, &whole)).unwrap();
+        let parts: Vec<(SweepSummary, Vec<SweepRow>)> = (1..=3)
+            .map(|i| {
+                let shard = Shard { index: i, count: 3 };
+                let rows = run_sweep(&s, shard, &|_, _| {}).unwrap();
+                // through the files' own format, as `shoal sweep merge` reads them
+                let rows = rows_from_csv(&rows_to_csv(&rows)).unwrap();
+                (summarise(&s.name, &spec, shard, &rows), rows)
+            })
+            .collect();
+        let (summary, rows) = merge(&parts).unwrap();
+        assert_eq!(rows_to_csv(&rows), whole_csv);
+        assert_eq!(serde_json::to_string(&summary).unwrap(), whole_summary);
+        // and a missing or repeated shard is refused
+        assert!(merge(&parts[..2]).is_err());
+        let twice = vec![parts[0].clone(), parts[0].clone(), parts[2].clone()];
+        assert!(merge(&twice).is_err());
+    }
+
+    #[test]
+    fn deterministic_whatever_the_thread_count() {
+        let s = small();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let four = rayon::ThreadPoolBuilder::new()
+            .num_threads(4)
+            .build()
+            .unwrap();
+        let a = one.install(|| run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap());
+        let b = four.install(|| run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap());
+        assert_eq!(rows_to_csv(&a), rows_to_csv(&b));
+        // the draws are within their ranges and differ between seeds
+        assert!(a.iter().all(|r| (0.5..3.0).contains(&r.disturbance_scale)));
+        assert!(a
+            .iter()
+            .all(|r| (0.9..1.3).contains(&r.mass_scale) && r.max_initial_offset <= 2.0));
+        assert!(a
+            .windows(2)
+            .all(|w| w[0].disturbance_scale != w[1].disturbance_scale));
+    }
+
+    #[test]
+    fn shard_parsing() {
+        assert_eq!(Shard::parse("2/5").unwrap(), Shard { index: 2, count: 5 });
+        assert!(Shard::parse("0/5").is_err());
+        assert!(Shard::parse("6/5").is_err());
+        assert!(Shard::parse("a/5").is_err());
+        assert!(Shard::parse("3").is_err());
+        let s = Shard { index: 2, count: 3 };
+        assert_eq!(
+            (0..9).filter(|&k| s.owns(k)).collect::<Vec<_>>(),
+            vec![1, 4, 7]
+        );
+    }
+}
