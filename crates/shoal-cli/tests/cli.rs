@@ -287,3 +287,52 @@ fn no_figures_writes_only_the_data() {
     names.sort();
     assert_eq!(names, vec!["summary.json", "timeseries.csv"]);
 }
+
+#[test]
+fn sweep_shards_merge_to_the_unsharded_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = shoal_sim::PAPER_TOML.replace("horizon = 550.0", "horizon = 6.0")
+        + "\n[sweep]\nruns = 5\nfirst_seed = 3\ninitial_offset = 1.0\ndisturbance_scale = [0.5, 2.0]\nmass_scale = [0.9, 1.1]\n";
+    std::fs::write(dir.path().join("sw.toml"), text).unwrap();
+    let run = |args: &[&str]| {
+        let o = shoal(args, dir.path());
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    };
+    run(&["sweep", "sw.toml", "-q", "--out", "whole"]);
+    run(&[
+        "sweep",
+        "sw.toml",
+        "-q",
+        "--shard",
+        "1/2",
+        "--out",
+        "s1",
+        "--threads",
+        "1",
+    ]);
+    run(&["sweep", "sw.toml", "-q", "--shard", "2/2", "--out", "s2"]);
+    run(&["sweep", "merge", "--out", "merged", "s2", "s1"]);
+    for f in ["sweep.csv", "sweep_summary.json"] {
+        let a = std::fs::read(dir.path().join("whole").join(f)).unwrap();
+        let b = std::fs::read(dir.path().join("merged").join(f)).unwrap();
+        assert_eq!(a, b, "{f} differs");
+    }
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("whole/sweep.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        6
+    );
+    // a missing shard is an input error
+    let o = shoal(&["sweep", "merge", "--out", "bad", "s1"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("shard 2/2 is missing"),
+        "{}",
+        stderr(&o)
+    );
+    // a scenario without [sweep] is an input error
+    let o = shoal(&["sweep", "-q"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+}

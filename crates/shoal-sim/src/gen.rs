@@ -1,10 +1,10 @@
 //! `shoal gen fleet`: random scenarios of any size for benchmarks and studies.
 //!
 //! M leaders sit on a sphere (a Fibonacci lattice, radius 20 m) around a centre that moves along
-//! x = 0.5t, y = 50 sin(2πt/600), z = 0.05t; N followers start scattered in a ball of 1.5× that
+//! x = 0.5t, y = 50 sin(2πt/600), z = 0.05t; N followers start scattered in a ball of that
 //! radius around it. The graph is sparse, directed, satisfies Assumption 1 by construction and
 //! has cycles among followers: followers are visited in a random order, each first receiving from
-//! a leader (about one in five, and always the first) or from a follower visited earlier (a
+//! a leader (about one in two, and always the first) or from a follower visited earlier (a
 //! spanning forest rooted at leaders), then extra random follower→follower edges are added, in
 //! both directions of the visiting order, until the mean in-degree is `mean_in_degree`.
 
@@ -94,7 +94,7 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
                     break p;
                 }
             };
-            let s = 1.5 * radius;
+            let s = 1.0 * radius;
             FollowerSpec {
                 name: format!("F{}", k + 1),
                 vehicle: "auv".into(),
@@ -119,7 +119,7 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
     let mut edges: HashSet<(usize, usize)> = HashSet::new(); // (receiver, sender follower)
     let mut count = 0usize;
     for (pos, &k) in order.iter().enumerate() {
-        if pos == 0 || rng.gen_bool(0.2) {
+        if pos == 0 || rng.gen_bool(0.5) {
             senders[k].push(format!("L{}", rng.gen_range(0..m) + 1));
         } else {
             let i = order[rng.gen_range(0..pos)];
