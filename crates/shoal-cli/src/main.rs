@@ -176,6 +176,10 @@ struct RunArgs {
     /// Override the auxiliary system of (35).
     #[arg(long, value_enum)]
     auxiliary: Option<AuxArg>,
+    /// Only these column groups in timeseries.csv (comma-separated: eta, nu, errors, tau,
+    /// tau_cmd, q, qhat, gamma, hull, leaders); needs --no-figures. Metrics are unaffected.
+    #[arg(long)]
+    columns: Option<String>,
     /// Write no figures, animation or report (timeseries.csv and summary.json only).
     #[arg(long)]
     no_figures: bool,
@@ -372,6 +376,12 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     apply_overrides(&mut loaded.scenario, &args);
     let source = loaded.source.clone();
     let validated: Validated = loaded.validate()?;
+    if args.columns.is_some() && !args.no_figures {
+        return Err(BadInput(
+            "--columns leaves out columns the figures need: add --no-figures".into(),
+        )
+        .into());
+    }
     let staging = output::Staging::new(&args.out).map_err(|e| BadInput(format!("{e:#}")))?;
 
     let sim = &validated.scenario.simulation;
@@ -401,7 +411,11 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     let csv_path = staging.path().join("timeseries.csv");
     let file = std::fs::File::create(&csv_path)
         .with_context(|| format!("creating {}", csv_path.display()))?;
-    let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 20, file));
+    let groups = match &args.columns {
+        None => shoal_sim::recorder::ColumnGroup::ALL.to_vec(),
+        Some(list) => shoal_sim::recorder::ColumnGroup::parse_list(list).map_err(BadInput)?,
+    };
+    let mut sink = CsvSink::with_columns(BufWriter::with_capacity(1 << 20, file), &groups);
     let result = shoal_sim::run(&validated, &mut sink, &mut |n, _| {
         bar.set_position(n);
         bar.set_message(format!("{:.1}", n as f64 * dt));

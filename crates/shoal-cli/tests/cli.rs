@@ -336,3 +336,75 @@ fn sweep_shards_merge_to_the_unsharded_files() {
     let o = shoal(&["sweep", "-q"], dir.path());
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn columns_choose_the_csv_groups() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = shoal(
+        &[
+            "run",
+            "-q",
+            "--horizon",
+            "1",
+            "--no-figures",
+            "--columns",
+            "eta,errors",
+            "--out",
+            "res",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.path().join("res/timeseries.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 1 + 5 * 7);
+    assert_eq!(
+        &header[..9],
+        &[
+            "time",
+            "F1.x",
+            "F1.y",
+            "F1.z",
+            "F1.theta",
+            "F1.psi",
+            "F1.ec_norm",
+            "F1.ee_norm",
+            "F2.x"
+        ]
+    );
+    assert!(csv
+        .lines()
+        .skip(1)
+        .all(|l| l.split(',').count() == header.len()));
+    let o = shoal(
+        &[
+            "run",
+            "-q",
+            "--horizon",
+            "1",
+            "--columns",
+            "eta",
+            "--out",
+            "r2",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--no-figures"));
+    let o = shoal(
+        &[
+            "run",
+            "-q",
+            "--horizon",
+            "1",
+            "--no-figures",
+            "--columns",
+            "speed",
+            "--out",
+            "r3",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("unknown column group \"speed\""));
+}

@@ -51,28 +51,130 @@ impl Sink for NullSink {
     }
 }
 
-/// The column names for these followers and leaders.
+/// A group of `timeseries.csv` columns, selectable with `shoal run --columns`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColumnGroup {
+    /// `x y z theta psi`
+    Eta,
+    /// `u v w q r`
+    Nu,
+    /// `ec_norm ee_norm`
+    Errors,
+    /// `tau_u … tau_r`
+    Tau,
+    /// `tau_cmd_u … tau_cmd_r`
+    TauCmd,
+    /// `q_x … q_psi`
+    Q,
+    /// `qhat_x … qhat_psi`
+    Qhat,
+    /// `gamma_norm`
+    Gamma,
+    /// `hull_distance`
+    Hull,
+    /// the leaders' `x y z theta psi`
+    Leaders,
+}
+
+impl ColumnGroup {
+    /// Every group, in file order.
+    pub const ALL: [ColumnGroup; 10] = [
+        ColumnGroup::Eta,
+        ColumnGroup::Nu,
+        ColumnGroup::Errors,
+        ColumnGroup::Tau,
+        ColumnGroup::TauCmd,
+        ColumnGroup::Q,
+        ColumnGroup::Qhat,
+        ColumnGroup::Gamma,
+        ColumnGroup::Hull,
+        ColumnGroup::Leaders,
+    ];
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            ColumnGroup::Eta => "eta",
+            ColumnGroup::Nu => "nu",
+            ColumnGroup::Errors => "errors",
+            ColumnGroup::Tau => "tau",
+            ColumnGroup::TauCmd => "tau_cmd",
+            ColumnGroup::Q => "q",
+            ColumnGroup::Qhat => "qhat",
+            ColumnGroup::Gamma => "gamma",
+            ColumnGroup::Hull => "hull",
+            ColumnGroup::Leaders => "leaders",
+        }
+    }
+
+    /// Parses a comma-separated list (`eta,errors,tau`).
+    pub fn parse_list(list: &str) -> Result<Vec<ColumnGroup>, String> {
+        list.split(',')
+            .map(|n| {
+                let n = n.trim();
+                ColumnGroup::ALL
+                    .iter()
+                    .copied()
+                    .find(|g| g.name() == n)
+                    .ok_or_else(|| {
+                        format!(
+                            "unknown column group {n:?}; known: {}",
+                            ColumnGroup::ALL.map(|g| g.name()).join(", ")
+                        )
+                    })
+            })
+            .collect()
+    }
+}
+
+/// The column names for these followers and leaders (every group).
 pub fn columns(followers: &[String], leaders: &[String]) -> Vec<String> {
+    columns_of(followers, leaders, &ColumnGroup::ALL)
+}
+
+/// The column names of the chosen groups, in file order.
+pub fn columns_of(followers: &[String], leaders: &[String], groups: &[ColumnGroup]) -> Vec<String> {
+    let has = |g| groups.contains(&g);
     let mut cols = vec!["time".to_string()];
     for f in followers {
         let mut push = |s: &str| cols.push(format!("{f}.{s}"));
-        ETA_CHANNELS.iter().for_each(|c| push(c));
-        NU_CHANNELS.iter().for_each(|c| push(c));
-        push("ec_norm");
-        push("ee_norm");
-        NU_CHANNELS.iter().for_each(|c| push(&format!("tau_{c}")));
-        NU_CHANNELS
-            .iter()
-            .for_each(|c| push(&format!("tau_cmd_{c}")));
-        ETA_CHANNELS.iter().for_each(|c| push(&format!("q_{c}")));
-        ETA_CHANNELS.iter().for_each(|c| push(&format!("qhat_{c}")));
-        push("gamma_norm");
-        push("hull_distance");
+        if has(ColumnGroup::Eta) {
+            ETA_CHANNELS.iter().for_each(|c| push(c));
+        }
+        if has(ColumnGroup::Nu) {
+            NU_CHANNELS.iter().for_each(|c| push(c));
+        }
+        if has(ColumnGroup::Errors) {
+            push("ec_norm");
+            push("ee_norm");
+        }
+        if has(ColumnGroup::Tau) {
+            NU_CHANNELS.iter().for_each(|c| push(&format!("tau_{c}")));
+        }
+        if has(ColumnGroup::TauCmd) {
+            NU_CHANNELS
+                .iter()
+                .for_each(|c| push(&format!("tau_cmd_{c}")));
+        }
+        if has(ColumnGroup::Q) {
+            ETA_CHANNELS.iter().for_each(|c| push(&format!("q_{c}")));
+        }
+        if has(ColumnGroup::Qhat) {
+            ETA_CHANNELS.iter().for_each(|c| push(&format!("qhat_{c}")));
+        }
+        if has(ColumnGroup::Gamma) {
+            push("gamma_norm");
+        }
+        if has(ColumnGroup::Hull) {
+            push("hull_distance");
+        }
     }
-    for l in leaders {
-        ETA_CHANNELS
-            .iter()
-            .for_each(|c| cols.push(format!("{l}.{c}")));
+    if has(ColumnGroup::Leaders) {
+        for l in leaders {
+            ETA_CHANNELS
+                .iter()
+                .for_each(|c| cols.push(format!("{l}.{c}")));
+        }
     }
     cols
 }
@@ -80,27 +182,52 @@ pub fn columns(followers: &[String], leaders: &[String]) -> Vec<String> {
 /// Writes `timeseries.csv` to any writer (buffer it).
 pub struct CsvSink<W: Write> {
     out: W,
+    groups: [bool; 10],
 }
 
 impl<W: Write> CsvSink<W> {
-    /// A CSV sink on `out`.
+    /// A CSV sink on `out` with every column.
     pub fn new(out: W) -> Self {
-        CsvSink { out }
+        Self::with_columns(out, &ColumnGroup::ALL)
+    }
+
+    /// A CSV sink writing only the chosen column groups.
+    pub fn with_columns(out: W, groups: &[ColumnGroup]) -> Self {
+        let mut g = [false; 10];
+        for (i, grp) in ColumnGroup::ALL.iter().enumerate() {
+            g[i] = groups.contains(grp);
+        }
+        CsvSink { out, groups: g }
     }
 
     /// The writer back.
     pub fn into_inner(self) -> W {
         self.out
     }
+
+    fn chosen(&self) -> Vec<ColumnGroup> {
+        ColumnGroup::ALL
+            .iter()
+            .zip(self.groups)
+            .filter(|(_, on)| *on)
+            .map(|(g, _)| *g)
+            .collect()
+    }
 }
 
 impl<W: Write> Sink for CsvSink<W> {
     fn begin(&mut self, followers: &[String], leaders: &[String]) -> io::Result<()> {
-        writeln!(self.out, "{}", columns(followers, leaders).join(","))
+        let groups = self.chosen();
+        writeln!(
+            self.out,
+            "{}",
+            columns_of(followers, leaders, &groups).join(",")
+        )
     }
 
     fn record(&mut self, step: &Recorded) -> io::Result<()> {
         let (t, followers, leaders) = (step.t, step.followers, step.leaders);
+        let [eta, nu, errors, tau, tau_cmd, q, qhat, gamma, hull_on, leaders_on] = self.groups;
         let o = &mut self.out;
         let mut buf = ryu::Buffer::new();
         // ryu writes the shortest representation that reads back to the same f64 (as `{}` does,
@@ -111,26 +238,41 @@ impl<W: Write> Sink for CsvSink<W> {
             o.write_all(buf.format(v).as_bytes())
         };
         for (s, &hull) in followers.iter().zip(step.hull_distance) {
-            for &v in s.eta_earth.iter().chain(s.nu_body.iter()) {
-                put(o, v)?;
+            for (on, v) in [(eta, &s.eta_earth), (nu, &s.nu_body)] {
+                if on {
+                    for &x in v.iter() {
+                        put(o, x)?;
+                    }
+                }
             }
-            put(o, s.ec.norm())?;
-            put(o, s.ee.norm())?;
-            for &v in s
-                .tau_applied
-                .iter()
-                .chain(s.tau_cmd.iter())
-                .chain(s.q_true.iter())
-                .chain(s.qhat.iter())
-            {
-                put(o, v)?;
+            if errors {
+                put(o, s.ec.norm())?;
+                put(o, s.ee.norm())?;
             }
-            put(o, s.gamma_norm)?;
-            put(o, hull)?;
+            for (on, v) in [
+                (tau, &s.tau_applied),
+                (tau_cmd, &s.tau_cmd),
+                (q, &s.q_true),
+                (qhat, &s.qhat),
+            ] {
+                if on {
+                    for &x in v.iter() {
+                        put(o, x)?;
+                    }
+                }
+            }
+            if gamma {
+                put(o, s.gamma_norm)?;
+            }
+            if hull_on {
+                put(o, hull)?;
+            }
         }
-        for l in leaders {
-            for &v in l.phi.iter() {
-                put(o, v)?;
+        if leaders_on {
+            for l in leaders {
+                for &v in l.phi.iter() {
+                    put(o, v)?;
+                }
             }
         }
         o.write_all(b"\n")
