@@ -12,9 +12,7 @@ use crate::scenario::*;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shoal_core::gains::{AlphaFeedforward, AuxiliaryVariant, E2Reference};
-use shoal_core::plant::Integrator;
-use std::collections::{BTreeMap, HashSet};
+use std::collections::HashSet;
 
 /// Parameters of a generated fleet.
 #[derive(Debug, Clone, PartialEq)]
@@ -150,17 +148,8 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
             .collect(),
     };
 
-    let mut vehicles = BTreeMap::new();
-    vehicles.insert(
-        "auv".to_string(),
-        VehicleSpec {
-            preset: Some(shoal_core::vehicle::Preset::PaperFit),
-            mass: None,
-            damping: None,
-            k_theta: None,
-            munk_sign: None,
-        },
-    );
+    // gains, vehicle and disturbance are the paper's (one source of truth: the embedded file)
+    let paper = Scenario::paper();
     Scenario {
         name: format!("fleet-n{n}-m{m}-s{}", spec.seed),
         description: format!(
@@ -168,33 +157,12 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
             spec.seed
         ),
         simulation: Simulation {
-            dt: 0.001,
             horizon: spec.horizon,
-            integrator: Integrator::Euler,
-            record_every: 0.1,
+            ..paper.simulation
         },
-        controller: ControllerSpec {
-            delta1: 5.0,
-            delta2: 5.0,
-            beta1: 2.0,
-            beta2: 2.0,
-            eps_d: 8.0,
-            b: 0.01,
-            c: Diag::Scalar(5.0),
-            h1: Diag::Scalar(5.0),
-            h2: Diag::Scalar(1.7),
-            h3: Diag::Scalar(0.5),
-            h4: Diag::Scalar(1.0),
-            tau_max: Diag::Scalar(300.0),
-            alpha_feedforward: AlphaFeedforward::Xhat2,
-            e2_reference: E2Reference::Alpha,
-            auxiliary: AuxiliaryVariant::Paper,
-            observer: Default::default(),
-            alpha_derivative: Default::default(),
-            reference: Default::default(),
-        },
-        vehicles,
-        disturbance: DisturbanceSpec::Paper { scale: 1.0 },
+        controller: paper.controller,
+        vehicles: paper.vehicles,
+        disturbance: paper.disturbance,
         leaders,
         followers,
         graph,
