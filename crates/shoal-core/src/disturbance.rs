@@ -35,12 +35,44 @@ fn one() -> f64 {
 pub trait DisturbanceModel: Send + Sync + std::fmt::Debug {
     /// τ_d(t, ν) in the body frame.
     fn force(&self, t: f64, nu_body: &Vec5) -> Vec5;
+
+    /// The part of τ_d that depends on t alone, if the model can split it off, so that a
+    /// simulator stepping many vehicles that share the model evaluates it once per step.
+    fn time_part(&self, _t: f64) -> Option<Vec5> {
+        None
+    }
+
+    /// τ_d(t, ν) given `time_part(t)` (called only when [`Self::time_part`] returned `Some`).
+    fn force_with_time_part(&self, _time_part: &Vec5, t: f64, nu_body: &Vec5) -> Vec5 {
+        self.force(t, nu_body)
+    }
 }
 
 impl DisturbanceModel for Disturbance {
     #[inline]
     fn force(&self, t: f64, nu_body: &Vec5) -> Vec5 {
         Disturbance::force(self, t, nu_body)
+    }
+
+    fn time_part(&self, t: f64) -> Option<Vec5> {
+        match self {
+            Disturbance::None => Some(Vec5::zeros()),
+            Disturbance::SignCosSin(d) => {
+                let c = (t / d.cos_period).cos();
+                let s = (t / d.sin_period).sin();
+                Some((d.cos_amp * c + d.sin_amp * s) * d.scale)
+            }
+        }
+    }
+
+    #[inline]
+    fn force_with_time_part(&self, time_part: &Vec5, _t: f64, nu_body: &Vec5) -> Vec5 {
+        match self {
+            Disturbance::None => Vec5::zeros(),
+            Disturbance::SignCosSin(d) => {
+                time_part + d.sign_amp.component_mul(&nu_body.map(sgn)) * d.scale
+            }
+        }
     }
 }
 
@@ -101,6 +133,19 @@ mod tests {
         assert!((f - Vec5::new(1.1, -0.1, 0.8, -0.1, 0.9)).abs().max() < 1e-15);
         assert_eq!(Disturbance::None.force(3.0, &nu), Vec5::zeros());
     }
+
+    #[test]
+    fn time_part_split_gives_the_same_force() {
+        let d = Disturbance::paper();
+        for (t, nu) in [
+            (0.0, Vec5::zeros()),
+            (123.4, Vec5::new(0.3, -0.1, 0.0, 2.0, -1.0)),
+        ] {
+            let tp = DisturbanceModel::time_part(&d, t).unwrap();
+            let split = d.force_with_time_part(&tp, t, &nu);
+            assert!((split - Disturbance::force(&d, t, &nu)).abs().max() < 1e-15);
+        }
+    }
 }
 
 /// Another model scaled by a constant factor (Monte Carlo studies draw the factor).
@@ -116,5 +161,13 @@ impl DisturbanceModel for ScaledDisturbance {
     #[inline]
     fn force(&self, t: f64, nu_body: &Vec5) -> Vec5 {
         self.inner.force(t, nu_body) * self.factor
+    }
+
+    fn time_part(&self, t: f64) -> Option<Vec5> {
+        self.inner.time_part(t)
+    }
+
+    fn force_with_time_part(&self, time_part: &Vec5, t: f64, nu_body: &Vec5) -> Vec5 {
+        self.inner.force_with_time_part(time_part, t, nu_body) * self.factor
     }
 }

@@ -68,9 +68,24 @@ impl Plant {
         dt: f64,
         integrator: Integrator,
     ) -> Result<PlantRates, CoreError> {
+        let tau_disturbance = dist.force(t, &self.nu_body);
+        self.step_with_disturbance(tau_applied, tau_disturbance, dist, t, dt, integrator)
+    }
+
+    /// [`Self::step`] with τ_d(t, ν) at the start of the step already evaluated (a simulator
+    /// evaluates a shared model's time part once for all vehicles); RK4's later stages still
+    /// call `dist`.
+    pub fn step_with_disturbance(
+        &mut self,
+        tau_applied: &Vec5,
+        tau_disturbance: Vec5,
+        dist: &dyn DisturbanceModel,
+        t: f64,
+        dt: f64,
+        integrator: Integrator,
+    ) -> Result<PlantRates, CoreError> {
         let (eta, nu) = (self.eta_earth, self.nu_body);
         let attitude = Attitude::of(&eta)?;
-        let tau_disturbance = dist.force(t, &nu);
         let nu_dot = self
             .params
             .nu_dot(&eta, &nu, &(tau_applied + tau_disturbance));

@@ -58,6 +58,8 @@ pub struct FollowerSample {
 
 struct Follower {
     name: String,
+    /// Index of this follower's disturbance model among the fleet's distinct models.
+    dist_group: usize,
     /// A failure of the last step (collected in follower order after a parallel step).
     error: Option<StepError>,
     disturbance: Arc<dyn DisturbanceModel>,
@@ -82,6 +84,9 @@ pub struct Fleet {
     /// Centralised-reference baseline: every controller is given η_d, η̇_d.
     centralised: bool,
     parallel: bool,
+    /// The distinct disturbance models and, per step, their time parts.
+    dist_groups: Vec<Arc<dyn DisturbanceModel>>,
+    time_parts: Vec<Option<Vec5>>,
     step_index: u64,
     leader_states: Vec<LeaderState>,
     estimates: Vec<Estimate>,
@@ -131,6 +136,7 @@ impl Fleet {
                 };
                 Follower {
                     name: spec.name.clone(),
+                    dist_group: 0, // set below
                     error: None,
                     disturbance: v.disturbances[k].clone(),
                     controller: Controller::new(config),
@@ -147,6 +153,22 @@ impl Fleet {
                 }
             })
             .collect::<Vec<_>>();
+        let mut followers = followers;
+        // followers sharing one disturbance model (the usual case) share its time part
+        let mut dist_groups: Vec<Arc<dyn DisturbanceModel>> = Vec::new();
+        for f in &mut followers {
+            let data = Arc::as_ptr(&f.disturbance) as *const ();
+            f.dist_group = match dist_groups
+                .iter()
+                .position(|g| Arc::as_ptr(g) as *const () == data)
+            {
+                Some(i) => i,
+                None => {
+                    dist_groups.push(f.disturbance.clone());
+                    dist_groups.len() - 1
+                }
+            };
+        }
         let n = followers.len();
         let m = v.paths.len();
         Fleet {
@@ -158,6 +180,8 @@ impl Fleet {
             dt: v.scenario.simulation.dt,
             centralised: v.options.reference == shoal_core::gains::Reference::Centralised,
             parallel: true,
+            time_parts: vec![None; dist_groups.len()],
+            dist_groups,
             step_index: 0,
             leader_states: vec![LeaderState::default(); m],
             estimates: vec![Estimate::default(); n],
@@ -213,7 +237,11 @@ impl Fleet {
         for (k, f) in self.followers.iter().enumerate() {
             self.estimates[k] = f.controller.estimate();
         }
+        for (tp, d) in self.time_parts.iter_mut().zip(&self.dist_groups) {
+            *tp = d.time_part(t);
+        }
         let ctx = StepContext {
+            time_parts: &self.time_parts,
             t,
             dt: self.dt,
             leader_states: &self.leader_states,
@@ -249,6 +277,7 @@ struct StepContext<'a> {
     dt: f64,
     leader_states: &'a [LeaderState],
     estimates: &'a [Estimate],
+    time_parts: &'a [Option<Vec5>],
     w: &'a [f64],
     centralised: bool,
     integrator: Integrator,
@@ -298,8 +327,13 @@ impl Follower {
             reference,
             ctx.dt,
         )?;
-        let rates = f.plant.step(
+        let tau_d = match &ctx.time_parts[f.dist_group] {
+            Some(tp) => f.disturbance.force_with_time_part(tp, ctx.t, &meas.nu_body),
+            None => f.disturbance.force(ctx.t, &meas.nu_body),
+        };
+        let rates = f.plant.step_with_disturbance(
             &out.tau_applied,
+            tau_d,
             f.disturbance.as_ref(),
             ctx.t,
             ctx.dt,
