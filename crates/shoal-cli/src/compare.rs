@@ -131,7 +131,7 @@ fn insert_report_section(
     let html = std::fs::read_to_string(report)?;
     let mut sec = String::from("<!-- shoal-compare:begin --><h2>Controller variants</h2>\n<table><tr><th>variant</th><th>what</th>");
     sec.push_str(&format!(
-        "<th>all ‖E_c‖ &lt; {tol} from</th><th>max ‖E_c‖, t ≥ {after} s</th><th>IAE</th><th>saturated share</th><th>∫‖τ‖dt</th><th>diverged</th></tr>\n"
+        "<th>all ‖E_c‖ &lt; {tol} from</th><th>max ‖E_c‖, t ≥ {after} s</th><th>IAE</th><th>saturated share (%)</th><th>∫‖τ‖dt</th><th>diverged</th></tr>\n"
     ));
     for r in results {
         sec.push_str(&format!(
