@@ -1,0 +1,76 @@
+//! Key expressions: `shoal/<fleet>/leader/<name>`, `shoal/<fleet>/estimate/<name>`,
+//! `shoal/<fleet>/telemetry/<name>`.
+
+/// What a key carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topic {
+    /// A leader's φ, φ̇.
+    Leader,
+    /// A follower's x̂1, x̂2.
+    Estimate,
+    /// A follower's telemetry row.
+    Telemetry,
+}
+
+impl Topic {
+    fn segment(self) -> &'static str {
+        match self {
+            Topic::Leader => "leader",
+            Topic::Estimate => "estimate",
+            Topic::Telemetry => "telemetry",
+        }
+    }
+}
+
+/// Errors in names used in keys.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what} {name:?} cannot be used in a key expression: only letters, digits, '-' and '_'")]
+pub struct BadName {
+    /// "fleet" or "vehicle".
+    pub what: &'static str,
+    /// The name.
+    pub name: String,
+}
+
+fn check(what: &'static str, name: &str) -> Result<(), BadName> {
+    let ok = !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if ok {
+        Ok(())
+    } else {
+        Err(BadName {
+            what,
+            name: name.to_string(),
+        })
+    }
+}
+
+/// The key of `vehicle`'s `topic` in `fleet`.
+pub fn key(fleet: &str, topic: Topic, vehicle: &str) -> Result<String, BadName> {
+    check("fleet", fleet)?;
+    check("vehicle", vehicle)?;
+    Ok(format!("shoal/{fleet}/{}/{vehicle}", topic.segment()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_follow_the_scheme_and_reject_wildcards() {
+        assert_eq!(
+            key("paper", Topic::Estimate, "F3").unwrap(),
+            "shoal/paper/estimate/F3"
+        );
+        assert_eq!(
+            key("a-b", Topic::Leader, "L_6").unwrap(),
+            "shoal/a-b/leader/L_6"
+        );
+        for bad in ["", "F*", "F/3", "F 3", "**", "F$"] {
+            assert!(key("paper", Topic::Telemetry, bad).is_err(), "{bad:?}");
+        }
+        assert!(key("pa/per", Topic::Leader, "L6").is_err());
+    }
+}

@@ -1,0 +1,242 @@
+//! The wire format: every message is an [`Envelope`] — schema version, sender, per-sender
+//! sequence number, payload — encoded with postcard (compact, varint, serde). Decoding never
+//! panics: any input is either a message or a typed [`DecodeError`].
+
+use serde::{Deserialize, Serialize};
+use shoal_core::estimator::Estimate;
+use shoal_core::leader::LeaderState;
+use shoal_core::Vec5;
+
+/// The schema version this build writes and accepts.
+pub const SCHEMA_VERSION: u16 = 1;
+
+/// Messages larger than this are refused before decoding (bytes).
+pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;
+
+/// A leader's broadcast: φ and φ̇ at step `step` (time t).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LeaderMsg {
+    /// Step index n.
+    pub step: u64,
+    /// Time t_n (s).
+    pub t: f64,
+    /// φ.
+    pub phi: [f64; 5],
+    /// φ̇.
+    pub phi_dot: [f64; 5],
+}
+
+/// A follower's broadcast: its estimate at step `step`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimateMsg {
+    /// Step index n.
+    pub step: u64,
+    /// Time t_n (s).
+    pub t: f64,
+    /// x̂1.
+    pub xhat1: [f64; 5],
+    /// x̂2.
+    pub xhat2: [f64; 5],
+}
+
+/// A follower's telemetry: its `timeseries.csv` columns at one recorded step, in column order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TelemetryMsg {
+    /// Step index n.
+    pub step: u64,
+    /// Time t_n (s).
+    pub t: f64,
+    /// The values.
+    pub values: Vec<f64>,
+}
+
+/// What a message carries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Payload {
+    /// See [`LeaderMsg`].
+    Leader(LeaderMsg),
+    /// See [`EstimateMsg`].
+    Estimate(EstimateMsg),
+    /// See [`TelemetryMsg`].
+    Telemetry(TelemetryMsg),
+}
+
+/// One message on the wire.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    /// Schema version (first on the wire, so a reader can refuse a newer schema).
+    pub version: u16,
+    /// Sender's vehicle name.
+    pub sender: String,
+    /// Per-sender sequence number, +1 per message.
+    pub seq: u64,
+    /// The content.
+    pub payload: Payload,
+}
+
+/// Why bytes were not a message.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    /// Longer than [`MAX_MESSAGE_BYTES`].
+    #[error("message of {0} bytes exceeds the {MAX_MESSAGE_BYTES}-byte limit")]
+    Oversized(usize),
+    /// Another schema version.
+    #[error("schema version {0}, this build speaks {SCHEMA_VERSION}")]
+    WrongVersion(u16),
+    /// Not a valid encoding.
+    #[error("malformed message: {0}")]
+    Malformed(String),
+    /// Decoded, but holds NaN or infinite numbers.
+    #[error("message holds a non-finite number")]
+    NonFinite,
+}
+
+impl Envelope {
+    /// Encodes.
+    pub fn encode(&self) -> Vec<u8> {
+        postcard::to_stdvec(self).unwrap_or_default()
+    }
+
+    /// Decodes, checking size, version and finiteness.
+    pub fn decode(bytes: &[u8]) -> Result<Envelope, DecodeError> {
+        if bytes.len() > MAX_MESSAGE_BYTES {
+            return Err(DecodeError::Oversized(bytes.len()));
+        }
+        // the version is the first field: read it alone first, so that a future schema is
+        // reported as such rather than as garbage
+        let (version, _) = postcard::take_from_bytes::<u16>(bytes)
+            .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+        if version != SCHEMA_VERSION {
+            return Err(DecodeError::WrongVersion(version));
+        }
+        let env: Envelope =
+            postcard::from_bytes(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        let ok = match &env.payload {
+            Payload::Leader(m) => m.t.is_finite() && finite(&m.phi) && finite(&m.phi_dot),
+            Payload::Estimate(m) => m.t.is_finite() && finite(&m.xhat1) && finite(&m.xhat2),
+            Payload::Telemetry(m) => m.t.is_finite(),
+        };
+        if !ok {
+            return Err(DecodeError::NonFinite);
+        }
+        Ok(env)
+    }
+}
+
+impl LeaderMsg {
+    /// From a leader's state.
+    pub fn new(step: u64, t: f64, s: &LeaderState) -> Self {
+        LeaderMsg {
+            step,
+            t,
+            phi: s.phi.into(),
+            phi_dot: s.phi_dot.into(),
+        }
+    }
+
+    /// Back to the core type.
+    pub fn state(&self) -> LeaderState {
+        LeaderState {
+            phi: Vec5::from(self.phi),
+            phi_dot: Vec5::from(self.phi_dot),
+        }
+    }
+}
+
+impl EstimateMsg {
+    /// From an estimate.
+    pub fn new(step: u64, t: f64, e: &Estimate) -> Self {
+        EstimateMsg {
+            step,
+            t,
+            xhat1: e.xhat1.into(),
+            xhat2: e.xhat2.into(),
+        }
+    }
+
+    /// Back to the core type.
+    pub fn estimate(&self) -> Estimate {
+        Estimate {
+            xhat1: Vec5::from(self.xhat1),
+            xhat2: Vec5::from(self.xhat2),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn estimate_env(seq: u64) -> Envelope {
+        Envelope {
+            version: SCHEMA_VERSION,
+            sender: "F3".into(),
+            seq,
+            payload: Payload::Estimate(EstimateMsg {
+                step: 41,
+                t: 0.041,
+                xhat1: [1.0, -2.5, 3.25, 0.1, 1.2],
+                xhat2: [0.5, 0.0, -0.25, 1e-3, 0.0],
+            }),
+        }
+    }
+
+    #[test]
+    fn round_trip_is_exact_and_compact() {
+        let e = estimate_env(7);
+        let bytes = e.encode();
+        assert_eq!(Envelope::decode(&bytes).unwrap(), e);
+        // 10 f64 + t = 88 bytes of numbers, plus a few bytes of header
+        assert!(bytes.len() < 110, "{} bytes", bytes.len());
+        let core = Estimate {
+            xhat1: Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0),
+            xhat2: Vec5::repeat(-1.0),
+        };
+        assert_eq!(EstimateMsg::new(1, 0.0, &core).estimate(), core);
+    }
+
+    #[test]
+    fn bad_bytes_are_typed_errors_never_panics() {
+        let bytes = estimate_env(1).encode();
+        // every truncation
+        for n in 0..bytes.len() {
+            assert!(
+                Envelope::decode(&bytes[..n]).is_err(),
+                "prefix of {n} bytes accepted"
+            );
+        }
+        // wrong version
+        let mut e = estimate_env(1);
+        e.version = 2;
+        assert_eq!(
+            Envelope::decode(&e.encode()),
+            Err(DecodeError::WrongVersion(2))
+        );
+        // oversized
+        let big = vec![0u8; MAX_MESSAGE_BYTES + 1];
+        assert_eq!(
+            Envelope::decode(&big),
+            Err(DecodeError::Oversized(MAX_MESSAGE_BYTES + 1))
+        );
+        // non-finite
+        let mut e = estimate_env(1);
+        if let Payload::Estimate(m) = &mut e.payload {
+            m.xhat2[3] = f64::NAN;
+        }
+        assert_eq!(Envelope::decode(&e.encode()), Err(DecodeError::NonFinite));
+        // pseudo-random garbage
+        let mut x = 0x9e3779b97f4a7c15u64;
+        for len in 0..300 {
+            let junk: Vec<u8> = (0..len)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    x as u8
+                })
+                .collect();
+            let _ = Envelope::decode(&junk); // must return, whatever it returns
+        }
+    }
+}
