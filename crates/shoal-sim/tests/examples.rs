@@ -60,3 +60,18 @@ fn model_mismatch_ends_inside_the_hull() {
     assert!(v.models.iter().all(|(nominal, truth)| nominal != truth));
     check_example("mismatch");
 }
+
+#[test]
+fn tight_thrust_ends_inside_the_hull() {
+    check_example("tight-thrust");
+}
+
+#[test]
+fn rough_sea_ends_inside_the_hull() {
+    check_example("rough-sea");
+}
+
+#[test]
+fn paper_sweep_base_scenario_ends_inside_the_hull() {
+    check_example("paper-sweep");
+}
