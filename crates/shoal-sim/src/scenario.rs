@@ -1183,6 +1183,27 @@ mod tests {
     }
 
     #[test]
+    fn to_toml_round_trips() {
+        let mut scenarios = vec![Scenario::paper()];
+        scenarios.push(crate::gen::random_fleet(&crate::gen::FleetSpec::default()));
+        let mut with_formula = Scenario::paper();
+        with_formula.disturbance = DisturbanceSpec::Formula {
+            u: "0.5*sgn(u)".into(),
+            v: "0".into(),
+            w: "sin(t)".into(),
+            q: "0".into(),
+            r: "0".into(),
+        };
+        with_formula.followers[0].disturbance = Some(DisturbanceSpec::None);
+        scenarios.push(with_formula);
+        for s in scenarios {
+            let text = s.to_toml();
+            assert!(!text.is_empty(), "{} did not serialise", s.name);
+            assert_eq!(Scenario::from_toml(&text).unwrap(), s, "{}", s.name);
+        }
+    }
+
+    #[test]
     fn a_follower_may_override_the_disturbance() {
         let text = PAPER_TOML.replacen(
             "name = \"F2\"\nvehicle = \"auv\"",
