@@ -46,7 +46,7 @@ fn run(args: CompareArgs, loaded: crate::Loaded) -> Result<ExitCode> {
             .collect::<Result<_, _>>()?,
     };
     let s = &loaded.scenario;
-    let after = s.claims.containment_after.unwrap_or(40.0);
+    let after = s.claims.containment_time();
     let tol = s.claims.settle_tolerance;
     eprintln!(
         "shoal compare: {} — {} variants, {} s each",

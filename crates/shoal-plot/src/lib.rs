@@ -97,9 +97,9 @@ impl PlotConfig {
         PlotConfig {
             title: s.name.clone(),
             tau_max: [tau[0], tau[1], tau[2], tau[3], tau[4]],
-            containment_after: cl.containment_after.unwrap_or(40.0),
+            containment_after: cl.containment_time(),
             containment_bound: cl.containment_bound,
-            estimation_after: cl.estimation_after.unwrap_or(6.0),
+            estimation_after: cl.estimation_time(),
             estimation_bound: cl.estimation_bound,
             observer_follower,
             observer_channel,

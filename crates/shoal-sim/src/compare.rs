@@ -164,34 +164,19 @@ pub fn compare(
             let mut sink = TraceSink::default();
             let result = crate::run(&v, &mut sink, &mut |_, _| {});
             match result {
-                Ok(m) => {
-                    let settle = m
-                        .followers
-                        .iter()
-                        .map(|f| f.settle_time)
-                        .try_fold(0.0f64, |a, s| s.map(|s| a.max(s)));
-                    VariantResult {
-                        variant: variant.name.into(),
-                        description: variant.description.into(),
-                        diverged: false,
-                        error: None,
-                        settle_time: settle,
-                        max_ec_after: m
-                            .followers
-                            .iter()
-                            .map(|f| f.max_ec_after)
-                            .fold(0.0, f64::max),
-                        iae: m.followers.iter().map(|f| f.iae_ec).sum(),
-                        saturated_share: m.saturated_share,
-                        effort: m.followers.iter().map(|f| f.effort).sum(),
-                        max_ee_after: m
-                            .followers
-                            .iter()
-                            .map(|f| f.max_ee_after)
-                            .fold(0.0, f64::max),
-                        trace: sink.trace,
-                    }
-                }
+                Ok(m) => VariantResult {
+                    variant: variant.name.into(),
+                    description: variant.description.into(),
+                    diverged: false,
+                    error: None,
+                    settle_time: m.fleet_settle_time(),
+                    max_ec_after: m.fleet_max(|f| f.max_ec_after),
+                    iae: m.fleet_sum(|f| f.iae_ec),
+                    saturated_share: m.saturated_share,
+                    effort: m.fleet_sum(|f| f.effort),
+                    max_ee_after: m.fleet_max(|f| f.max_ee_after),
+                    trace: sink.trace,
+                },
                 Err(e) => VariantResult {
                     variant: variant.name.into(),
                     description: variant.description.into(),

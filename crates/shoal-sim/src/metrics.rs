@@ -78,6 +78,27 @@ pub struct RunMetrics {
     pub steps: u64,
 }
 
+impl RunMetrics {
+    /// Time from which every follower's ‖E_c‖ stays below the settle tolerance; `None` if one
+    /// never settles.
+    pub fn fleet_settle_time(&self) -> Option<f64> {
+        self.followers
+            .iter()
+            .map(|f| f.settle_time)
+            .try_fold(0.0f64, |a, s| s.map(|s| a.max(s)))
+    }
+
+    /// The largest per-follower value of `field`.
+    pub fn fleet_max(&self, field: impl Fn(&FollowerMetrics) -> f64) -> f64 {
+        self.followers.iter().map(field).fold(0.0, f64::max)
+    }
+
+    /// The sum over followers of `field`.
+    pub fn fleet_sum(&self, field: impl Fn(&FollowerMetrics) -> f64) -> f64 {
+        self.followers.iter().map(field).sum()
+    }
+}
+
 /// Accumulates [`RunMetrics`] step by step in O(N) memory.
 #[derive(Debug, Clone)]
 pub struct MetricsAccumulator {
@@ -119,9 +140,9 @@ impl MetricsAccumulator {
             .collect();
         MetricsAccumulator {
             m: RunMetrics {
-                containment_after: cl.containment_after.unwrap_or(40.0),
-                estimation_after: cl.estimation_after.unwrap_or(6.0),
-                saturation_free_after: cl.saturation_free_after.unwrap_or(40.0),
+                containment_after: cl.containment_time(),
+                estimation_after: cl.estimation_time(),
+                saturation_free_after: cl.saturation_free_time(),
                 settle_tolerance: cl.settle_tolerance,
                 followers: names
                     .iter()
@@ -321,11 +342,7 @@ pub fn claims_table(v: &Validated, m: &RunMetrics) -> Vec<ClaimRow> {
             );
         }
     }
-    let max_tau = m
-        .followers
-        .iter()
-        .map(|f| f.max_abs_tau)
-        .fold(0.0, f64::max);
+    let max_tau = m.fleet_max(|f| f.max_abs_tau);
     row(
         "max |τ|, all followers, whole run".into(),
         format!("≤ τ_max ({})", fmt_vec(&v.gains.tau_max)),
@@ -366,22 +383,14 @@ pub fn claims_table(v: &Validated, m: &RunMetrics) -> Vec<ClaimRow> {
             None,
         );
     }
-    let max_after = m
-        .followers
-        .iter()
-        .map(|f| f.max_abs_tau_after)
-        .fold(0.0, f64::max);
+    let max_after = m.fleet_max(|f| f.max_abs_tau_after);
     row(
         format!("max |τ|, t ≥ {} s", m.containment_after),
         "—".into(),
         format!("{max_after:.1}"),
         None,
     );
-    let settle = m
-        .followers
-        .iter()
-        .map(|f| f.settle_time)
-        .try_fold(0.0f64, |a, s| s.map(|s| a.max(s)));
+    let settle = m.fleet_settle_time();
     row(
         format!("all ‖E_c‖ < {} from", m.settle_tolerance),
         "—".into(),

@@ -640,6 +640,31 @@ fn default_ec0_tol() -> f64 {
     1e-4
 }
 
+impl Claims {
+    /// Default of `containment_after` and `saturation_free_after`: the paper's 40 s.
+    pub const DEFAULT_CONTAINMENT_AFTER: f64 = 40.0;
+    /// Default of `estimation_after`: the paper's 6 s.
+    pub const DEFAULT_ESTIMATION_AFTER: f64 = 6.0;
+
+    /// From when containment is measured (`containment_after`, or 40 s).
+    pub fn containment_time(&self) -> f64 {
+        self.containment_after
+            .unwrap_or(Self::DEFAULT_CONTAINMENT_AFTER)
+    }
+
+    /// From when estimation is measured (`estimation_after`, or 6 s).
+    pub fn estimation_time(&self) -> f64 {
+        self.estimation_after
+            .unwrap_or(Self::DEFAULT_ESTIMATION_AFTER)
+    }
+
+    /// From when no input may saturate (`saturation_free_after`, or 40 s).
+    pub fn saturation_free_time(&self) -> f64 {
+        self.saturation_free_after
+            .unwrap_or(Self::DEFAULT_CONTAINMENT_AFTER)
+    }
+}
+
 impl Default for Claims {
     fn default() -> Self {
         Claims {

@@ -182,11 +182,8 @@ pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, Sc
     }
     let d_scale = draw(&mut rng, spec.disturbance_scale);
     let m_scale = draw(&mut rng, spec.mass_scale);
-    scenario.claims.containment_after = Some(
-        spec.max_ec_after
-            .or(s.claims.containment_after)
-            .unwrap_or(40.0),
-    );
+    scenario.claims.containment_after =
+        Some(spec.max_ec_after.unwrap_or(s.claims.containment_time()));
     let mut v = scenario.validate()?;
     for d in &mut v.disturbances {
         *d = Arc::new(ScaledDisturbance {
@@ -204,16 +201,8 @@ pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, Sc
             max_initial_offset: max_offset,
             disturbance_scale: d_scale,
             mass_scale: m_scale,
-            settle_time: m
-                .followers
-                .iter()
-                .map(|f| f.settle_time)
-                .try_fold(0.0f64, |a, t| t.map(|t| a.max(t))),
-            max_ec_after: m
-                .followers
-                .iter()
-                .map(|f| f.max_ec_after)
-                .fold(0.0, f64::max),
+            settle_time: m.fleet_settle_time(),
+            max_ec_after: m.fleet_max(|f| f.max_ec_after),
             saturated_share: m.saturated_share,
             diverged: false,
         },
