@@ -1,7 +1,7 @@
 //! `shoal check FILE`: validate without running, and show what the theorems need.
 
 use crate::{load, BadInput, CheckArgs};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::process::ExitCode;
 
 pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
@@ -38,9 +38,7 @@ pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
         };
         println!("  {:<6} {model}{mismatch}, η(0) = {:?}", f.name, f.eta0);
     }
-    let w = topo
-        .containment_weights()
-        .context("computing W = −L2⁻¹L1")?;
+    let w = &v.weights;
     println!(
         "graph: {} edges; W = −L2⁻¹L1 (columns {})",
         topo.edge_count(),

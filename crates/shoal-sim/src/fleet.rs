@@ -97,9 +97,7 @@ impl Fleet {
     /// Builds the fleet of a validated scenario with the paper's initial conditions.
     pub fn new(v: &Validated) -> Self {
         let topo = &v.topology;
-        let w_matrix = topo
-            .containment_weights()
-            .expect("validated scenarios have a valid W");
+        let w_matrix = &v.weights;
         let w: Vec<f64> = (0..w_matrix.nrows())
             .flat_map(|k| (0..w_matrix.ncols()).map(move |j| (k, j)))
             .map(|(k, j)| w_matrix[(k, j)])

@@ -747,6 +747,8 @@ pub struct Validated {
     pub scenario: Scenario,
     /// The graph.
     pub topology: Topology,
+    /// W = −L2⁻¹L1 (N×M), checked: ≥ 0 with unit row sums.
+    pub weights: nalgebra::DMatrix<f64>,
     /// Controller gains.
     pub gains: Gains,
     /// Controller options.
@@ -947,7 +949,7 @@ impl Scenario {
         }
 
         let topology = self.topology()?;
-        topology.containment_weights()?;
+        let weights = topology.containment_weights()?;
 
         let shared = self.disturbance.model("disturbance")?;
         let mut disturbances = Vec::with_capacity(self.followers.len());
@@ -963,6 +965,7 @@ impl Scenario {
         Ok(Validated {
             scenario: self.clone(),
             topology,
+            weights,
             gains: c.gains(),
             options: c.options(),
             models,
