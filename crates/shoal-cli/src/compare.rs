@@ -1,5 +1,6 @@
 //! `shoal compare FILE`: one scenario, several controller variants, one table.
 
+use crate::output::write_atomic;
 use crate::{load, BadInput, CompareArgs};
 use anyhow::{Context, Result};
 use shoal_sim::compare::{compare, to_csv, variant, Variant, VARIANTS};
@@ -95,9 +96,7 @@ fn run(args: CompareArgs, loaded: crate::Loaded) -> Result<ExitCode> {
     std::fs::create_dir_all(out)
         .map_err(|e| BadInput(format!("cannot write {}: {e}", out.display())))?;
     let csv_path = out.join("compare.csv");
-    let tmp = out.join(".compare.csv.partial");
-    std::fs::write(&tmp, to_csv(&results)).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &csv_path)?;
+    write_atomic(&csv_path, to_csv(&results))?;
     let traces: Vec<shoal_plot::compare::Trace> = results
         .iter()
         .map(|r| (r.variant.as_str(), r.trace.as_slice()))
@@ -168,8 +167,5 @@ fn insert_report_section(
             None => html.replace("</body>", &format!("{sec}\n</body>")),
         },
     };
-    let tmp = report.with_extension("html.partial");
-    std::fs::write(&tmp, html)?;
-    std::fs::rename(&tmp, report)?;
-    Ok(())
+    write_atomic(report, html)
 }

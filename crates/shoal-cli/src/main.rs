@@ -287,10 +287,7 @@ fn cmd_gen_fleet(
     match out {
         None => print!("{text}"),
         Some(p) => {
-            let tmp = p.with_extension("toml.partial");
-            std::fs::write(&tmp, &text)
-                .map_err(|e| BadInput(format!("cannot write {}: {e}", tmp.display())))?;
-            std::fs::rename(&tmp, &p)?;
+            output::write_atomic(&p, &text)?;
             eprintln!(
                 "wrote {} ({} followers, {} leaders)",
                 p.display(),

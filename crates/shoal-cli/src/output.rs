@@ -85,3 +85,18 @@ impl Drop for Staging {
         }
     }
 }
+
+/// Writes a file so that it is either absent, or complete: into `.NAME.partial` beside it, then
+/// renamed over it. A write that fails is a bad output path (exit code 2).
+pub fn write_atomic(path: &Path, contents: impl AsRef<[u8]>) -> Result<()> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("output path {} has no file name", path.display()))?
+        .to_string_lossy();
+    let tmp = path.with_file_name(format!(".{name}.partial"));
+    if let Err(e) = std::fs::write(&tmp, contents) {
+        std::fs::remove_file(&tmp).ok();
+        return Err(crate::BadInput(format!("cannot write {}: {e}", path.display())).into());
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("moving {} into place", path.display()))
+}

@@ -10,13 +10,7 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
-fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, text)
-        .map_err(|e| BadInput(format!("cannot write {}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("moving {} into place", path.display()))?;
-    Ok(())
-}
+use crate::output::write_atomic;
 
 fn print_summary(s: &SweepSummary) {
     println!(
@@ -88,7 +82,7 @@ pub fn cmd_sweep(args: SweepArgs) -> Result<ExitCode> {
     let summary = summarise(&loaded.scenario.name, &spec, shard, &rows);
     std::fs::create_dir_all(&args.out)
         .map_err(|e| BadInput(format!("cannot write {}: {e}", args.out.display())))?;
-    write_atomic(&args.out.join("sweep.csv"), &rows_to_csv(&rows))?;
+    write_atomic(&args.out.join("sweep.csv"), rows_to_csv(&rows))?;
     write_atomic(
         &args.out.join("sweep_summary.json"),
         &serde_json::to_string_pretty(&summary)?,
@@ -121,7 +115,7 @@ fn cmd_merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<ExitCode> {
     let (summary, rows) = merge(&parts).map_err(|e| BadInput(e.to_string()))?;
     std::fs::create_dir_all(out)
         .map_err(|e| BadInput(format!("cannot write {}: {e}", out.display())))?;
-    write_atomic(&out.join("sweep.csv"), &rows_to_csv(&rows))?;
+    write_atomic(&out.join("sweep.csv"), rows_to_csv(&rows))?;
     write_atomic(
         &out.join("sweep_summary.json"),
         &serde_json::to_string_pretty(&summary)?,
