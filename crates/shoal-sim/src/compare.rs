@@ -27,18 +27,23 @@ impl std::fmt::Debug for Variant {
     }
 }
 
+/// "full": every block, with the bounded auxiliary system. The ablations start from it.
+fn full(c: &mut ControllerSpec) {
+    c.auxiliary = AuxiliaryVariant::Bounded;
+}
+
 /// Every variant, "full" first.
 pub const VARIANTS: [Variant; 8] = [
     Variant {
         name: "full",
         description: "every block: estimator (9), TD (24), observer (26), bounded auxiliary system",
-        apply: |c| c.auxiliary = AuxiliaryVariant::Bounded,
+        apply: full,
     },
     Variant {
         name: "no-observer",
         description: "ω3 ≡ 0: no disturbance compensation",
         apply: |c| {
-            c.auxiliary = AuxiliaryVariant::Bounded;
+            full(c);
             c.observer = ObserverVariant::Off;
         },
     },
@@ -56,7 +61,7 @@ pub const VARIANTS: [Variant; 8] = [
         name: "no-td",
         description: "α̇ by backward difference instead of the TD (24)",
         apply: |c| {
-            c.auxiliary = AuxiliaryVariant::Bounded;
+            full(c);
             c.alpha_derivative = AlphaDerivative::BackwardDifference;
         },
     },
@@ -64,7 +69,7 @@ pub const VARIANTS: [Variant; 8] = [
         name: "centralised",
         description: "η_d, η̇_d given exactly to every follower (no estimator)",
         apply: |c| {
-            c.auxiliary = AuxiliaryVariant::Bounded;
+            full(c);
             c.reference = Reference::Centralised;
         },
     },
@@ -72,7 +77,7 @@ pub const VARIANTS: [Variant; 8] = [
         name: "paper-alpha",
         description: "α = −H1e1 + x̂̇1 as printed (SPEC §5.1)",
         apply: |c| {
-            c.auxiliary = AuxiliaryVariant::Bounded;
+            full(c);
             c.alpha_feedforward = AlphaFeedforward::Raw;
         },
     },
