@@ -50,6 +50,9 @@ pub struct StepOutput {
     pub e1: Vec5,
     /// e2 = x2 − α (or − α_d).
     pub e2: Vec5,
+    /// J(η) of this step's measurement (a simulator hands it to the plant,
+    /// [`crate::plant::Plant::step_with_attitude`]).
+    pub attitude: Attitude,
 }
 
 /// The constant configuration of one follower's controller.
@@ -140,6 +143,20 @@ impl Controller {
         meas: &Measurement,
         leaders: &[LeaderState],
         followers: &[Estimate],
+        reference: Option<(Vec5, Vec5)>,
+        dt: f64,
+    ) -> Result<StepOutput, CoreError> {
+        self.step_with_inputs(meas, leaders.iter(), followers.iter(), reference, dt)
+    }
+
+    /// [`Self::step_with_reference`] reading the in-neighbours' messages from iterators (in the
+    /// same order as the weights), so that a simulator hands out references into its shared
+    /// message arrays instead of copying every neighbour's message into an inbox.
+    pub fn step_with_inputs<'m>(
+        &mut self,
+        meas: &Measurement,
+        leaders: impl ExactSizeIterator<Item = &'m LeaderState>,
+        followers: impl ExactSizeIterator<Item = &'m Estimate>,
         reference: Option<(Vec5, Vec5)>,
         dt: f64,
     ) -> Result<StepOutput, CoreError> {
@@ -258,6 +275,7 @@ impl Controller {
             gamma,
             e1,
             e2,
+            attitude: att,
         })
     }
 }

@@ -23,6 +23,22 @@ pub struct Attitude {
     pub c_psi: f64,
     /// sin ψ
     pub s_psi: f64,
+    /// The (θ, ψ) this attitude was computed from, so that a caller handed an attitude can
+    /// check it belongs to its own η ([`Self::is_of`]).
+    angles: (f64, f64),
+}
+
+impl Default for Attitude {
+    /// The level attitude θ = ψ = 0 (J = I), the same as `Attitude::of` of a zero η.
+    fn default() -> Self {
+        Attitude {
+            c_theta: 1.0,
+            s_theta: 0.0,
+            c_psi: 1.0,
+            s_psi: 0.0,
+            angles: (0.0, 0.0),
+        }
+    }
 }
 
 impl Attitude {
@@ -45,7 +61,16 @@ impl Attitude {
             s_theta,
             c_psi,
             s_psi,
+            angles: (theta, psi),
         })
+    }
+
+    /// True when this attitude was computed from exactly this η's (θ, ψ): a shared attitude
+    /// (the controller's, handed to the plant) is only reused when it is the right one.
+    #[inline]
+    pub fn is_of(&self, eta_earth: &Vec5) -> bool {
+        self.angles.0.to_bits() == eta_earth[3].to_bits()
+            && self.angles.1.to_bits() == eta_earth[4].to_bits()
     }
 
     /// J1(η), the body-to-earth rotation with roll φ ≡ 0.

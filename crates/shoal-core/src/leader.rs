@@ -166,7 +166,7 @@ pub fn leader_state(
 }
 
 /// A virtual leader: a path plus the unwrapping memory of its heading.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Leader {
     path: std::sync::Arc<dyn Path>,
     psi_prev: Option<f64>,

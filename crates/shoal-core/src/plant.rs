@@ -55,7 +55,7 @@ impl Plant {
     ) -> Result<(Vec5, Vec5), CoreError> {
         let att = Attitude::of(eta)?;
         let force = tau + dist.force(t, nu);
-        Ok((att.apply(nu), self.params.nu_dot(eta, nu, &force)))
+        Ok((att.apply(nu), self.params.nu_dot_at(&att, nu, &force)))
     }
 
     /// Advances (η, ν) from t to t + dt under the applied input `tau_applied`, and returns the
@@ -84,11 +84,31 @@ impl Plant {
         dt: f64,
         integrator: Integrator,
     ) -> Result<PlantRates, CoreError> {
+        self.step_with_attitude(None, tau_applied, tau_disturbance, dist, t, dt, integrator)
+    }
+
+    /// [`Self::step_with_disturbance`] reusing an attitude already computed for the current η
+    /// (the controller's, [`crate::controller::StepOutput::attitude`]) instead of evaluating
+    /// the trigonometry again; an attitude of any other η is ignored and recomputed.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_with_attitude(
+        &mut self,
+        attitude: Option<&Attitude>,
+        tau_applied: &Vec5,
+        tau_disturbance: Vec5,
+        dist: &dyn DisturbanceModel,
+        t: f64,
+        dt: f64,
+        integrator: Integrator,
+    ) -> Result<PlantRates, CoreError> {
         let (eta, nu) = (self.eta_earth, self.nu_body);
-        let attitude = Attitude::of(&eta)?;
+        let attitude = match attitude {
+            Some(a) if a.is_of(&eta) => *a,
+            _ => Attitude::of(&eta)?,
+        };
         let nu_dot = self
             .params
-            .nu_dot(&eta, &nu, &(tau_applied + tau_disturbance));
+            .nu_dot_at(&attitude, &nu, &(tau_applied + tau_disturbance));
         let eta_dot = attitude.apply(&nu);
         let (eta_new, nu_new) = match integrator {
             Integrator::Euler => (eta + eta_dot * dt, nu + nu_dot * dt),
@@ -166,6 +186,37 @@ mod tests {
         }
         assert!(errs[0] < 1e-2, "Euler error {}", errs[0]);
         assert!(errs[1] < 1e-9, "RK4 error {}", errs[1]);
+    }
+
+    #[test]
+    fn a_shared_attitude_is_used_only_when_it_is_the_plants_own() {
+        let mut start = surge_only();
+        start.eta_earth = Vec5::new(1.0, 2.0, 3.0, 0.2, -0.7);
+        start.nu_body = Vec5::new(0.5, 0.1, -0.1, 0.02, 0.03);
+        let tau = Vec5::new(40.0, -5.0, 3.0, 1.0, -2.0);
+        let d = Disturbance::paper();
+        let step = |p: &mut Plant, att: Option<Attitude>| {
+            let tau_d = d.force(3.0, &p.nu_body);
+            match att {
+                None => p.step_with_disturbance(&tau, tau_d, &d, 3.0, 1e-3, Integrator::Euler),
+                Some(a) => {
+                    p.step_with_attitude(Some(&a), &tau, tau_d, &d, 3.0, 1e-3, Integrator::Euler)
+                }
+            }
+            .unwrap()
+        };
+        let mut plain = start;
+        step(&mut plain, None);
+        // its own attitude: the same bits
+        let mut shared = start;
+        step(&mut shared, Some(Attitude::of(&start.eta_earth).unwrap()));
+        assert_eq!(shared, plain);
+        // the attitude of another η is ignored, not trusted
+        let other = Attitude::of(&Vec5::new(0.0, 0.0, 0.0, 1.0, 2.0)).unwrap();
+        assert!(!other.is_of(&start.eta_earth));
+        let mut wrong = start;
+        step(&mut wrong, Some(other));
+        assert_eq!(wrong, plain);
     }
 
     #[test]

@@ -6,12 +6,14 @@ use crate::Vec5;
 /// sgn(x) with sgn(0) = 0 (and sgn(NaN) = NaN, so a NaN is never silently turned into a number).
 #[inline]
 pub fn sgn(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
+    // Written so that the sign itself is a data dependency (copysign), not a branch: the
+    // super-twisting observer's argument chatters around zero, and a sign-dependent branch
+    // mispredicts about every other step. The remaining test is almost never taken.
+    let unit = 1.0f64.copysign(x);
+    if x == 0.0 || x.is_nan() {
         x // 0.0, -0.0 or NaN
+    } else {
+        unit
     }
 }
 

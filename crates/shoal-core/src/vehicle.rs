@@ -78,6 +78,12 @@ impl VehicleParams {
     /// C(ν)ν + D ν + g(η): everything on the left of (6) but M ν̇.
     #[inline]
     pub fn hydro_and_restoring(&self, eta_earth: &Vec5, nu_body: &Vec5) -> Vec5 {
+        self.hydro_and_restoring_sin_theta(eta_earth[3].sin(), nu_body)
+    }
+
+    /// [`Self::hydro_and_restoring`] with sin θ already known (from the step's [`Attitude`]).
+    #[inline]
+    pub fn hydro_and_restoring_sin_theta(&self, sin_theta: f64, nu_body: &Vec5) -> Vec5 {
         let m = &self.mass;
         let d = &self.damping;
         let (u, v, w, q, r) = (nu_body[0], nu_body[1], nu_body[2], nu_body[3], nu_body[4]);
@@ -85,7 +91,7 @@ impl VehicleParams {
             -m[1] * v * r + m[2] * w * q + d[0] * u,
             m[0] * u * r + d[1] * v,
             -m[0] * u * q + d[2] * w,
-            -self.munk_sign * (m[2] - m[0]) * u * w + d[3] * q + self.k_theta * eta_earth[3].sin(),
+            -self.munk_sign * (m[2] - m[0]) * u * w + d[3] * q + self.k_theta * sin_theta,
             -(m[0] - m[1]) * u * v + d[4] * r,
         )
     }
@@ -94,6 +100,13 @@ impl VehicleParams {
     #[inline]
     pub fn nu_dot(&self, eta_earth: &Vec5, nu_body: &Vec5, force_body: &Vec5) -> Vec5 {
         (force_body - self.hydro_and_restoring(eta_earth, nu_body)).component_div(&self.mass)
+    }
+
+    /// [`Self::nu_dot`] at the attitude of η (its sin θ, no trigonometry evaluated again).
+    #[inline]
+    pub fn nu_dot_at(&self, att: &Attitude, nu_body: &Vec5, force_body: &Vec5) -> Vec5 {
+        (force_body - self.hydro_and_restoring_sin_theta(att.s_theta, nu_body))
+            .component_div(&self.mass)
     }
 
     /// B x = J(η) M⁻¹ x (eq. 7).

@@ -67,7 +67,8 @@ fn single(c: &mut Criterion) {
             })
         });
     }
-    // one follower-step as the simulator does it: controller + plant (Euler)
+    // one follower-step as the simulator does it: controller + plant (Euler), the plant reusing
+    // the controller's J(η)
     let mut ctl = controller();
     let mut plant = Plant {
         params: Preset::PaperFit.params(),
@@ -81,8 +82,17 @@ fn single(c: &mut Criterion) {
                 nu_body: plant.nu_body,
             };
             let out = ctl.step(&m, &l, &est, 1e-3).unwrap();
+            let tau_d = dist.force(3.0, &m.nu_body);
             plant
-                .step(&out.tau_applied, &dist, 3.0, 1e-3, Integrator::Euler)
+                .step_with_attitude(
+                    Some(&out.attitude),
+                    &out.tau_applied,
+                    tau_d,
+                    &dist,
+                    3.0,
+                    1e-3,
+                    Integrator::Euler,
+                )
                 .unwrap();
         })
     });

@@ -6,6 +6,7 @@
 //! explicit-Euler discretisation of the paper's closed loop (ARCHITECTURE.md). The simulator alone
 //! knows W and η_d = (W ⊗ I5) φ_L, and uses them only to measure E_c and E_e.
 
+use crate::leaders::LeaderFeed;
 use crate::scenario::Validated;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement};
 use shoal_core::disturbance::DisturbanceModel;
@@ -68,14 +69,13 @@ struct Follower {
     nominal: VehicleParams,
     leader_in: Vec<usize>,
     follower_in: Vec<usize>,
-    leader_inbox: Vec<LeaderState>,
-    follower_inbox: Vec<Estimate>,
 }
 
 /// The whole fleet of one run.
 pub struct Fleet {
     leader_names: Vec<String>,
-    leaders: Vec<Leader>,
+    /// Inline, or computed ahead on a second core for small fleets ([`LeaderFeed`]).
+    leaders: LeaderFeed,
     followers: Vec<Follower>,
     /// W (N×M), row-major: row k is what follower k's η_d needs, contiguous in memory.
     w: Vec<f64>,
@@ -144,8 +144,6 @@ impl Fleet {
                         nu_body: Vec5::from(spec.nu0),
                     },
                     nominal,
-                    leader_inbox: Vec::with_capacity(leader_in.len()),
-                    follower_inbox: Vec::with_capacity(follower_in.len()),
                     leader_in,
                     follower_in,
                 }
@@ -171,7 +169,7 @@ impl Fleet {
         let m = v.paths.len();
         Fleet {
             leader_names: topo.leader_names().to_vec(),
-            leaders: v.paths.iter().map(|p| Leader::new(p.clone())).collect(),
+            leaders: LeaderFeed::Inline(v.paths.iter().map(|p| Leader::new(p.clone())).collect()),
             followers,
             w,
             integrator: v.scenario.simulation.integrator,
@@ -222,16 +220,43 @@ impl Fleet {
         self.parallel = on;
     }
 
+    /// True when this fleet leaves a core idle: parallel stepping is on but the fleet is too
+    /// small for it, the machine has a second core, and the run is not itself a task of a
+    /// parallel job (a sweep or a comparison, which keeps every core busy already). The leaders
+    /// and the run's analysis then use that core.
+    pub fn has_idle_core(&self) -> bool {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let small = self.followers.len() < Self::PARALLEL_THRESHOLD;
+        let in_pool = rayon::current_thread_index().is_some();
+        self.parallel && small && cores >= 2 && !in_pool
+    }
+
+    /// Before the first step: a fleet too small for parallel follower stepping, with parallelism
+    /// on, a second core and not itself running inside a parallel job, computes its leaders
+    /// ahead on that core.
+    fn choose_leader_feed(&mut self) {
+        if self.has_idle_core() {
+            let feed = std::mem::replace(&mut self.leaders, LeaderFeed::Inline(Vec::new()));
+            self.leaders = match feed {
+                LeaderFeed::Inline(leaders) => LeaderFeed::ahead(leaders, self.dt),
+                ahead => ahead,
+            };
+        }
+    }
+
     /// One synchronous step at t_n: computes every follower's sample at t_n, then advances.
     pub fn step(&mut self) -> Result<(), StepError> {
         let t = self.time();
-        for (j, leader) in self.leaders.iter_mut().enumerate() {
-            self.leader_states[j] = leader.state(t).map_err(|cause| StepError {
+        if self.step_index == 0 {
+            self.choose_leader_feed();
+        }
+        self.leaders
+            .next(t, &mut self.leader_states)
+            .map_err(|(j, cause)| StepError {
                 vehicle: self.leader_names[j].clone(),
                 t,
                 cause,
             })?;
-        }
         for (k, f) in self.followers.iter().enumerate() {
             self.estimates[k] = f.controller.estimate();
         }
@@ -300,12 +325,6 @@ impl Follower {
         ctx: &StepContext,
     ) -> Result<(), CoreError> {
         let f = self;
-        f.leader_inbox.clear();
-        f.leader_inbox
-            .extend(f.leader_in.iter().map(|&j| ctx.leader_states[j]));
-        f.follower_inbox.clear();
-        f.follower_inbox
-            .extend(f.follower_in.iter().map(|&i| ctx.estimates[i]));
         let meas = Measurement {
             eta_earth: f.plant.eta_earth,
             nu_body: f.plant.nu_body,
@@ -318,10 +337,11 @@ impl Follower {
             eta_desired_dot += l.phi_dot * wkj;
         }
         let reference = ctx.centralised.then_some((eta_desired, eta_desired_dot));
-        let out = f.controller.step_with_reference(
+        // the in-neighbours' messages, read in place from this step's shared arrays
+        let out = f.controller.step_with_inputs(
             &meas,
-            &f.leader_inbox,
-            &f.follower_inbox,
+            f.leader_in.iter().map(|&j| &ctx.leader_states[j]),
+            f.follower_in.iter().map(|&i| &ctx.estimates[i]),
             reference,
             ctx.dt,
         )?;
@@ -329,7 +349,8 @@ impl Follower {
             Some(tp) => f.disturbance.force_with_time_part(tp, ctx.t, &meas.nu_body),
             None => f.disturbance.force(ctx.t, &meas.nu_body),
         };
-        let rates = f.plant.step_with_disturbance(
+        let rates = f.plant.step_with_attitude(
+            Some(&out.attitude),
             &out.tau_applied,
             tau_d,
             f.disturbance.as_ref(),

@@ -42,7 +42,11 @@ fn stepping_allocates_nothing() {
     for s in fleets {
         let v = s.validate().unwrap();
         let mut fleet = Fleet::new(&v);
-        fleet.step().unwrap(); // warm-up: inbox buffers reach their capacity
+        // warm-up: buffers reach their capacity, and a small fleet's leader thread (which
+        // computes chunks of 512 steps ahead) has started and filled its queue
+        for _ in 0..2000 {
+            fleet.step().unwrap();
+        }
         let before = ALLOCATIONS.load(Ordering::Relaxed);
         for _ in 0..2000 {
             fleet.step().unwrap();

@@ -48,3 +48,65 @@ fn parallel_fleet_step_is_bit_identical_to_serial() {
         }
     }
 }
+
+/// A small fleet computes its leaders ahead on a second core (`Fleet::has_idle_core`); with
+/// parallelism off they are computed inline. Both must give the same states, bit for bit,
+/// across many of the producer's chunk boundaries.
+#[test]
+fn leaders_computed_ahead_equal_inline_bit_for_bit() {
+    let v = shoal_sim::Scenario::paper().validate().unwrap();
+    let mut inline = Fleet::new(&v);
+    inline.set_parallel(false);
+    let mut ahead = Fleet::new(&v);
+    ahead.set_parallel(true);
+    for n in 0..5000 {
+        inline.step().unwrap();
+        ahead.step().unwrap();
+        for (a, b) in inline.leader_states().iter().zip(ahead.leader_states()) {
+            for (x, y) in a
+                .phi
+                .iter()
+                .chain(a.phi_dot.iter())
+                .zip(b.phi.iter().chain(b.phi_dot.iter()))
+            {
+                assert_eq!(x.to_bits(), y.to_bits(), "leader state at step {n}");
+            }
+        }
+        for (a, b) in inline.samples().iter().zip(ahead.samples()) {
+            assert_eq!(a, b, "follower sample at step {n}");
+        }
+    }
+}
+
+/// A leader that fails mid-run (its horizontal speed vanishes at t = 1.5 s, so its heading is
+/// undefined) stops both feeds at the same step with the same error naming it.
+#[test]
+fn a_failing_leader_stops_both_feeds_at_the_same_step() {
+    let text = shoal_sim::PAPER_TOML.replacen(
+        "x = { rate = 0.6 }\ny = { amplitude = 280.0, period = 1120.0 }\nz = { offset = 11.0, rate = -0.25 }",
+        "x = \"t - t^2/3\"\ny = \"0\"\nz = \"0\"",
+        1,
+    );
+    assert_ne!(text, shoal_sim::PAPER_TOML, "the L6 path was not replaced");
+    let v = match shoal_sim::Scenario::validated_from_toml(&text) {
+        Ok(v) => v,
+        Err(e) => panic!("{e}\n{text}"),
+    };
+    let mut errors = Vec::new();
+    for parallel in [false, true] {
+        let mut fleet = Fleet::new(&v);
+        fleet.set_parallel(parallel);
+        let mut failed = None;
+        for n in 0..3000 {
+            if let Err(e) = fleet.step() {
+                failed = Some((n, e));
+                break;
+            }
+        }
+        errors.push(failed.expect("the leader must fail"));
+    }
+    assert_eq!(errors[0], errors[1]);
+    let (n, e) = &errors[0];
+    assert_eq!(e.vehicle, "L6");
+    assert!((1400..=1600).contains(n), "failed at step {n}: {e}");
+}
