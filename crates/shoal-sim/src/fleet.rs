@@ -8,13 +8,11 @@
 
 use crate::leaders::LeaderFeed;
 use crate::scenario::Validated;
-use shoal_core::controller::{Controller, ControllerConfig, Measurement};
+use crate::vehicle::{desired, VehicleSim, VehicleStep};
 use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::estimator::Estimate;
 use shoal_core::leader::{Leader, LeaderState};
-use shoal_core::plant::{Integrator, Plant};
-use shoal_core::topology::Node;
-use shoal_core::vehicle::{composite_disturbance_from_rates, VehicleParams};
+use shoal_core::plant::Integrator;
 use shoal_core::{CoreError, Vec5};
 use std::sync::Arc;
 
@@ -57,18 +55,31 @@ pub struct FollowerSample {
     pub gamma_norm: f64,
 }
 
+impl FollowerSample {
+    /// A vehicle's step completed with what only the whole fleet knows: η_d.
+    pub fn new(step: &VehicleStep, eta_desired: Vec5) -> Self {
+        FollowerSample {
+            eta_earth: step.eta_earth,
+            nu_body: step.nu_body,
+            eta_desired,
+            ec: step.eta_earth - eta_desired,
+            ee: step.xhat1 - eta_desired,
+            tau_applied: step.tau_applied,
+            tau_cmd: step.tau_cmd,
+            saturated: step.saturated,
+            q_true: step.q_true,
+            qhat: step.qhat,
+            gamma_norm: step.gamma_norm,
+        }
+    }
+}
+
 struct Follower {
-    name: String,
+    vehicle: VehicleSim,
     /// Index of this follower's disturbance model among the fleet's distinct models.
     dist_group: usize,
     /// A failure of the last step (collected in follower order after a parallel step).
     error: Option<StepError>,
-    disturbance: Arc<dyn DisturbanceModel>,
-    controller: Controller,
-    plant: Plant,
-    nominal: VehicleParams,
-    leader_in: Vec<usize>,
-    follower_in: Vec<usize>,
 }
 
 /// The whole fleet of one run.
@@ -102,65 +113,25 @@ impl Fleet {
             .flat_map(|k| (0..w_matrix.ncols()).map(move |j| (k, j)))
             .map(|(k, j)| w_matrix[(k, j)])
             .collect();
-        let followers = v
-            .scenario
-            .followers
-            .iter()
-            .enumerate()
-            .map(|(k, spec)| {
-                let (nominal, truth) = v.models[k];
-                let mut leader_in = Vec::new();
-                let mut leader_weights = Vec::new();
-                let mut follower_in = Vec::new();
-                let mut follower_weights = Vec::new();
-                for e in topo.in_edges(k) {
-                    match e.from {
-                        Node::Leader(j) => {
-                            leader_in.push(j);
-                            leader_weights.push(e.weight);
-                        }
-                        Node::Follower(i) => {
-                            follower_in.push(i);
-                            follower_weights.push(e.weight);
-                        }
-                    }
-                }
-                let config = ControllerConfig {
-                    gains: v.gains.clone(),
-                    options: v.options,
-                    nominal,
-                    leader_weights,
-                    follower_weights,
-                };
-                Follower {
-                    name: spec.name.clone(),
-                    dist_group: 0, // set below
-                    error: None,
-                    disturbance: v.disturbances[k].clone(),
-                    controller: Controller::new(config),
-                    plant: Plant {
-                        params: truth,
-                        eta_earth: Vec5::from(spec.eta0),
-                        nu_body: Vec5::from(spec.nu0),
-                    },
-                    nominal,
-                    leader_in,
-                    follower_in,
-                }
+        let followers = (0..v.scenario.followers.len())
+            .map(|k| Follower {
+                vehicle: VehicleSim::new(v, k),
+                dist_group: 0, // set below
+                error: None,
             })
             .collect::<Vec<_>>();
         let mut followers = followers;
         // followers sharing one disturbance model (the usual case) share its time part
         let mut dist_groups: Vec<Arc<dyn DisturbanceModel>> = Vec::new();
         for f in &mut followers {
-            let data = Arc::as_ptr(&f.disturbance) as *const ();
+            let data = Arc::as_ptr(f.vehicle.disturbance()) as *const ();
             f.dist_group = match dist_groups
                 .iter()
                 .position(|g| Arc::as_ptr(g) as *const () == data)
             {
                 Some(i) => i,
                 None => {
-                    dist_groups.push(f.disturbance.clone());
+                    dist_groups.push(f.vehicle.disturbance().clone());
                     dist_groups.len() - 1
                 }
             };
@@ -187,7 +158,7 @@ impl Fleet {
 
     /// Follower names.
     pub fn follower_names(&self) -> impl Iterator<Item = &str> {
-        self.followers.iter().map(|f| f.name.as_str())
+        self.followers.iter().map(|f| f.vehicle.name())
     }
 
     /// Leader names.
@@ -258,7 +229,7 @@ impl Fleet {
                 cause,
             })?;
         for (k, f) in self.followers.iter().enumerate() {
-            self.estimates[k] = f.controller.estimate();
+            self.estimates[k] = f.vehicle.estimate();
         }
         for (tp, d) in self.time_parts.iter_mut().zip(&self.dist_groups) {
             *tp = d.time_part(t);
@@ -311,7 +282,7 @@ impl Follower {
     fn step(&mut self, k: usize, sample: &mut FollowerSample, ctx: &StepContext) {
         if let Err(cause) = self.try_step(k, sample, ctx) {
             self.error = Some(StepError {
-                vehicle: self.name.clone(),
+                vehicle: self.vehicle.name().to_string(),
                 t: ctx.t,
                 cause,
             });
@@ -324,60 +295,20 @@ impl Follower {
         sample: &mut FollowerSample,
         ctx: &StepContext,
     ) -> Result<(), CoreError> {
-        let f = self;
-        let meas = Measurement {
-            eta_earth: f.plant.eta_earth,
-            nu_body: f.plant.nu_body,
-        };
-        let mut eta_desired = Vec5::zeros();
-        let mut eta_desired_dot = Vec5::zeros();
         let m = ctx.leader_states.len();
-        for (l, &wkj) in ctx.leader_states.iter().zip(&ctx.w[k * m..(k + 1) * m]) {
-            eta_desired += l.phi * wkj;
-            eta_desired_dot += l.phi_dot * wkj;
-        }
+        let (eta_desired, eta_desired_dot) = desired(&ctx.w[k * m..(k + 1) * m], ctx.leader_states);
         let reference = ctx.centralised.then_some((eta_desired, eta_desired_dot));
-        // the in-neighbours' messages, read in place from this step's shared arrays
-        let out = f.controller.step_with_inputs(
-            &meas,
-            f.leader_in.iter().map(|&j| &ctx.leader_states[j]),
-            f.follower_in.iter().map(|&i| &ctx.estimates[i]),
-            reference,
-            ctx.dt,
-        )?;
-        let tau_d = match &ctx.time_parts[f.dist_group] {
-            Some(tp) => f.disturbance.force_with_time_part(tp, ctx.t, &meas.nu_body),
-            None => f.disturbance.force(ctx.t, &meas.nu_body),
-        };
-        let rates = f.plant.step_with_attitude(
-            Some(&out.attitude),
-            &out.tau_applied,
-            tau_d,
-            f.disturbance.as_ref(),
+        // the in-neighbours' messages are read in place from this step's shared arrays
+        let step = self.vehicle.step(
             ctx.t,
             ctx.dt,
             ctx.integrator,
+            ctx.leader_states,
+            ctx.estimates,
+            ctx.time_parts[self.dist_group].as_ref(),
+            reference,
         )?;
-        let q_true = composite_disturbance_from_rates(
-            &rates.attitude,
-            &meas.nu_body,
-            &rates.nu_dot,
-            &f.nominal.mass,
-            &out.tau_applied,
-        );
-        *sample = FollowerSample {
-            eta_earth: meas.eta_earth,
-            nu_body: meas.nu_body,
-            eta_desired,
-            ec: meas.eta_earth - eta_desired,
-            ee: out.estimate.xhat1 - eta_desired,
-            tau_applied: out.tau_applied,
-            tau_cmd: out.tau_cmd,
-            saturated: out.saturated,
-            q_true,
-            qhat: out.qhat,
-            gamma_norm: out.gamma.norm(),
-        };
+        *sample = FollowerSample::new(&step, eta_desired);
         Ok(())
     }
 }

@@ -16,6 +16,7 @@ pub mod recorder;
 pub mod run;
 pub mod scenario;
 pub mod sweep;
+pub mod vehicle;
 
 pub use run::{run, RunError};
 pub use scenario::{Scenario, ScenarioError, Validated, PAPER_TOML};

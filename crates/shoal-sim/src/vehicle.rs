@@ -1,0 +1,204 @@
+//! One follower vehicle as it runs anywhere: its [`Controller`] on its own measurement and its
+//! in-neighbours' messages, and (until hardware replaces it) its simulated plant and the
+//! disturbance acting on it. The in-process [`crate::fleet::Fleet`] steps one of these per
+//! follower; a networked agent (`shoal agent`, crate shoal-net) steps exactly one. Both call the
+//! same [`VehicleSim::step`], which is why a lock-step fleet over a network reproduces
+//! `shoal run` bit for bit.
+
+use crate::scenario::Validated;
+use shoal_core::controller::{Controller, ControllerConfig, Measurement};
+use shoal_core::disturbance::DisturbanceModel;
+use shoal_core::estimator::Estimate;
+use shoal_core::leader::LeaderState;
+use shoal_core::plant::{Integrator, Plant};
+use shoal_core::topology::Node;
+use shoal_core::vehicle::{composite_disturbance_from_rates, VehicleParams};
+use shoal_core::{CoreError, Vec5};
+use std::sync::Arc;
+
+/// One follower: controller, plant, disturbance, and who it listens to.
+pub struct VehicleSim {
+    name: String,
+    controller: Controller,
+    plant: Plant,
+    nominal: VehicleParams,
+    disturbance: Arc<dyn DisturbanceModel>,
+    leader_in: Vec<usize>,
+    follower_in: Vec<usize>,
+}
+
+/// What a vehicle knows after one step at t_n: everything of its `timeseries.csv` columns but
+/// what needs the whole fleet (η_d = (W ⊗ I5) φ_L, hence E_c, E_e and the hull distance).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VehicleStep {
+    /// η at t_n.
+    pub eta_earth: Vec5,
+    /// ν at t_n.
+    pub nu_body: Vec5,
+    /// The estimate x̂1 used (and broadcast) at t_n.
+    pub xhat1: Vec5,
+    /// τ applied.
+    pub tau_applied: Vec5,
+    /// τ_s commanded.
+    pub tau_cmd: Vec5,
+    /// Channels saturated.
+    pub saturated: [bool; 5],
+    /// True composite disturbance Q (η-space) relative to the nominal B.
+    pub q_true: Vec5,
+    /// Its estimate ω3.
+    pub qhat: Vec5,
+    /// ‖γ‖.
+    pub gamma_norm: f64,
+}
+
+impl VehicleSim {
+    /// Follower `k` of a validated scenario, at its initial conditions.
+    pub fn new(v: &Validated, k: usize) -> Self {
+        let spec = &v.scenario.followers[k];
+        let (nominal, truth) = v.models[k];
+        let mut leader_in = Vec::new();
+        let mut leader_weights = Vec::new();
+        let mut follower_in = Vec::new();
+        let mut follower_weights = Vec::new();
+        for e in v.topology.in_edges(k) {
+            match e.from {
+                Node::Leader(j) => {
+                    leader_in.push(j);
+                    leader_weights.push(e.weight);
+                }
+                Node::Follower(i) => {
+                    follower_in.push(i);
+                    follower_weights.push(e.weight);
+                }
+            }
+        }
+        let config = ControllerConfig {
+            gains: v.gains.clone(),
+            options: v.options,
+            nominal,
+            leader_weights,
+            follower_weights,
+        };
+        VehicleSim {
+            name: spec.name.clone(),
+            controller: Controller::new(config),
+            plant: Plant {
+                params: truth,
+                eta_earth: Vec5::from(spec.eta0),
+                nu_body: Vec5::from(spec.nu0),
+            },
+            nominal,
+            disturbance: v.disturbances[k].clone(),
+            leader_in,
+            follower_in,
+        }
+    }
+
+    /// The vehicle's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Indices (scenario order) of the leaders this vehicle hears, in inbox order.
+    pub fn leader_in(&self) -> &[usize] {
+        &self.leader_in
+    }
+
+    /// Indices (scenario order) of the followers this vehicle hears, in inbox order.
+    pub fn follower_in(&self) -> &[usize] {
+        &self.follower_in
+    }
+
+    /// The disturbance model acting on this vehicle.
+    pub fn disturbance(&self) -> &Arc<dyn DisturbanceModel> {
+        &self.disturbance
+    }
+
+    /// The estimate this vehicle broadcasts at the start of the next step.
+    pub fn estimate(&self) -> Estimate {
+        self.controller.estimate()
+    }
+
+    /// One step at t: the controller on this vehicle's measurement and its in-neighbours'
+    /// messages, then the plant over dt. `leaders` and `followers` are indexed like the
+    /// scenario's leaders and followers (every slot this vehicle hears must hold this step's
+    /// message; the others are not read). `time_part` is the disturbance's time part at t when
+    /// the caller evaluated it once for several vehicles; `reference` is (η_d, η̇_d) for the
+    /// centralised baseline only.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        integrator: Integrator,
+        leaders: &[LeaderState],
+        followers: &[Estimate],
+        time_part: Option<&Vec5>,
+        reference: Option<(Vec5, Vec5)>,
+    ) -> Result<VehicleStep, CoreError> {
+        let short = |kind, got, idx: &[usize]| match idx.iter().max() {
+            Some(&max) if max >= got => Err(CoreError::InboxMismatch {
+                kind,
+                got,
+                expected: max + 1,
+            }),
+            _ => Ok(()),
+        };
+        short("leader", leaders.len(), &self.leader_in)?;
+        short("follower", followers.len(), &self.follower_in)?;
+        let meas = Measurement {
+            eta_earth: self.plant.eta_earth,
+            nu_body: self.plant.nu_body,
+        };
+        let out = self.controller.step_with_inputs(
+            &meas,
+            self.leader_in.iter().map(|&j| &leaders[j]),
+            self.follower_in.iter().map(|&i| &followers[i]),
+            reference,
+            dt,
+        )?;
+        let tau_d = match time_part {
+            Some(tp) => self.disturbance.force_with_time_part(tp, t, &meas.nu_body),
+            None => self.disturbance.force(t, &meas.nu_body),
+        };
+        let rates = self.plant.step_with_attitude(
+            Some(&out.attitude),
+            &out.tau_applied,
+            tau_d,
+            self.disturbance.as_ref(),
+            t,
+            dt,
+            integrator,
+        )?;
+        let q_true = composite_disturbance_from_rates(
+            &rates.attitude,
+            &meas.nu_body,
+            &rates.nu_dot,
+            &self.nominal.mass,
+            &out.tau_applied,
+        );
+        Ok(VehicleStep {
+            eta_earth: meas.eta_earth,
+            nu_body: meas.nu_body,
+            xhat1: out.estimate.xhat1,
+            tau_applied: out.tau_applied,
+            tau_cmd: out.tau_cmd,
+            saturated: out.saturated,
+            q_true,
+            qhat: out.qhat,
+            gamma_norm: out.gamma.norm(),
+        })
+    }
+}
+
+/// η_d = Σ_j w_kj φ_j and η̇_d = Σ_j w_kj φ̇_j for one follower's row of W (what only a simulator
+/// or an observer of the whole fleet can compute).
+pub fn desired(w_row: &[f64], leaders: &[LeaderState]) -> (Vec5, Vec5) {
+    let mut eta_desired = Vec5::zeros();
+    let mut eta_desired_dot = Vec5::zeros();
+    for (l, &wkj) in leaders.iter().zip(w_row) {
+        eta_desired += l.phi * wkj;
+        eta_desired_dot += l.phi_dot * wkj;
+    }
+    (eta_desired, eta_desired_dot)
+}
