@@ -10,6 +10,8 @@ pub enum Topic {
     Estimate,
     /// A follower's telemetry row.
     Telemetry,
+    /// A process's end-of-run link statistics.
+    Report,
 }
 
 impl Topic {
@@ -18,6 +20,7 @@ impl Topic {
             Topic::Leader => "leader",
             Topic::Estimate => "estimate",
             Topic::Telemetry => "telemetry",
+            Topic::Report => "report",
         }
     }
 }

@@ -6,6 +6,11 @@
 //! out-of-order and stale messages without ever failing ([`link`]). The Zenoh sessions, the agent
 //! processes and the lock-step/real-time clocks build on these.
 
+pub mod agent;
+pub mod collector;
 pub mod keys;
+pub mod leader_node;
 pub mod link;
+pub mod node;
+pub mod session;
 pub mod wire;

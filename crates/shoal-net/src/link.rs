@@ -1,14 +1,16 @@
 //! Per-link bookkeeping on the receiving side: every message from one sender goes through its
 //! [`Link`], which accepts it or drops and counts it — malformed, wrong version, oversized,
-//! from another sender than the key says, out of order (a sequence number not above the last
-//! accepted), stale (older than the allowed age) — and counts lost messages from gaps in the
-//! sequence. Nothing here can fail: a bad message is a number in the statistics.
+//! from another sender than the key says, a duplicate or out of order (a sequence number not
+//! above the last accepted), stale (older than the allowed age) — counts lost messages from
+//! gaps in the sequence, late ones (accepted, but older than one period when they arrived) and
+//! restarts of the sender (a new incarnation, whose sequence starts over). Nothing here can
+//! fail: a bad message is a number in the statistics.
 
 use crate::wire::{DecodeError, Envelope, Payload};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Counters of one link.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct LinkStats {
     /// Messages accepted.
     pub accepted: u64,
@@ -20,19 +22,35 @@ pub struct LinkStats {
     pub oversized: u64,
     /// Claimed another sender than the link's.
     pub wrong_sender: u64,
-    /// Sequence number not above the last accepted one (duplicate or reordered).
+    /// The last accepted sequence number again.
+    pub duplicate: u64,
+    /// Sequence number below the last accepted one (reordered).
     pub out_of_order: u64,
     /// Older than the allowed age when it arrived.
     pub stale: u64,
     /// Sequence numbers skipped between accepted messages.
     pub lost: u64,
+    /// Accepted, but older than the late limit (one period) when they arrived.
+    pub late: u64,
+    /// Times the sender started again (a new incarnation).
+    pub restarts: u64,
+}
+
+/// How old a message may be, on the receiver's clock, when it arrives.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Ages {
+    /// Older than this (s): accepted but counted late.
+    pub late_after: Option<f64>,
+    /// Older than this (s): stale, dropped.
+    pub max_age: Option<f64>,
 }
 
 /// The receiving end of one in-neighbour.
 #[derive(Debug, Clone)]
 pub struct Link {
     sender: String,
-    last_seq: Option<u64>,
+    /// (incarnation, last accepted sequence number).
+    last: Option<(u64, u64)>,
     /// Statistics so far.
     pub stats: LinkStats,
 }
@@ -51,6 +69,7 @@ fn payload_time(p: &Payload) -> f64 {
         Payload::Leader(m) => m.t,
         Payload::Estimate(m) => m.t,
         Payload::Telemetry(m) => m.t,
+        Payload::Report(m) => m.t,
     }
 }
 
@@ -59,7 +78,7 @@ impl Link {
     pub fn new(sender: &str) -> Self {
         Link {
             sender: sender.to_string(),
-            last_seq: None,
+            last: None,
             stats: LinkStats::default(),
         }
     }
@@ -69,9 +88,9 @@ impl Link {
         &self.sender
     }
 
-    /// Takes raw bytes arriving at time `now` (the receiver's clock, s). With `max_age`, a
-    /// message whose time stamp is older than `now − max_age` is stale.
-    pub fn receive(&mut self, bytes: &[u8], now: f64, max_age: Option<f64>) -> Received {
+    /// Takes raw bytes arriving at time `now` (the receiver's clock, s), judging their age by
+    /// `ages` (no limits: lock-step).
+    pub fn receive(&mut self, bytes: &[u8], now: f64, ages: Ages) -> Received {
         let env = match Envelope::decode(bytes) {
             Ok(e) => e,
             Err(e) => {
@@ -87,19 +106,29 @@ impl Link {
             self.stats.wrong_sender += 1;
             return Received::Dropped;
         }
-        if let Some(last) = self.last_seq {
-            if env.seq <= last {
-                self.stats.out_of_order += 1;
-                return Received::Dropped;
+        match self.last {
+            Some((inc, last)) if inc == env.incarnation => {
+                if env.seq == last {
+                    self.stats.duplicate += 1;
+                    return Received::Dropped;
+                }
+                if env.seq < last {
+                    self.stats.out_of_order += 1;
+                    return Received::Dropped;
+                }
+                self.stats.lost += env.seq - last - 1;
             }
-            self.stats.lost += env.seq - last - 1;
+            Some(_) => self.stats.restarts += 1,
+            None => {}
         }
-        self.last_seq = Some(env.seq);
-        if let Some(age) = max_age {
-            if payload_time(&env.payload) < now - age {
-                self.stats.stale += 1;
-                return Received::Dropped;
-            }
+        self.last = Some((env.incarnation, env.seq));
+        let age = now - payload_time(&env.payload);
+        if ages.max_age.is_some_and(|max| age > max) {
+            self.stats.stale += 1;
+            return Received::Dropped;
+        }
+        if ages.late_after.is_some_and(|late| age > late) {
+            self.stats.late += 1;
         }
         self.stats.accepted += 1;
         Received::Accepted(env.payload)
@@ -111,10 +140,11 @@ mod tests {
     use super::*;
     use crate::wire::{EstimateMsg, SCHEMA_VERSION};
 
-    fn msg(sender: &str, seq: u64, t: f64) -> Vec<u8> {
+    fn msg_of(sender: &str, incarnation: u64, seq: u64, t: f64) -> Vec<u8> {
         Envelope {
             version: SCHEMA_VERSION,
             sender: sender.into(),
+            incarnation,
             seq,
             payload: Payload::Estimate(EstimateMsg {
                 step: seq,
@@ -126,61 +156,93 @@ mod tests {
         .encode()
     }
 
+    fn msg(sender: &str, seq: u64, t: f64) -> Vec<u8> {
+        msg_of(sender, 7, seq, t)
+    }
+
+    const NONE: Ages = Ages {
+        late_after: None,
+        max_age: None,
+    };
+
     #[test]
     fn drops_and_counts_every_kind_of_bad_message() {
         let mut link = Link::new("F2");
-        assert!(matches!(
-            link.receive(&msg("F2", 1, 0.0), 0.0, None),
-            Received::Accepted(_)
-        ));
+        let ok = |r: Received| matches!(r, Received::Accepted(_));
+        assert!(ok(link.receive(&msg("F2", 1, 0.0), 0.0, NONE)));
         assert_eq!(
-            link.receive(&msg("F2", 1, 0.0), 0.0, None),
+            link.receive(&msg("F2", 1, 0.0), 0.0, NONE),
             Received::Dropped
         ); // duplicate
-        assert!(matches!(
-            link.receive(&msg("F2", 4, 0.1), 0.1, None),
-            Received::Accepted(_)
-        )); // 2, 3 lost
+        assert!(ok(link.receive(&msg("F2", 4, 0.1), 0.1, NONE))); // 2, 3 lost
         assert_eq!(
-            link.receive(&msg("F2", 3, 0.1), 0.1, None),
+            link.receive(&msg("F2", 3, 0.1), 0.1, NONE),
             Received::Dropped
-        ); // late, reordered
+        ); // reordered
         assert_eq!(
-            link.receive(&msg("F9", 5, 0.1), 0.1, None),
+            link.receive(&msg("F9", 5, 0.1), 0.1, NONE),
             Received::Dropped
-        ); // rogue sender
+        ); // rogue
         assert_eq!(
-            link.receive(b"\x01\x02garbage", 0.1, None),
+            link.receive(b"\x02\x02garbage", 0.1, NONE),
             Received::Dropped
         );
         assert_eq!(
-            link.receive(&vec![0u8; 100_000], 0.1, None),
+            link.receive(&vec![0u8; 100_000], 0.1, NONE),
             Received::Dropped
         );
         let mut newer = Envelope::decode(&msg("F2", 9, 0.2)).unwrap();
         newer.version = SCHEMA_VERSION + 1;
-        assert_eq!(link.receive(&newer.encode(), 0.2, None), Received::Dropped);
+        assert_eq!(link.receive(&newer.encode(), 0.2, NONE), Received::Dropped);
         // stale: stamped 0.2 s, arriving at 1.0 s with a 0.5 s age limit
+        let ages = Ages {
+            late_after: Some(0.01),
+            max_age: Some(0.5),
+        };
         assert_eq!(
-            link.receive(&msg("F2", 10, 0.2), 1.0, Some(0.5)),
+            link.receive(&msg("F2", 10, 0.2), 1.0, ages),
             Received::Dropped
         );
-        assert!(matches!(
-            link.receive(&msg("F2", 11, 0.9), 1.0, Some(0.5)),
-            Received::Accepted(_)
-        ));
+        // late but usable: 0.1 s old against a 0.01 s period
+        assert!(ok(link.receive(&msg("F2", 11, 0.9), 1.0, ages)));
+        // on time
+        assert!(ok(link.receive(&msg("F2", 12, 0.995), 1.0, ages)));
         assert_eq!(
             link.stats,
             LinkStats {
-                accepted: 3,
+                accepted: 4,
                 malformed: 1,
                 wrong_version: 1,
                 oversized: 1,
                 wrong_sender: 1,
-                out_of_order: 2,
+                duplicate: 1,
+                out_of_order: 1,
                 stale: 1,
                 lost: 2 + 5, // 2, 3 and 5..9 (the wrong-version 9 was never accepted)
+                late: 1,
+                restarts: 0,
             }
+        );
+    }
+
+    #[test]
+    fn a_restarted_sender_is_accepted_again_from_sequence_one() {
+        let mut link = Link::new("F3");
+        for seq in 1..=100 {
+            link.receive(&msg_of("F3", 1, seq, 0.0), 0.0, NONE);
+        }
+        // the process restarts: new incarnation, sequence numbers from 1
+        for seq in 1..=10 {
+            assert!(matches!(
+                link.receive(&msg_of("F3", 2, seq, 0.0), 0.0, NONE),
+                Received::Accepted(_)
+            ));
+        }
+        assert_eq!(link.stats.accepted, 110);
+        assert_eq!(link.stats.restarts, 1);
+        assert_eq!(
+            link.stats.out_of_order + link.stats.duplicate + link.stats.lost,
+            0
         );
     }
 }

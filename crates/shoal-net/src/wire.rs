@@ -1,14 +1,16 @@
-//! The wire format: every message is an [`Envelope`] — schema version, sender, per-sender
-//! sequence number, payload — encoded with postcard (compact, varint, serde). Decoding never
-//! panics: any input is either a message or a typed [`DecodeError`].
+//! The wire format: every message is an [`Envelope`] — schema version, sender, the sender's
+//! incarnation (a new one each time its process starts), per-sender sequence number, payload —
+//! encoded with postcard (compact, varint, serde). Decoding never panics: any input is either a
+//! message or a typed [`DecodeError`].
 
 use serde::{Deserialize, Serialize};
 use shoal_core::estimator::Estimate;
 use shoal_core::leader::LeaderState;
 use shoal_core::Vec5;
+use shoal_sim::vehicle::VehicleStep;
 
 /// The schema version this build writes and accepts.
-pub const SCHEMA_VERSION: u16 = 1;
+pub const SCHEMA_VERSION: u16 = 2;
 
 /// Messages larger than this are refused before decoding (bytes).
 pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;
@@ -39,26 +41,108 @@ pub struct EstimateMsg {
     pub xhat2: [f64; 5],
 }
 
-/// A follower's telemetry: its `timeseries.csv` columns at one recorded step, in column order.
+/// A follower's telemetry at one step: what the vehicle knows of its `timeseries.csv` columns
+/// (a collector that hears every leader adds η_d, hence E_c, E_e and the hull distance).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TelemetryMsg {
     /// Step index n.
     pub step: u64,
     /// Time t_n (s).
     pub t: f64,
-    /// The values.
-    pub values: Vec<f64>,
+    /// η at t_n.
+    pub eta_earth: [f64; 5],
+    /// ν at t_n.
+    pub nu_body: [f64; 5],
+    /// x̂1 used at t_n.
+    pub xhat1: [f64; 5],
+    /// τ applied.
+    pub tau_applied: [f64; 5],
+    /// τ_s commanded.
+    pub tau_cmd: [f64; 5],
+    /// Saturated channels, bit i for channel i.
+    pub saturated: u8,
+    /// True composite disturbance Q.
+    pub q_true: [f64; 5],
+    /// Its estimate ω3.
+    pub qhat: [f64; 5],
+    /// ‖γ‖.
+    pub gamma_norm: f64,
+}
+
+impl TelemetryMsg {
+    /// From a vehicle's step.
+    pub fn new(step: u64, t: f64, s: &VehicleStep) -> Self {
+        TelemetryMsg {
+            step,
+            t,
+            eta_earth: s.eta_earth.into(),
+            nu_body: s.nu_body.into(),
+            xhat1: s.xhat1.into(),
+            tau_applied: s.tau_applied.into(),
+            tau_cmd: s.tau_cmd.into(),
+            saturated: s
+                .saturated
+                .iter()
+                .enumerate()
+                .fold(0u8, |b, (i, &on)| b | (u8::from(on) << i)),
+            q_true: s.q_true.into(),
+            qhat: s.qhat.into(),
+            gamma_norm: s.gamma_norm,
+        }
+    }
+
+    /// Back to the simulator's type.
+    pub fn vehicle_step(&self) -> VehicleStep {
+        VehicleStep {
+            eta_earth: Vec5::from(self.eta_earth),
+            nu_body: Vec5::from(self.nu_body),
+            xhat1: Vec5::from(self.xhat1),
+            tau_applied: Vec5::from(self.tau_applied),
+            tau_cmd: Vec5::from(self.tau_cmd),
+            saturated: std::array::from_fn(|i| self.saturated & (1 << i) != 0),
+            q_true: Vec5::from(self.q_true),
+            qhat: Vec5::from(self.qhat),
+            gamma_norm: self.gamma_norm,
+        }
+    }
+
+    fn finite(&self) -> bool {
+        [
+            &self.eta_earth,
+            &self.nu_body,
+            &self.xhat1,
+            &self.tau_applied,
+            &self.tau_cmd,
+            &self.q_true,
+            &self.qhat,
+        ]
+        .iter()
+        .all(|v| v.iter().all(|x| x.is_finite()))
+            && self.t.is_finite()
+            && self.gamma_norm.is_finite()
+    }
+}
+
+/// A process's statistics of its incoming links, sent once at the end of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReportMsg {
+    /// Time of the last step (s).
+    pub t: f64,
+    /// One entry per incoming link.
+    pub links: Vec<crate::node::LinkReport>,
 }
 
 /// What a message carries.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Payload {
+    /// See [`ReportMsg`].
+    Report(ReportMsg),
     /// See [`LeaderMsg`].
     Leader(LeaderMsg),
     /// See [`EstimateMsg`].
     Estimate(EstimateMsg),
-    /// See [`TelemetryMsg`].
-    Telemetry(TelemetryMsg),
+    /// See [`TelemetryMsg`] (boxed: the largest payload by far).
+    Telemetry(Box<TelemetryMsg>),
 }
 
 /// One message on the wire.
@@ -68,7 +152,10 @@ pub struct Envelope {
     pub version: u16,
     /// Sender's vehicle name.
     pub sender: String,
-    /// Per-sender sequence number, +1 per message.
+    /// Drawn afresh each time the sender's process starts: a receiver that sees a new
+    /// incarnation knows the sender restarted and its sequence numbers start over.
+    pub incarnation: u64,
+    /// Per-sender sequence number, +1 per message (within one incarnation).
     pub seq: u64,
     /// The content.
     pub payload: Payload,
@@ -115,7 +202,8 @@ impl Envelope {
         let ok = match &env.payload {
             Payload::Leader(m) => m.t.is_finite() && finite(&m.phi) && finite(&m.phi_dot),
             Payload::Estimate(m) => m.t.is_finite() && finite(&m.xhat1) && finite(&m.xhat2),
-            Payload::Telemetry(m) => m.t.is_finite(),
+            Payload::Telemetry(m) => m.finite(),
+            Payload::Report(m) => m.t.is_finite(),
         };
         if !ok {
             return Err(DecodeError::NonFinite);
@@ -172,6 +260,7 @@ mod tests {
         Envelope {
             version: SCHEMA_VERSION,
             sender: "F3".into(),
+            incarnation: 99,
             seq,
             payload: Payload::Estimate(EstimateMsg {
                 step: 41,
@@ -197,6 +286,19 @@ mod tests {
     }
 
     #[test]
+    fn telemetry_round_trips_a_vehicle_step() {
+        let s = VehicleStep {
+            eta_earth: Vec5::new(1.0, 2.0, 3.0, 0.1, -0.2),
+            saturated: [true, false, false, true, false],
+            gamma_norm: 0.25,
+            ..Default::default()
+        };
+        let m = TelemetryMsg::new(5, 0.005, &s);
+        assert_eq!(m.saturated, 0b01001);
+        assert_eq!(m.vehicle_step(), s);
+    }
+
+    #[test]
     fn bad_bytes_are_typed_errors_never_panics() {
         let bytes = estimate_env(1).encode();
         // every truncation
@@ -208,10 +310,10 @@ mod tests {
         }
         // wrong version
         let mut e = estimate_env(1);
-        e.version = 2;
+        e.version = SCHEMA_VERSION + 1;
         assert_eq!(
             Envelope::decode(&e.encode()),
-            Err(DecodeError::WrongVersion(2))
+            Err(DecodeError::WrongVersion(SCHEMA_VERSION + 1))
         );
         // oversized
         let big = vec![0u8; MAX_MESSAGE_BYTES + 1];

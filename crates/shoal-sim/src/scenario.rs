@@ -765,6 +765,17 @@ pub struct Validated {
     pub record_stride: u64,
 }
 
+impl Validated {
+    /// The followers' names, in scenario order.
+    pub fn follower_names(&self) -> Vec<String> {
+        self.scenario
+            .followers
+            .iter()
+            .map(|f| f.name.clone())
+            .collect()
+    }
+}
+
 impl Scenario {
     /// The embedded paper scenario.
     pub fn paper() -> Self {

@@ -1,0 +1,350 @@
+//! `shoal agent`: one follower as its own process. It subscribes to exactly its in-neighbours'
+//! keys (leaders' states and followers' estimates, from the scenario's graph), publishes its own
+//! estimate every step, steps the very [`VehicleSim`] the in-process simulator uses, and
+//! publishes its telemetry.
+//!
+//! Lock-step: step n waits for step n's message of every in-neighbour, so the agent computes
+//! exactly what `shoal run` computes. Real-time: the agent ticks every dt from the common start
+//! time on the latest messages; one older than `max_age` is not used, and its edge drops out of
+//! the estimator's sums for that step (the neighbour's slot is filled with the agent's own
+//! estimate, whose difference term is zero) — the estimator then runs on the remaining
+//! neighbours, or dead-reckons on its own x̂2.
+
+use crate::keys::{self, Topic};
+use crate::link::{Ages, Link, Received};
+use crate::node::{
+    new_incarnation, start_barrier, unix_now, ClockMode, Inbox, LinkReport, NetPlan, NodeError,
+    Outbox,
+};
+use crate::session::SessionError;
+use crate::wire::{EstimateMsg, Payload, ReportMsg, TelemetryMsg};
+use shoal_core::estimator::Estimate;
+use shoal_core::gains::Reference;
+use shoal_core::leader::LeaderState;
+use shoal_sim::fleet::StepError;
+use shoal_sim::vehicle::VehicleSim;
+use shoal_sim::Validated;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// What an agent did.
+#[derive(Debug, Clone)]
+pub struct AgentReport {
+    /// Steps taken.
+    pub steps: u64,
+    /// Its incoming links.
+    pub links: Vec<LinkReport>,
+}
+
+/// An in-neighbour: its link, and the messages not used yet (lock-step) or the latest one.
+struct InLink {
+    link: Link,
+    kind: Kind,
+    queue: VecDeque<(u64, f64, Msg)>,
+    unused_steps: u64,
+    was_fresh: bool,
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    Leader(usize),
+    Follower(usize),
+}
+
+#[derive(Clone, Copy)]
+enum Msg {
+    Leader(LeaderState),
+    Estimate(Estimate),
+}
+
+/// Fault drills.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AgentOptions {
+    /// Stop (silently, no report) after this step, as a vehicle that crashes or loses its
+    /// link would.
+    pub stop_after: Option<u64>,
+}
+
+/// Runs follower `vehicle` of `v` on `session` under `plan` until the horizon.
+pub fn run_agent(
+    v: &Validated,
+    vehicle: &str,
+    session: &zenoh::Session,
+    plan: &NetPlan,
+) -> Result<AgentReport, NodeError> {
+    run_agent_with(v, vehicle, session, plan, AgentOptions::default())
+}
+
+/// [`run_agent`] with fault drills.
+pub fn run_agent_with(
+    v: &Validated,
+    vehicle: &str,
+    session: &zenoh::Session,
+    plan: &NetPlan,
+    drill: AgentOptions,
+) -> Result<AgentReport, NodeError> {
+    if v.options.reference == Reference::Centralised {
+        return Err(NodeError::Plan(
+            "the centralised baseline gives every follower η_d, which needs every leader: \
+             it runs in `shoal run` only"
+                .into(),
+        ));
+    }
+    let k = v
+        .scenario
+        .followers
+        .iter()
+        .position(|f| f.name == vehicle)
+        .ok_or_else(|| NodeError::Plan(format!("no follower {vehicle:?} in the scenario")))?;
+    let fleet = plan.fleet.as_str();
+    let followers: Vec<String> = v.follower_names();
+    let leader_names = v.topology.leader_names();
+    let mut me = VehicleSim::new(v, k);
+
+    // subscribe to exactly the in-neighbours' keys
+    let mut links = Vec::new();
+    let mut keys_in = Vec::new();
+    for &j in me.leader_in() {
+        keys_in
+            .push(keys::key(fleet, Topic::Leader, &leader_names[j]).map_err(SessionError::from)?);
+        links.push(InLink::new(&leader_names[j], Kind::Leader(j)));
+    }
+    for &i in me.follower_in() {
+        keys_in.push(keys::key(fleet, Topic::Estimate, &followers[i]).map_err(SessionError::from)?);
+        links.push(InLink::new(&followers[i], Kind::Follower(i)));
+    }
+    let inbox = Inbox::new(session, &keys_in)?;
+    let incarnation = new_incarnation();
+    let mut estimate_out = Outbox::new(session, fleet, Topic::Estimate, vehicle, incarnation)?;
+    let mut telemetry_out = Outbox::new(session, fleet, Topic::Telemetry, vehicle, incarnation)?;
+    let mut report_out = Outbox::new(session, fleet, Topic::Report, vehicle, incarnation)?;
+    let everyone = crate::node::participants(&followers);
+    let _ready = start_barrier(session, fleet, vehicle, &everyone, Duration::from_secs(60))?;
+
+    let sim = &v.scenario.simulation;
+    let (dt, integrator) = (sim.dt, sim.integrator);
+    let mut leader_states = vec![LeaderState::default(); v.topology.leaders()];
+    let mut estimates = vec![Estimate::default(); v.topology.followers()];
+    let fail = |t: f64, cause| StepError {
+        vehicle: vehicle.to_string(),
+        t,
+        cause,
+    };
+
+    let (first, ages) = match plan.clock {
+        ClockMode::LockStep { .. } => (0, Ages::default()),
+        ClockMode::RealTime {
+            start_unix,
+            max_age,
+        } => {
+            // a restarted agent joins at the current step
+            let now = unix_now() - start_unix;
+            let first = if now <= 0.0 {
+                0
+            } else {
+                (now / dt).ceil() as u64
+            };
+            let ages = Ages {
+                late_after: Some(dt),
+                max_age: Some(max_age),
+            };
+            (first, ages)
+        }
+    };
+    let mut steps = 0;
+    for n in first..=v.steps {
+        let t = n as f64 * dt;
+        let own = me.estimate();
+        match plan.clock {
+            ClockMode::LockStep { timeout } => {
+                estimate_out.send(Payload::Estimate(EstimateMsg::new(n, t, &own)))?;
+                wait_for_step(&inbox, &mut links, n, vehicle, timeout)?;
+                for l in &mut links {
+                    // wait_for_step saw step n at the front of every queue
+                    if let Some((_, _, msg)) = l.queue.pop_front() {
+                        l.fill(msg, &mut leader_states, &mut estimates);
+                    }
+                }
+            }
+            ClockMode::RealTime {
+                start_unix,
+                max_age,
+            } => {
+                sleep_until(start_unix + t);
+                drain(&inbox, &mut links, start_unix, ages);
+                estimate_out.send(Payload::Estimate(EstimateMsg::new(n, t, &own)))?;
+                for l in &mut links {
+                    let fresh = match l.queue.back() {
+                        Some(&(_, t_msg, msg)) if t - t_msg <= max_age => Some(msg),
+                        _ => None,
+                    };
+                    match fresh {
+                        Some(msg) => l.fill(msg, &mut leader_states, &mut estimates),
+                        None => {
+                            // the edge drops out of this step's sums
+                            l.unused_steps += 1;
+                            let substitute = match l.kind {
+                                Kind::Leader(_) => Msg::Leader(LeaderState {
+                                    phi: own.xhat1,
+                                    phi_dot: own.xhat2,
+                                }),
+                                Kind::Follower(_) => Msg::Estimate(own),
+                            };
+                            l.fill(substitute, &mut leader_states, &mut estimates);
+                        }
+                    }
+                    if l.was_fresh && fresh.is_none() {
+                        eprintln!(
+                            "shoal agent {vehicle}: {} silent, no usable message since t = {:.2} s (now {t:.2} s)",
+                            l.link.sender(),
+                            l.queue.back().map_or(0.0, |m| m.1)
+                        );
+                    }
+                    l.was_fresh = fresh.is_some();
+                }
+            }
+        }
+        let time_part = me.disturbance().time_part(t);
+        let step = me
+            .step(
+                t,
+                dt,
+                integrator,
+                &leader_states,
+                &estimates,
+                time_part.as_ref(),
+                None,
+            )
+            .map_err(|cause| fail(t, cause))?;
+        telemetry_out.send(Payload::Telemetry(Box::new(TelemetryMsg::new(n, t, &step))))?;
+        steps += 1;
+        if drill.stop_after == Some(n) {
+            return Ok(AgentReport {
+                steps,
+                links: Vec::new(),
+            });
+        }
+    }
+    // drain what is left, for the statistics
+    if let ClockMode::RealTime { start_unix, .. } = plan.clock {
+        drain(&inbox, &mut links, start_unix, ages);
+    }
+    let reports: Vec<LinkReport> = links
+        .iter()
+        .map(|l| LinkReport {
+            to: vehicle.to_string(),
+            from: l.link.sender().to_string(),
+            stats: l.link.stats,
+            unused_steps: l.unused_steps,
+        })
+        .collect();
+    report_out.send(Payload::Report(ReportMsg {
+        t: v.steps as f64 * dt,
+        links: reports.clone(),
+    }))?;
+    Ok(AgentReport {
+        steps,
+        links: reports,
+    })
+}
+
+impl InLink {
+    fn new(sender: &str, kind: Kind) -> Self {
+        InLink {
+            link: Link::new(sender),
+            kind,
+            queue: VecDeque::new(),
+            unused_steps: 0,
+            was_fresh: false,
+        }
+    }
+
+    /// Accepts one arrival's bytes into the queue (lock-step keeps all, real-time the latest).
+    fn take(&mut self, bytes: &[u8], now: f64, ages: Ages, keep_all: bool) {
+        let Received::Accepted(payload) = self.link.receive(bytes, now, ages) else {
+            return;
+        };
+        let item = match (self.kind, payload) {
+            (Kind::Leader(_), Payload::Leader(m)) => (m.step, m.t, Msg::Leader(m.state())),
+            (Kind::Follower(_), Payload::Estimate(m)) => (m.step, m.t, Msg::Estimate(m.estimate())),
+            // a valid message of the wrong kind on this key: malformed for this link
+            _ => {
+                self.link.stats.accepted -= 1;
+                self.link.stats.malformed += 1;
+                return;
+            }
+        };
+        if !keep_all {
+            self.queue.clear();
+        }
+        self.queue.push_back(item);
+    }
+
+    fn fill(&self, msg: Msg, leaders: &mut [LeaderState], estimates: &mut [Estimate]) {
+        match (self.kind, msg) {
+            (Kind::Leader(j), Msg::Leader(s)) => leaders[j] = s,
+            (Kind::Follower(i), Msg::Estimate(e)) => estimates[i] = e,
+            _ => {}
+        }
+    }
+}
+
+fn drain(inbox: &Inbox, links: &mut [InLink], start_unix: f64, ages: Ages) {
+    while let Ok(a) = inbox.rx.try_recv() {
+        if let Some(l) = links.get_mut(a.source) {
+            l.take(&a.bytes, a.at_unix - start_unix, ages, false);
+        }
+    }
+}
+
+/// Lock-step: waits until every link's queue starts with step `n` (older ones are dropped).
+fn wait_for_step(
+    inbox: &Inbox,
+    links: &mut [InLink],
+    n: u64,
+    me: &str,
+    timeout: f64,
+) -> Result<(), NodeError> {
+    let started = Instant::now();
+    loop {
+        let mut all = true;
+        for l in links.iter_mut() {
+            while l.queue.front().is_some_and(|m| m.0 < n) {
+                l.queue.pop_front();
+            }
+            all &= l.queue.front().is_some_and(|m| m.0 == n);
+        }
+        if all {
+            return Ok(());
+        }
+        let left = Duration::from_secs_f64(timeout).saturating_sub(started.elapsed());
+        match inbox.rx.recv_timeout(left) {
+            Ok(a) => {
+                if let Some(l) = links.get_mut(a.source) {
+                    l.take(&a.bytes, 0.0, Ages::default(), true);
+                }
+            }
+            Err(_) => {
+                let silent = links
+                    .iter()
+                    .filter(|l| !l.queue.front().is_some_and(|m| m.0 == n))
+                    .map(|l| l.link.sender().to_string())
+                    .collect();
+                return Err(NodeError::Timeout {
+                    me: me.to_string(),
+                    step: n,
+                    waited: started.elapsed().as_secs_f64(),
+                    silent,
+                });
+            }
+        }
+    }
+}
+
+/// Sleeps until the given Unix time (returns at once if it has passed).
+pub(crate) fn sleep_until(unix: f64) {
+    let left = unix - unix_now();
+    if left > 0.0 {
+        std::thread::sleep(Duration::from_secs_f64(left));
+    }
+}

@@ -1,0 +1,210 @@
+//! The collector (run by `shoal fleet`): hears every follower's telemetry, adds what only an
+//! observer of the whole fleet knows — the leaders' states (computed from the scenario's paths,
+//! as the simulator does), η_d = (W ⊗ I5) φ_L, hence E_c, E_e and the hull distance — and feeds
+//! each complete step to the same [`Analysis`] as `shoal run`: same metrics, same
+//! `timeseries.csv`, same summary. It also gathers every process's end-of-run link report.
+
+use crate::keys::{self, Topic};
+use crate::link::{Ages, Link, LinkStats, Received};
+use crate::node::{
+    start_barrier, unix_now, ClockMode, Inbox, LinkReport, NetPlan, NodeError, COLLECTOR, LEADERS,
+};
+use crate::session::SessionError;
+use crate::wire::Payload;
+use shoal_core::leader::{Leader, LeaderState};
+use shoal_sim::fleet::{FollowerSample, StepError};
+use shoal_sim::metrics::RunMetrics;
+use shoal_sim::recorder::Sink;
+use shoal_sim::run::Analysis;
+use shoal_sim::vehicle::{desired, VehicleStep};
+use shoal_sim::Validated;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// In real-time mode, a step still incomplete this long (s) after its time is analysed with the
+/// missing followers' last telemetry held.
+pub const GRACE: f64 = 0.5;
+
+/// What the collector saw of the network.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct CollectorReport {
+    /// Every process's incoming links (from their end-of-run reports).
+    pub links: Vec<LinkReport>,
+    /// The collector's own telemetry links, by follower.
+    pub telemetry: Vec<(String, LinkStats)>,
+    /// Per follower: steps analysed with its telemetry missing (held from the last one).
+    pub held_steps: Vec<(String, u64)>,
+    /// Processes whose end-of-run report never arrived.
+    pub missing_reports: Vec<String>,
+}
+
+/// Collects the run of `v`, feeding `sink`; `progress(step, steps)` as `shoal run`.
+pub fn run_collector(
+    v: &Validated,
+    session: &zenoh::Session,
+    plan: &NetPlan,
+    sink: &mut dyn Sink,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<(RunMetrics, CollectorReport), NodeError> {
+    let fleet = plan.fleet.as_str();
+    let followers: Vec<String> = v.follower_names();
+    let n_f = followers.len();
+    let mut keys_in = Vec::new();
+    for f in &followers {
+        keys_in.push(keys::key(fleet, Topic::Telemetry, f).map_err(SessionError::from)?);
+    }
+    let mut reporters = followers.clone();
+    reporters.push(LEADERS.to_string());
+    for r in &reporters {
+        keys_in.push(keys::key(fleet, Topic::Report, r).map_err(SessionError::from)?);
+    }
+    let inbox = Inbox::new(session, &keys_in)?;
+    let mut telemetry_links: Vec<Link> = followers.iter().map(|f| Link::new(f)).collect();
+    let mut report_links: Vec<Link> = reporters.iter().map(|r| Link::new(r)).collect();
+    let mut report = CollectorReport::default();
+    let mut reported = vec![false; reporters.len()];
+    let everyone = crate::node::participants(&followers);
+    let _ready = start_barrier(
+        session,
+        fleet,
+        COLLECTOR,
+        &everyone,
+        Duration::from_secs(60),
+    )?;
+
+    let dt = v.scenario.simulation.dt;
+    let m = v.topology.leaders();
+    let w: Vec<f64> = (0..n_f)
+        .flat_map(|k| (0..m).map(move |j| (k, j)))
+        .map(|(k, j)| v.weights[(k, j)])
+        .collect();
+    let mut leaders: Vec<Leader> = v.paths.iter().map(|p| Leader::new(p.clone())).collect();
+    let mut leader_states = vec![LeaderState::default(); m];
+    let mut last: Vec<VehicleStep> = v
+        .scenario
+        .followers
+        .iter()
+        .map(|f| VehicleStep {
+            eta_earth: shoal_core::Vec5::from(f.eta0),
+            nu_body: shoal_core::Vec5::from(f.nu0),
+            ..Default::default()
+        })
+        .collect();
+    let mut held = vec![0u64; n_f];
+    let mut samples = vec![FollowerSample::default(); n_f];
+    let mut pending: BTreeMap<u64, Vec<Option<VehicleStep>>> = BTreeMap::new();
+    let mut analysis = Analysis::new(v, sink)?;
+    let every = (v.steps / 200).max(1);
+    let (timeout, start_unix) = match plan.clock {
+        ClockMode::LockStep { timeout } => (timeout, None),
+        ClockMode::RealTime { start_unix, .. } => (f64::INFINITY, Some(start_unix)),
+    };
+
+    let mut next = 0u64;
+    let mut last_progress = Instant::now();
+    let mut take = |a: crate::node::Arrival,
+                    pending: &mut BTreeMap<u64, Vec<Option<VehicleStep>>>,
+                    report: &mut CollectorReport,
+                    reported: &mut [bool]| {
+        if a.source < n_f {
+            if let Received::Accepted(Payload::Telemetry(t)) =
+                telemetry_links[a.source].receive(&a.bytes, 0.0, Ages::default())
+            {
+                let slot = pending.entry(t.step).or_insert_with(|| vec![None; n_f]);
+                slot[a.source] = Some(t.vehicle_step());
+            }
+        } else if let Some(l) = report_links.get_mut(a.source - n_f) {
+            if let Received::Accepted(Payload::Report(r)) =
+                l.receive(&a.bytes, 0.0, Ages::default())
+            {
+                reported[a.source - n_f] = true;
+                report.links.extend(r.links);
+            }
+        }
+    };
+    while next <= v.steps {
+        // analyse every step that is complete (or, in real time, overdue)
+        loop {
+            let t = next as f64 * dt;
+            let overdue = start_unix.is_some_and(|s| unix_now() - s > t + GRACE);
+            let complete = pending
+                .get(&next)
+                .is_some_and(|slot| slot.iter().all(Option::is_some));
+            if next > v.steps || !(complete || overdue) {
+                break;
+            }
+            let slot = pending.remove(&next).unwrap_or_else(|| vec![None; n_f]);
+            for (k, s) in slot.into_iter().enumerate() {
+                match s {
+                    Some(s) => last[k] = s,
+                    None => held[k] += 1,
+                }
+            }
+            for (j, leader) in leaders.iter_mut().enumerate() {
+                leader_states[j] = leader.state(t).map_err(|cause| StepError {
+                    vehicle: v.topology.leader_names()[j].clone(),
+                    t,
+                    cause,
+                })?;
+            }
+            for (k, sample) in samples.iter_mut().enumerate() {
+                let (eta_d, _) = desired(&w[k * m..(k + 1) * m], &leader_states);
+                *sample = FollowerSample::new(&last[k], eta_d);
+            }
+            analysis.step(next, t, &samples, &leader_states)?;
+            if next % every == 0 {
+                progress(next, v.steps);
+            }
+            next += 1;
+            last_progress = Instant::now();
+            // steps older than the one analysed are of no use any more
+            while pending.first_key_value().is_some_and(|(&s, _)| s < next) {
+                pending.pop_first();
+            }
+        }
+        if next > v.steps {
+            break;
+        }
+        let waited = last_progress.elapsed().as_secs_f64();
+        if waited > timeout {
+            let slot = pending.get(&next);
+            let silent = followers
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| !slot.is_some_and(|s| s[*k].is_some()))
+                .map(|(_, f)| f.clone())
+                .collect();
+            return Err(NodeError::Timeout {
+                me: COLLECTOR.into(),
+                step: next,
+                waited,
+                silent,
+            });
+        }
+        if let Ok(a) = inbox.rx.recv_timeout(Duration::from_millis(20)) {
+            take(a, &mut pending, &mut report, &mut reported);
+        }
+    }
+    // the processes' link reports follow their last step
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !reported.iter().all(|&r| r) && Instant::now() < deadline {
+        if let Ok(a) = inbox.rx.recv_timeout(Duration::from_millis(50)) {
+            take(a, &mut pending, &mut report, &mut reported);
+        }
+    }
+    progress(v.steps, v.steps);
+    report.telemetry = followers
+        .iter()
+        .cloned()
+        .zip(telemetry_links.iter().map(|l| l.stats))
+        .collect();
+    report.held_steps = followers.iter().cloned().zip(held).collect();
+    report.missing_reports = reporters
+        .iter()
+        .zip(&reported)
+        .filter(|(_, &r)| !r)
+        .map(|(n, _)| n.clone())
+        .collect();
+    let metrics = analysis.finish()?;
+    Ok((metrics, report))
+}

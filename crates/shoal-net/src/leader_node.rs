@@ -1,0 +1,123 @@
+//! `shoal leaders`: the virtual leaders as one process, publishing each leader's φ, φ̇ under
+//! `shoal/<fleet>/leader/<name>` every step. Lock-step: step n goes out once every follower's
+//! estimate of step n − WINDOW has been heard (so nobody's queue grows without bound); real-time:
+//! at t_n on the wall clock.
+
+use crate::agent::sleep_until;
+use crate::keys::{self, Topic};
+use crate::link::{Ages, Link, Received};
+use crate::node::{
+    new_incarnation, start_barrier, ClockMode, Inbox, LinkReport, NetPlan, NodeError, Outbox,
+    LEADERS,
+};
+use crate::session::SessionError;
+use crate::wire::{LeaderMsg, Payload, ReportMsg};
+use shoal_core::leader::Leader;
+use shoal_sim::fleet::StepError;
+use shoal_sim::Validated;
+use std::time::{Duration, Instant};
+
+/// How many steps the leaders may run ahead of the slowest follower in lock-step.
+pub const WINDOW: u64 = 8;
+
+/// Runs the leaders of `v` until the horizon; returns the links it listened to (lock-step).
+pub fn run_leaders(
+    v: &Validated,
+    session: &zenoh::Session,
+    plan: &NetPlan,
+) -> Result<Vec<LinkReport>, NodeError> {
+    let fleet = plan.fleet.as_str();
+    let names = v.topology.leader_names();
+    let followers: Vec<String> = v.follower_names();
+    let incarnation = new_incarnation();
+    let mut outs = names
+        .iter()
+        .map(|n| Outbox::new(session, fleet, Topic::Leader, n, incarnation))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut report_out = Outbox::new(session, fleet, Topic::Report, LEADERS, incarnation)?;
+    let lockstep = matches!(plan.clock, ClockMode::LockStep { .. });
+    // lock-step: hear every follower's estimates, to keep within WINDOW steps of them
+    let keys_in = if lockstep {
+        followers
+            .iter()
+            .map(|f| keys::key(fleet, Topic::Estimate, f).map_err(SessionError::from))
+            .collect::<Result<Vec<_>, _>>()?
+    } else {
+        Vec::new()
+    };
+    let inbox = Inbox::new(session, &keys_in)?;
+    let mut links: Vec<Link> = followers.iter().map(|f| Link::new(f)).collect();
+    let mut heard: Vec<Option<u64>> = vec![None; followers.len()];
+    let everyone = crate::node::participants(&followers);
+    let _ready = start_barrier(session, fleet, LEADERS, &everyone, Duration::from_secs(60))?;
+
+    let mut leaders: Vec<Leader> = v.paths.iter().map(|p| Leader::new(p.clone())).collect();
+    let dt = v.scenario.simulation.dt;
+    for n in 0..=v.steps {
+        let t = n as f64 * dt;
+        match plan.clock {
+            ClockMode::LockStep { timeout } => {
+                let started = Instant::now();
+                let need = n.saturating_sub(WINDOW);
+                loop {
+                    while let Ok(a) = inbox.rx.try_recv() {
+                        hear(&mut links, &mut heard, a);
+                    }
+                    if n < WINDOW || heard.iter().all(|h| h.is_some_and(|s| s >= need)) {
+                        break;
+                    }
+                    if started.elapsed().as_secs_f64() > timeout {
+                        let silent = followers
+                            .iter()
+                            .zip(&heard)
+                            .filter(|(_, h)| !h.is_some_and(|s| s >= need))
+                            .map(|(f, _)| f.clone())
+                            .collect();
+                        return Err(NodeError::Timeout {
+                            me: LEADERS.into(),
+                            step: n,
+                            waited: started.elapsed().as_secs_f64(),
+                            silent,
+                        });
+                    }
+                    if let Ok(a) = inbox.rx.recv_timeout(Duration::from_millis(50)) {
+                        hear(&mut links, &mut heard, a);
+                    }
+                }
+            }
+            ClockMode::RealTime { start_unix, .. } => sleep_until(start_unix + t),
+        }
+        for (j, (leader, out)) in leaders.iter_mut().zip(&mut outs).enumerate() {
+            let state = leader.state(t).map_err(|cause| StepError {
+                vehicle: names[j].clone(),
+                t,
+                cause,
+            })?;
+            out.send(Payload::Leader(LeaderMsg::new(n, t, &state)))?;
+        }
+    }
+    let reports: Vec<LinkReport> = links
+        .iter()
+        .map(|l| LinkReport {
+            to: LEADERS.to_string(),
+            from: l.sender().to_string(),
+            stats: l.stats,
+            unused_steps: 0,
+        })
+        .collect();
+    report_out.send(Payload::Report(ReportMsg {
+        t: v.steps as f64 * dt,
+        links: reports.clone(),
+    }))?;
+    Ok(reports)
+}
+
+/// Lock-step: notes the step of a follower's estimate.
+fn hear(links: &mut [Link], heard: &mut [Option<u64>], a: crate::node::Arrival) {
+    if let (Some(l), Some(h)) = (links.get_mut(a.source), heard.get_mut(a.source)) {
+        if let Received::Accepted(Payload::Estimate(m)) = l.receive(&a.bytes, 0.0, Ages::default())
+        {
+            *h = Some(m.step);
+        }
+    }
+}

@@ -1,0 +1,260 @@
+//! Opening a Zenoh session the way a fleet's vehicle does: peer mode, explicit endpoints,
+//! multicast scouting off unless asked for, optional user/password authentication and the
+//! fleet's access-control list (only vehicle X may publish on X's keys), on top of an optional
+//! Zenoh configuration file of the user's (TLS certificates, a router, …).
+
+use crate::keys::{self, Topic};
+use serde_json::{json, Value};
+use std::path::PathBuf;
+
+/// Why a session could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// A setting Zenoh refused, with the key that held it.
+    #[error("zenoh configuration {key}: {message}")]
+    Config {
+        /// The configuration key.
+        key: String,
+        /// Zenoh's message.
+        message: String,
+    },
+    /// Zenoh could not open the session (an endpoint in use, a bad file, …).
+    #[error("opening the zenoh session: {0}")]
+    Open(String),
+    /// A name that cannot be part of a key expression.
+    #[error(transparent)]
+    Name(#[from] keys::BadName),
+}
+
+/// A user name and password (Zenoh's `usrpwd` authentication; the user name is the subject
+/// that access control rules name).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Credentials {
+    /// User name: by convention the vehicle's name (`F3`), `leaders` or `collector`.
+    pub user: String,
+    /// Password.
+    pub password: String,
+}
+
+/// A Zenoh session's role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Talks directly to the peers it is connected to (the loopback tests' mesh).
+    #[default]
+    Peer,
+    /// Talks only through the router it connects to.
+    Client,
+    /// Routes for everyone connected to it, and enforces access control on what they send.
+    Router,
+}
+
+impl Role {
+    fn name(self) -> &'static str {
+        match self {
+            Role::Peer => "peer",
+            Role::Client => "client",
+            Role::Router => "router",
+        }
+    }
+}
+
+/// Everything a process needs to join the fleet's network.
+#[derive(Debug, Clone, Default)]
+pub struct NetOptions {
+    /// The session's role.
+    pub role: Role,
+    /// The fleet's name (first segment of every key after `shoal/`).
+    pub fleet: String,
+    /// Endpoints this process listens on (`tcp/127.0.0.1:7447`).
+    pub listen: Vec<String>,
+    /// Endpoints of other processes (or of a router) to connect to.
+    pub connect: Vec<String>,
+    /// Multicast scouting (off for tests and for fleets with explicit endpoints).
+    pub multicast_scouting: bool,
+    /// This process's credentials, if the fleet authenticates.
+    pub credentials: Option<Credentials>,
+    /// The `user:password` file against which incoming sessions are checked.
+    pub dictionary_file: Option<PathBuf>,
+    /// The access-control list to enforce on incoming messages ([`fleet_acl`]).
+    pub acl: Option<Value>,
+    /// A Zenoh configuration file (JSON5) applied first; the settings above override it.
+    pub zenoh_config: Option<PathBuf>,
+    /// Puts on the fleet's keys wait for a full queue instead of being dropped (lock-step:
+    /// nothing may be lost); either way they are sent at once, not batched.
+    pub block_when_congested: bool,
+}
+
+fn list(v: &[String]) -> String {
+    serde_json::to_string(v).unwrap_or_else(|_| "[]".into())
+}
+
+impl NetOptions {
+    /// The Zenoh configuration these options describe.
+    pub fn config(&self) -> Result<zenoh::Config, SessionError> {
+        keys::key(&self.fleet, Topic::Leader, "x")?; // the fleet name must be usable in keys
+        let mut c = match &self.zenoh_config {
+            Some(path) => zenoh::Config::from_file(path).map_err(|e| SessionError::Config {
+                key: path.display().to_string(),
+                message: e.to_string(),
+            })?,
+            None => zenoh::Config::default(),
+        };
+        let mut set = |key: &str, value: String| {
+            c.insert_json5(key, &value)
+                .map_err(|e| SessionError::Config {
+                    key: key.to_string(),
+                    message: e.to_string(),
+                })
+        };
+        set("mode", json!(self.role.name()).to_string())?;
+        set(
+            "scouting/multicast/enabled",
+            self.multicast_scouting.to_string(),
+        )?;
+        if !self.listen.is_empty() {
+            set("listen/endpoints", list(&self.listen))?;
+        }
+        if !self.connect.is_empty() {
+            set("connect/endpoints", list(&self.connect))?;
+        }
+        // connect to every given endpoint before going on (retrying quickly: the other
+        // processes of a fleet start at about the same time), but not forever
+        set("connect/timeout_ms", "10000".into())?;
+        set(
+            "connect/retry",
+            r#"{"period_init_ms": 20, "period_max_ms": 500, "period_increase_factor": 2}"#.into(),
+        )?;
+        if let Some(cred) = &self.credentials {
+            set("transport/auth/usrpwd/user", json!(cred.user).to_string())?;
+            set(
+                "transport/auth/usrpwd/password",
+                json!(cred.password).to_string(),
+            )?;
+        }
+        if let Some(dict) = &self.dictionary_file {
+            set(
+                "transport/auth/usrpwd/dictionary_file",
+                json!(dict.display().to_string()).to_string(),
+            )?;
+        }
+        let congestion = if self.block_when_congested {
+            "block"
+        } else {
+            "drop"
+        };
+        set(
+            "qos/publication",
+            json!([{
+                "key_exprs": [format!("shoal/{}/**", self.fleet)],
+                "config": {"congestion_control": congestion, "express": true},
+            }])
+            .to_string(),
+        )?;
+        if let Some(acl) = &self.acl {
+            set("access_control", acl.to_string())?;
+        }
+        Ok(c)
+    }
+
+    /// Opens the session.
+    pub fn open(&self) -> Result<zenoh::Session, SessionError> {
+        use zenoh::Wait;
+        zenoh::open(self.config()?)
+            .wait()
+            .map_err(|e| SessionError::Open(e.to_string()))
+    }
+}
+
+/// The access-control list of a fleet: anything not allowed is denied; every participant may
+/// declare subscribers and liveliness tokens under `shoal/<fleet>/**` and publish outwards;
+/// an incoming put on `estimate/X`, `telemetry/X` or `report/X` is accepted only from the user
+/// `X`, and on `leader/*` only from the user `leaders_user`. Enforced by every receiving session, so a
+/// rogue process — even one with valid credentials of another vehicle — cannot speak for X.
+pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str) -> Value {
+    let all = format!("shoal/{fleet}/**");
+    let mut rules = vec![
+        json!({
+            "id": "declarations",
+            "messages": ["declare_subscriber", "declare_queryable", "query", "reply",
+                         "liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
+            "flows": ["ingress", "egress"],
+            "permission": "allow",
+            "key_exprs": [all],
+        }),
+        json!({
+            "id": "publish-out",
+            "messages": ["put"],
+            "flows": ["egress"],
+            "permission": "allow",
+            "key_exprs": [all],
+        }),
+        json!({
+            "id": "put-leaders",
+            "messages": ["put"],
+            "flows": ["ingress"],
+            "permission": "allow",
+            "key_exprs": [format!("shoal/{fleet}/leader/*"), format!("shoal/{fleet}/report/{leaders_user}")],
+        }),
+    ];
+    let mut subjects = vec![
+        json!({"id": "anyone"}),
+        json!({"id": "user-leaders", "usernames": [leaders_user]}),
+    ];
+    let mut policies = vec![
+        json!({"rules": ["declarations", "publish-out"], "subjects": ["anyone"]}),
+        json!({"rules": ["put-leaders"], "subjects": ["user-leaders"]}),
+    ];
+    for f in followers {
+        rules.push(json!({
+            "id": format!("put-{f}"),
+            "messages": ["put"],
+            "flows": ["ingress"],
+            "permission": "allow",
+            "key_exprs": [
+                format!("shoal/{fleet}/estimate/{f}"),
+                format!("shoal/{fleet}/telemetry/{f}"),
+                format!("shoal/{fleet}/report/{f}"),
+            ],
+        }));
+        subjects.push(json!({"id": format!("user-{f}"), "usernames": [f]}));
+        policies.push(json!({"rules": [format!("put-{f}")], "subjects": [format!("user-{f}")]}));
+    }
+    json!({
+        "enabled": true,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn options_make_a_config_zenoh_accepts() {
+        let opts = NetOptions {
+            fleet: "paper".into(),
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            connect: vec!["tcp/127.0.0.1:1".into()],
+            credentials: Some(Credentials {
+                user: "F3".into(),
+                password: "secret".into(),
+            }),
+            acl: Some(fleet_acl("paper", &["F1".into(), "F3".into()], "leaders")),
+            ..Default::default()
+        };
+        opts.config().unwrap();
+    }
+
+    #[test]
+    fn a_fleet_name_unusable_in_keys_is_refused() {
+        let opts = NetOptions {
+            fleet: "a/b".into(),
+            ..Default::default()
+        };
+        assert!(matches!(opts.config(), Err(SessionError::Name(_))));
+    }
+}
