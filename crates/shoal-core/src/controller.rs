@@ -112,6 +112,12 @@ impl Controller {
         self.estimator.estimate
     }
 
+    /// Replaces the estimator's state (x̂1, x̂2): a follower that joins a running fleet starts
+    /// from its neighbours' messages instead of the paper's x̂(0) = 0, which only suits t = 0.
+    pub fn warm_start(&mut self, estimate: Estimate) {
+        self.estimator.estimate = estimate;
+    }
+
     /// Read access to the observer state (ω1, ω3).
     pub fn observer(&self) -> &DisturbanceObserver {
         &self.observer

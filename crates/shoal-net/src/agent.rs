@@ -21,6 +21,7 @@ use crate::wire::{EstimateMsg, Payload, ReportMsg, TelemetryMsg};
 use shoal_core::estimator::Estimate;
 use shoal_core::gains::Reference;
 use shoal_core::leader::LeaderState;
+use shoal_core::topology::Node;
 use shoal_sim::fleet::StepError;
 use shoal_sim::vehicle::VehicleSim;
 use shoal_sim::Validated;
@@ -151,6 +152,11 @@ pub fn run_agent_with(
             (first, ages)
         }
     };
+    if first > 0 {
+        if let ClockMode::RealTime { start_unix, .. } = plan.clock {
+            warm_start(&mut me, &inbox, &mut links, start_unix, ages, v, k);
+        }
+    }
     let mut steps = 0;
     for n in first..=v.steps {
         let t = n as f64 * dt;
@@ -286,6 +292,51 @@ impl InLink {
             (Kind::Follower(i), Msg::Estimate(e)) => estimates[i] = e,
             _ => {}
         }
+    }
+}
+
+/// Joining a running fleet: waits (up to a second) for a message from every in-neighbour, then
+/// starts the estimator from their a_kj-weighted mean (leaders' φ, φ̇; followers' x̂1, x̂2).
+fn warm_start(
+    me: &mut VehicleSim,
+    inbox: &Inbox,
+    links: &mut [InLink],
+    start_unix: f64,
+    ages: Ages,
+    v: &Validated,
+    k: usize,
+) {
+    let deadline = Instant::now() + Duration::from_secs(1);
+    while Instant::now() < deadline && links.iter().any(|l| l.queue.is_empty()) {
+        std::thread::sleep(Duration::from_millis(5));
+        drain(inbox, links, start_unix, ages);
+    }
+    let mut sum = Estimate::default();
+    let mut weight = 0.0;
+    for l in links.iter() {
+        let Some(&(_, _, msg)) = l.queue.back() else {
+            continue;
+        };
+        let from = match l.kind {
+            Kind::Leader(j) => Node::Leader(j),
+            Kind::Follower(i) => Node::Follower(i),
+        };
+        let Some(e) = v.topology.in_edges(k).iter().find(|e| e.from == from) else {
+            continue;
+        };
+        let (x1, x2) = match msg {
+            Msg::Leader(s) => (s.phi, s.phi_dot),
+            Msg::Estimate(e) => (e.xhat1, e.xhat2),
+        };
+        sum.xhat1 += x1 * e.weight;
+        sum.xhat2 += x2 * e.weight;
+        weight += e.weight;
+    }
+    if weight > 0.0 {
+        me.warm_start(Estimate {
+            xhat1: sum.xhat1 / weight,
+            xhat2: sum.xhat2 / weight,
+        });
     }
 }
 

@@ -96,7 +96,9 @@ pub fn run_leaders(
             out.send(Payload::Leader(LeaderMsg::new(n, t, &state)))?;
         }
     }
-    let reports: Vec<LinkReport> = links
+    // real time: the leaders listen to nobody
+    let listened = if lockstep { links.as_slice() } else { &[] };
+    let reports: Vec<LinkReport> = listened
         .iter()
         .map(|l| LinkReport {
             to: LEADERS.to_string(),

@@ -119,6 +119,11 @@ impl VehicleSim {
         self.controller.estimate()
     }
 
+    /// Starts the estimator from `estimate` (see [`Controller::warm_start`]).
+    pub fn warm_start(&mut self, estimate: Estimate) {
+        self.controller.warm_start(estimate);
+    }
+
     /// One step at t: the controller on this vehicle's measurement and its in-neighbours'
     /// messages, then the plant over dt. `leaders` and `followers` are indexed like the
     /// scenario's leaders and followers (every slot this vehicle hears must hold this step's

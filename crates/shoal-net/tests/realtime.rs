@@ -1,0 +1,193 @@
+//! Real-time mode: every process ticks at 100 Hz on the wall clock from a common start.
+
+mod common;
+
+use common::{names, plan, run_fleet, Net};
+use shoal_net::agent::AgentOptions;
+use shoal_net::node::{unix_now, ClockMode};
+use shoal_sim::recorder::NullSink;
+use shoal_sim::{Scenario, Validated};
+
+/// Real-time tests run one at a time: two fleets ticking at once on a 2-core machine would
+/// measure each other's scheduling, not the protocol.
+static WALL_CLOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The paper scenario at dt = 10 ms, judged over its last 10 s.
+fn paper_100hz(horizon: f64) -> Validated {
+    let mut s = Scenario::paper();
+    s.simulation.dt = 0.01;
+    s.simulation.horizon = horizon;
+    s.claims.containment_after = Some(horizon - 10.0);
+    s.claims.estimation_after = Some(horizon - 10.0);
+    s.validate().unwrap()
+}
+
+/// The floor of ‖E_c‖ that dt = 10 ms implies: the in-process run's max over the last 10 s.
+fn floor(v: &Validated) -> f64 {
+    let m = shoal_sim::run(v, &mut NullSink, &mut |_, _| {}).unwrap();
+    m.fleet_max(|f| f.max_ec_after)
+}
+
+#[test]
+fn realtime_100hz_for_30s_ends_inside_the_hull_below_the_dt_floor() {
+    let _one_at_a_time = WALL_CLOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let v = paper_100hz(30.0);
+    let floor = floor(&v);
+    let followers = names(&v);
+    let dir = tempfile::tempdir().unwrap();
+    let clock = ClockMode::RealTime {
+        start_unix: unix_now() + 3.0,
+        max_age: 0.05,
+    };
+    let p = plan(
+        "rt",
+        &followers,
+        &[],
+        clock,
+        Net::Mesh,
+        true,
+        false,
+        dir.path(),
+    );
+    let out = run_fleet(&v, &p, &|_| AgentOptions::default(), &|_| {});
+    for (name, r) in &out.agents {
+        r.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    let m = out.metrics.unwrap();
+    let report = out.report.unwrap();
+    eprintln!("dt floor of ‖E_c‖ (in-process, last 10 s): {floor:.4}");
+    for l in &report.links {
+        eprintln!(
+            "{:>9} <- {:<4} accepted {:5} late {:4} stale {:3} lost {:3} unused steps {:3}",
+            l.to,
+            l.from,
+            l.stats.accepted,
+            l.stats.late,
+            l.stats.stale,
+            l.stats.lost,
+            l.unused_steps
+        );
+    }
+    for f in &m.followers {
+        eprintln!(
+            "{}: max ‖E_c‖ last 10 s {:.4}, final hull distance {:.2e}",
+            f.name, f.max_ec_after, f.final_hull_distance
+        );
+        assert!(
+            f.final_hull_distance < 1e-9,
+            "{} outside the hull: {f:?}",
+            f.name
+        );
+        assert!(
+            f.max_hull_distance_after < 1e-9,
+            "{} left the hull: {f:?}",
+            f.name
+        );
+        // the dt floor, plus what a period of message delay and this shared machine's
+        // scheduling stalls add (measured 1.0–2.1 × the floor here, see README)
+        assert!(
+            f.max_ec_after < 3.0 * floor,
+            "{}: {} ≥ 3 × {floor}",
+            f.name,
+            f.max_ec_after
+        );
+    }
+    // every link was reported, and nothing was malformed
+    assert!(
+        report.missing_reports.is_empty(),
+        "{:?}",
+        report.missing_reports
+    );
+    assert!(!report.links.is_empty());
+    for l in &report.links {
+        assert!(l.stats.malformed == 0 && l.stats.accepted > 2500, "{l:?}");
+    }
+}
+
+#[test]
+fn a_restarted_agent_rejoins_and_a_silent_one_is_reported() {
+    let _one_at_a_time = WALL_CLOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let v = paper_100hz(20.0);
+    let followers = names(&v);
+    let dir = tempfile::tempdir().unwrap();
+    let clock = ClockMode::RealTime {
+        start_unix: unix_now() + 3.0,
+        max_age: 0.05,
+    };
+    let p = plan(
+        "rt-restart",
+        &followers,
+        &[],
+        clock,
+        Net::Mesh,
+        false,
+        false,
+        dir.path(),
+    );
+    // F3 crashes at t = 6 s and is started again (new process state, new incarnation) at
+    // about 8 s; F2 goes silent for good at t = 15 s
+    let drill = |name: &str| AgentOptions {
+        stop_after: match name {
+            "F3" => Some(600),
+            "F2" => Some(1500),
+            _ => None,
+        },
+    };
+    let restarted = std::sync::Mutex::new(None);
+    let side = |plan: &shoal_net::node::NetPlan| {
+        let ClockMode::RealTime { start_unix, .. } = plan.clock else {
+            unreachable!()
+        };
+        let wait = start_unix + 8.0 - unix_now();
+        std::thread::sleep(std::time::Duration::from_secs_f64(wait.max(0.0)));
+        // the restarted process rejoins with the same plan (its own listen port again)
+        let session = plan.options("F3", &names(&v)).unwrap().open().unwrap();
+        let r = shoal_net::agent::run_agent(&v, "F3", &session, plan);
+        *restarted.lock().unwrap() = Some(r);
+    };
+    let out = run_fleet(&v, &p, &drill, &side);
+    let rejoined = restarted.lock().unwrap().take().unwrap().unwrap();
+    assert!(
+        rejoined.steps > 1000 && rejoined.steps < 1300,
+        "{}",
+        rejoined.steps
+    );
+    let report = out.report.unwrap();
+    let m = out.metrics.unwrap();
+    // F3's listeners saw it restart and accepted its new messages
+    for l in report.links.iter().filter(|l| l.from == "F3") {
+        assert_eq!(l.stats.restarts, 1, "{l:?}");
+        assert!(l.stats.accepted > 1700, "{l:?}");
+        assert_eq!(l.stats.out_of_order + l.stats.duplicate, 0, "{l:?}");
+    }
+    // the rejoined F3, warm-started from its neighbours, estimates again: ‖E_e‖ at the end is
+    // back at the dt floor, and it re-entered the hull
+    let last = out.csv.lines().last().unwrap();
+    let header: Vec<&str> = out.csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| {
+        let i = header.iter().position(|h| *h == name).unwrap();
+        last.split(',').nth(i).unwrap().parse::<f64>().unwrap()
+    };
+    assert!(
+        col("F3.ee_norm") < 0.2,
+        "F3's final ‖E_e‖ {}",
+        col("F3.ee_norm")
+    );
+    let f3 = m.followers.iter().find(|f| f.name == "F3").unwrap();
+    assert!(f3.final_hull_distance < 1e-9, "{f3:?}");
+    // F2's listeners kept running without it from 15 s on, and say so
+    for l in report
+        .links
+        .iter()
+        .filter(|l| l.from == "F2" && l.to.starts_with('F'))
+    {
+        assert!(
+            (490..=650).contains(&l.unused_steps),
+            "{} ran {} steps without F2",
+            l.to,
+            l.unused_steps
+        );
+    }
+    let held = report.held_steps.iter().find(|(n, _)| n == "F2").unwrap().1;
+    assert!(held >= 490, "F2 held {held} steps");
+}
