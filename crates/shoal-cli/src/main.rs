@@ -15,6 +15,7 @@ use std::time::Instant;
 
 mod check;
 mod compare;
+mod net;
 mod output;
 mod plot;
 mod sweep;
@@ -48,6 +49,15 @@ enum Command {
     Plot(PlotArgs),
     /// Print the embedded paper scenario (a starting point for your own scenario files).
     Scenario,
+    /// One follower as its own process on the fleet's network (Zenoh).
+    Agent(net::AgentArgs),
+    /// The virtual leaders as one process on the fleet's network.
+    Leaders(net::LeadersArgs),
+    /// A Zenoh router enforcing the fleet's access control.
+    Router(net::RouterArgs),
+    /// Start the leaders and one `shoal agent` process per follower on loopback, collect their
+    /// telemetry and write the same outputs as `shoal run`.
+    Fleet(net::FleetArgs),
 }
 
 #[derive(clap::Args)]
@@ -232,6 +242,10 @@ fn main() -> ExitCode {
             mean_in_degree,
             out,
         }) => cmd_gen_fleet(followers, leaders, seed, horizon, mean_in_degree, out),
+        Command::Agent(args) => net::cmd_agent(args),
+        Command::Leaders(args) => net::cmd_leaders(args),
+        Command::Router(args) => net::cmd_router(args),
+        Command::Fleet(args) => net::cmd_fleet(args),
         Command::Scenario => {
             print!("{}", shoal_sim::PAPER_TOML);
             Ok(ExitCode::SUCCESS)
@@ -430,17 +444,53 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    let rows = claims_table(&validated, &metrics);
+    finish_outputs(
+        staging,
+        &validated,
+        &metrics,
+        wall,
+        &OutputChoices {
+            no_figures: args.no_figures,
+            no_gif: args.no_gif,
+            check_claims: args.check_claims,
+        },
+        None,
+    )
+}
+
+/// What to write after a run.
+pub(crate) struct OutputChoices {
+    pub no_figures: bool,
+    pub no_gif: bool,
+    pub check_claims: bool,
+}
+
+/// After a run (in-process or networked) whose `timeseries.csv` is in `staging`: prints the
+/// claims, writes summary.json (with `extra` merged in), figures and report, commits the
+/// output directory, and says how it went.
+pub(crate) fn finish_outputs(
+    staging: output::Staging,
+    validated: &Validated,
+    metrics: &RunMetrics,
+    wall: f64,
+    choices: &OutputChoices,
+    extra: Option<(&str, serde_json::Value)>,
+) -> Result<ExitCode> {
+    let csv_path = staging.path().join("timeseries.csv");
+    let rows = claims_table(validated, metrics);
     print_table(&rows);
-    let summary = summary_json(&validated, &metrics, &rows, wall);
+    let mut summary = summary_json(validated, metrics, &rows, wall);
+    if let Some((key, value)) = extra {
+        summary[key] = value;
+    }
     let summary_path = staging.path().join("summary.json");
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
         .context("writing summary.json")?;
     let mut figures_seconds = None;
-    if !args.no_figures {
+    if !choices.no_figures {
         let started = Instant::now();
         let mut cfg = shoal_plot::PlotConfig::from_scenario(&validated.scenario);
-        cfg.gif = !args.no_gif;
+        cfg.gif = !choices.no_gif;
         plot::render_into(
             staging.path(),
             &csv_path,
@@ -466,7 +516,7 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         wall,
         out.display()
     );
-    Ok(if failed > 0 && args.check_claims {
+    Ok(if failed > 0 && choices.check_claims {
         ExitCode::from(3)
     } else {
         ExitCode::SUCCESS

@@ -14,3 +14,6 @@ pub mod link;
 pub mod node;
 pub mod session;
 pub mod wire;
+
+/// The Zenoh crate this one is built on (its `Session` type appears in the API).
+pub use zenoh;

@@ -1,0 +1,447 @@
+//! `shoal agent`, `shoal leaders`, `shoal router` and `shoal fleet`: the fleet as one process
+//! per vehicle over Zenoh (crate shoal-net).
+
+use crate::{finish_outputs, load, output, BadInput, OutputChoices};
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use shoal_net::node::{ClockMode, NetPlan, Participant, COLLECTOR, LEADERS, ROUTER};
+use shoal_net::session::Role;
+use shoal_sim::recorder::CsvSink;
+use shoal_sim::Validated;
+use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::time::Instant;
+
+/// `shoal agent`.
+#[derive(clap::Args)]
+pub struct AgentArgs {
+    /// Scenario file (TOML). Default: the embedded paper scenario.
+    file: Option<PathBuf>,
+    /// The follower this process is.
+    #[arg(long)]
+    vehicle: String,
+    /// The fleet's network plan (TOML; see docs/network.md).
+    #[arg(long)]
+    net: PathBuf,
+}
+
+/// `shoal leaders`.
+#[derive(clap::Args)]
+pub struct LeadersArgs {
+    /// Scenario file (TOML). Default: the embedded paper scenario.
+    file: Option<PathBuf>,
+    /// The fleet's network plan (TOML).
+    #[arg(long)]
+    net: PathBuf,
+}
+
+/// `shoal router`.
+#[derive(clap::Args)]
+pub struct RouterArgs {
+    /// Scenario file whose followers the access-control list names.
+    file: Option<PathBuf>,
+    /// The fleet's network plan (TOML) with a participant `router`.
+    #[arg(long)]
+    net: PathBuf,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ClockArg {
+    /// Step n starts when every input of step n has arrived: equal to `shoal run`.
+    LockStep,
+    /// Every process ticks every dt on the wall clock on the latest messages.
+    RealTime,
+}
+
+/// `shoal fleet`.
+#[derive(clap::Args)]
+pub struct FleetArgs {
+    /// Scenario file (TOML). Default: the embedded paper scenario.
+    file: Option<PathBuf>,
+    /// Output directory (the same files as `shoal run`, plus links.csv).
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Clock mode.
+    #[arg(long, value_enum, default_value = "lock-step")]
+    clock: ClockArg,
+    /// Override the horizon (s).
+    #[arg(long)]
+    horizon: Option<f64>,
+    /// Override the step (s); real time usually runs coarser than the paper's 1 ms.
+    #[arg(long)]
+    dt: Option<f64>,
+    /// Real time: a message older than this (s) is stale and not used.
+    #[arg(long, default_value_t = 0.05)]
+    max_age: f64,
+    /// Lock-step: seconds to wait for one step's inputs before failing, naming the silent.
+    #[arg(long, default_value_t = 30.0)]
+    timeout: f64,
+    /// Route through a router that enforces access control (only vehicle X may publish on
+    /// X's keys); without it the processes form a peer-to-peer mesh.
+    #[arg(long)]
+    access_control: bool,
+    /// No figures (and no report).
+    #[arg(long)]
+    no_figures: bool,
+    /// No fleet animation.
+    #[arg(long)]
+    no_gif: bool,
+    /// Exit with status 3 if a claim fails.
+    #[arg(long)]
+    check_claims: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn read_plan(path: &Path) -> Result<NetPlan> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| BadInput(format!("cannot read network plan {}: {e}", path.display())))?;
+    NetPlan::from_toml(&text)
+        .map_err(|e| BadInput(format!("in network plan {}: {e}", path.display())).into())
+}
+
+fn session(plan: &NetPlan, name: &str, v: &Validated) -> Result<shoal_net::zenoh::Session> {
+    let opts = plan
+        .options(name, &v.follower_names())
+        .map_err(|e| BadInput(e.to_string()))?;
+    opts.open()
+        .with_context(|| format!("joining fleet {:?} as {name}", plan.fleet))
+}
+
+fn print_links(links: &[shoal_net::node::LinkReport]) {
+    eprintln!(
+        "{:>10} <- {:<10} {:>8} {:>6} {:>6} {:>6} {:>6} {:>8} {:>9} {:>8}",
+        "to", "from", "accepted", "late", "stale", "lost", "bad", "restarts", "reordered", "unused"
+    );
+    for l in links {
+        let s = l.stats;
+        eprintln!(
+            "{:>10} <- {:<10} {:>8} {:>6} {:>6} {:>6} {:>6} {:>8} {:>9} {:>8}",
+            l.to,
+            l.from,
+            s.accepted,
+            s.late,
+            s.stale,
+            s.lost,
+            s.malformed + s.wrong_version + s.oversized + s.wrong_sender,
+            s.restarts,
+            s.out_of_order + s.duplicate,
+            l.unused_steps
+        );
+    }
+}
+
+pub fn cmd_agent(args: AgentArgs) -> Result<ExitCode> {
+    let v = load(args.file.as_deref())?.validate()?;
+    if !v.follower_names().contains(&args.vehicle) {
+        return Err(BadInput(format!(
+            "--vehicle {}: the scenario's followers are {}",
+            args.vehicle,
+            v.follower_names().join(", ")
+        ))
+        .into());
+    }
+    let plan = read_plan(&args.net)?;
+    let s = session(&plan, &args.vehicle, &v)?;
+    let report = shoal_net::agent::run_agent(&v, &args.vehicle, &s, &plan)
+        .with_context(|| format!("agent {}", args.vehicle))?;
+    eprintln!("shoal agent {}: {} steps", args.vehicle, report.steps);
+    print_links(&report.links);
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn cmd_leaders(args: LeadersArgs) -> Result<ExitCode> {
+    let v = load(args.file.as_deref())?.validate()?;
+    let plan = read_plan(&args.net)?;
+    let s = session(&plan, LEADERS, &v)?;
+    let links = shoal_net::leader_node::run_leaders(&v, &s, &plan).context("the leaders")?;
+    print_links(&links);
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn cmd_router(args: RouterArgs) -> Result<ExitCode> {
+    let v = load(args.file.as_deref())?.validate()?;
+    let plan = read_plan(&args.net)?;
+    let _s = session(&plan, ROUTER, &v)?;
+    eprintln!(
+        "shoal router: fleet {:?} routing; stop with Ctrl-C",
+        plan.fleet
+    );
+    loop {
+        std::thread::park();
+    }
+}
+
+/// Free loopback ports (bound together, then released for the processes to take).
+fn free_ports(n: usize) -> Result<Vec<u16>> {
+    let socks = (0..n)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0"))
+        .collect::<std::io::Result<Vec<_>>>()
+        .context("finding free loopback ports")?;
+    socks
+        .iter()
+        .map(|s| Ok(s.local_addr()?.port()))
+        .collect::<std::io::Result<_>>()
+        .context("finding free loopback ports")
+}
+
+/// A random password (hex of 16 bytes of the kernel's randomness).
+fn password() -> Result<String> {
+    use std::io::Read;
+    let mut b = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut b))
+        .context("reading /dev/urandom for the fleet's passwords")?;
+    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+/// The children of `shoal fleet`, killed if the fleet is abandoned.
+struct Children(Vec<(String, Child, PathBuf)>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for (_, c, _) in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn tail(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(5)..].join("\n")
+}
+
+pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
+    let mut loaded = load(args.file.as_deref())?;
+    if let Some(h) = args.horizon {
+        loaded.scenario.simulation.horizon = h;
+    }
+    if let Some(dt) = args.dt {
+        loaded.scenario.simulation.dt = dt;
+    }
+    let v = loaded.validate()?;
+    if args.max_age <= 0.0 || args.timeout <= 0.0 {
+        return Err(BadInput("--max-age and --timeout must be positive".into()).into());
+    }
+    let staging = output::Staging::new(&args.out).map_err(|e| BadInput(format!("{e:#}")))?;
+    let followers = v.follower_names();
+    let fleet_name: String = v
+        .scenario
+        .name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+
+    // the plan: one port per process, passwords in a private directory that goes away with us
+    let secrets = tempfile::Builder::new()
+        .prefix("shoal-fleet-")
+        .tempdir()
+        .context("creating the fleet's private directory")?;
+    let scenario_path = secrets.path().join("scenario.toml");
+    std::fs::write(&scenario_path, toml::to_string(&v.scenario)?)
+        .context("writing the fleet's scenario")?;
+    let mut names = vec![COLLECTOR.to_string(), LEADERS.to_string()];
+    names.extend(followers.iter().cloned());
+    let ports = free_ports(names.len() + 1)?;
+    let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
+    let mut participants = BTreeMap::new();
+    let mut dictionary = String::new();
+    for (i, name) in names.iter().enumerate() {
+        let pw = password()?;
+        dictionary.push_str(&format!("{name}:{pw}\n"));
+        let p = if args.access_control {
+            Participant {
+                role: Role::Client,
+                listen: vec![],
+                connect: vec![ep(ports[names.len()])],
+                password: Some(pw),
+            }
+        } else {
+            Participant {
+                role: Role::Peer,
+                listen: vec![ep(ports[i])],
+                connect: ports[..i].iter().map(|&p| ep(p)).collect(),
+                password: Some(pw),
+            }
+        };
+        participants.insert(name.clone(), p);
+    }
+    if args.access_control {
+        participants.insert(
+            ROUTER.to_string(),
+            Participant {
+                role: Role::Router,
+                listen: vec![ep(ports[names.len()])],
+                connect: vec![],
+                password: None,
+            },
+        );
+    }
+    let dictionary_file = secrets.path().join("users.txt");
+    std::fs::write(&dictionary_file, dictionary).context("writing the fleet's passwords")?;
+    let clock = match args.clock {
+        ClockArg::LockStep => ClockMode::LockStep {
+            timeout: args.timeout,
+        },
+        // processes start within a second or two; t = 0 is set a little after that
+        ClockArg::RealTime => ClockMode::RealTime {
+            start_unix: shoal_net::node::unix_now() + 3.0 + 0.1 * followers.len() as f64,
+            max_age: args.max_age,
+        },
+    };
+    let plan = NetPlan {
+        fleet: fleet_name,
+        clock,
+        multicast_scouting: false,
+        dictionary_file: Some(dictionary_file),
+        access_control: args.access_control,
+        zenoh_config: None,
+        participants,
+    };
+    let plan_path = secrets.path().join("net.toml");
+    std::fs::write(&plan_path, plan.to_toml()).context("writing the network plan")?;
+
+    eprintln!(
+        "shoal fleet: {} — {} agent processes + leaders, {} over Zenoh ({}), {} s at dt = {} s",
+        v.scenario.name,
+        followers.len(),
+        match args.clock {
+            ClockArg::LockStep => "lock-step",
+            ClockArg::RealTime => "real time",
+        },
+        if args.access_control {
+            "through a router enforcing access control"
+        } else {
+            "peer-to-peer mesh on loopback"
+        },
+        v.scenario.simulation.horizon,
+        v.scenario.simulation.dt,
+    );
+    let _router = args
+        .access_control
+        .then(|| session(&plan, ROUTER, &v))
+        .transpose()?;
+    let collector = session(&plan, COLLECTOR, &v)?;
+    let exe = std::env::current_exe().context("finding the shoal executable")?;
+    let mut children = Children(Vec::new());
+    let mut spawn = |name: &str, extra: &[&str]| -> Result<()> {
+        let log = secrets.path().join(format!("{name}.log"));
+        let err = std::fs::File::create(&log).context("creating a process log")?;
+        let mut cmd = Command::new(&exe);
+        cmd.args(extra)
+            .arg(&scenario_path)
+            .arg("--net")
+            .arg(&plan_path)
+            .stdout(Stdio::null())
+            .stderr(err);
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting the process of {name}"))?;
+        children.0.push((name.to_string(), child, log));
+        Ok(())
+    };
+    spawn(LEADERS, &["leaders"])?;
+    for f in &followers {
+        spawn(f, &["agent", "--vehicle", f])?;
+    }
+
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(v.steps);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {percent:>3}% step {pos}/{len}  [{elapsed} < {eta}]",
+            )
+            .expect("valid template"),
+        );
+        b
+    };
+    let started = Instant::now();
+    let csv_path = staging.path().join("timeseries.csv");
+    let file = std::fs::File::create(&csv_path)
+        .with_context(|| format!("creating {}", csv_path.display()))?;
+    let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 20, file));
+    let result =
+        shoal_net::collector::run_collector(&v, &collector, &plan, &mut sink, &mut |n, _| {
+            bar.set_position(n)
+        });
+    bar.finish_and_clear();
+    drop(sink);
+    let (metrics, report) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            let mut notes = String::new();
+            for (name, c, log) in &mut children.0 {
+                if let Ok(Some(status)) = c.try_wait() {
+                    if !status.success() {
+                        notes.push_str(&format!("\n{name} exited with {status}:\n{}", tail(log)));
+                    }
+                }
+            }
+            return Err(anyhow::Error::new(e).context(format!("the fleet stopped{notes}")));
+        }
+    };
+    let wall = started.elapsed().as_secs_f64();
+    for (name, c, log) in &mut children.0 {
+        let status = c.wait().with_context(|| format!("waiting for {name}"))?;
+        if !status.success() {
+            anyhow::bail!("{name} exited with {status}:\n{}", tail(log));
+        }
+    }
+    print_links(&report.links);
+    let mut links_csv = String::from(
+        "to,from,accepted,late,stale,lost,malformed,wrong_version,oversized,wrong_sender,duplicate,out_of_order,restarts,unused_steps\n",
+    );
+    for l in &report.links {
+        let s = l.stats;
+        links_csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            l.to,
+            l.from,
+            s.accepted,
+            s.late,
+            s.stale,
+            s.lost,
+            s.malformed,
+            s.wrong_version,
+            s.oversized,
+            s.wrong_sender,
+            s.duplicate,
+            s.out_of_order,
+            s.restarts,
+            l.unused_steps
+        ));
+    }
+    output::write_atomic(&staging.path().join("links.csv"), links_csv)?;
+    let network = serde_json::json!({
+        "clock": match args.clock { ClockArg::LockStep => "lock_step", ClockArg::RealTime => "real_time" },
+        "access_control": args.access_control,
+        "processes": followers.len() + 1,
+        "steps_per_second": (v.steps + 1) as f64 / wall,
+        "report": report,
+    });
+    finish_outputs(
+        staging,
+        &v,
+        &metrics,
+        wall,
+        &OutputChoices {
+            no_figures: args.no_figures,
+            no_gif: args.no_gif,
+            check_claims: args.check_claims,
+        },
+        Some(("network", network)),
+    )
+}
