@@ -111,26 +111,107 @@ fn session(plan: &NetPlan, name: &str, v: &Validated) -> Result<shoal_net::zenoh
         .with_context(|| format!("joining fleet {:?} as {name}", plan.fleet))
 }
 
-fn print_links(links: &[shoal_net::node::LinkReport]) {
-    eprintln!(
-        "{:>10} <- {:<10} {:>8} {:>6} {:>6} {:>6} {:>6} {:>8} {:>9} {:>8}",
-        "to", "from", "accepted", "late", "stale", "lost", "bad", "restarts", "reordered", "unused"
-    );
-    for l in links {
-        let s = l.stats;
-        eprintln!(
-            "{:>10} <- {:<10} {:>8} {:>6} {:>6} {:>6} {:>6} {:>8} {:>9} {:>8}",
-            l.to,
-            l.from,
+/// The columns of the link table (links.csv and the terminal).
+const LINK_COLUMNS: [&str; 16] = [
+    "to",
+    "from",
+    "accepted",
+    "late",
+    "stale",
+    "lost",
+    "malformed",
+    "wrong_version",
+    "oversized",
+    "wrong_sender",
+    "duplicate",
+    "out_of_order",
+    "restarts",
+    "unused_steps",
+    "latency_p50_us",
+    "latency_p99_us",
+];
+
+fn link_row(l: &shoal_net::node::LinkReport) -> Vec<String> {
+    let s = l.stats;
+    let lat = |f: fn(&shoal_net::link::Latency) -> f64| {
+        l.latency
+            .as_ref()
+            .map_or(String::new(), |x| format!("{:.0}", f(x)))
+    };
+    let mut row = vec![l.to.clone(), l.from.clone()];
+    row.extend(
+        [
             s.accepted,
             s.late,
             s.stale,
             s.lost,
-            s.malformed + s.wrong_version + s.oversized + s.wrong_sender,
+            s.malformed,
+            s.wrong_version,
+            s.oversized,
+            s.wrong_sender,
+            s.duplicate,
+            s.out_of_order,
             s.restarts,
-            s.out_of_order + s.duplicate,
-            l.unused_steps
-        );
+            l.unused_steps,
+        ]
+        .map(|x| x.to_string()),
+    );
+    row.push(lat(|x| x.p50_us));
+    row.push(lat(|x| x.p99_us));
+    row
+}
+
+fn links_csv(links: &[shoal_net::node::LinkReport]) -> String {
+    let mut out = LINK_COLUMNS.join(",") + "\n";
+    for l in links {
+        out.push_str(&(link_row(l).join(",") + "\n"));
+    }
+    out
+}
+
+/// A compact table on stderr: bad = malformed + wrong version + oversized + wrong sender,
+/// reordered = out of order + duplicate.
+fn print_links(links: &[shoal_net::node::LinkReport]) {
+    let head = [
+        "to",
+        "from",
+        "accepted",
+        "late",
+        "stale",
+        "lost",
+        "bad",
+        "restarts",
+        "reordered",
+        "unused",
+        "p50 µs",
+        "p99 µs",
+    ];
+    let line = |c: &[String]| {
+        eprintln!(
+            "{:>10} <- {:<10} {:>8} {:>6} {:>6} {:>6} {:>5} {:>8} {:>9} {:>6} {:>7} {:>7}",
+            c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11]
+        )
+    };
+    line(&head.map(String::from));
+    for l in links {
+        let r = link_row(l);
+        let n = |i: usize| r[i].parse::<u64>().unwrap_or(0);
+        let bad = (n(6) + n(7) + n(8) + n(9)).to_string();
+        let reordered = (n(10) + n(11)).to_string();
+        line(&[
+            r[0].clone(),
+            r[1].clone(),
+            r[2].clone(),
+            r[3].clone(),
+            r[4].clone(),
+            r[5].clone(),
+            bad,
+            r[12].clone(),
+            reordered,
+            r[13].clone(),
+            r[14].clone(),
+            r[15].clone(),
+        ]);
     }
 }
 
@@ -401,30 +482,7 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         }
     }
     print_links(&report.links);
-    let mut links_csv = String::from(
-        "to,from,accepted,late,stale,lost,malformed,wrong_version,oversized,wrong_sender,duplicate,out_of_order,restarts,unused_steps\n",
-    );
-    for l in &report.links {
-        let s = l.stats;
-        links_csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            l.to,
-            l.from,
-            s.accepted,
-            s.late,
-            s.stale,
-            s.lost,
-            s.malformed,
-            s.wrong_version,
-            s.oversized,
-            s.wrong_sender,
-            s.duplicate,
-            s.out_of_order,
-            s.restarts,
-            l.unused_steps
-        ));
-    }
-    output::write_atomic(&staging.path().join("links.csv"), links_csv)?;
+    output::write_atomic(&staging.path().join("links.csv"), links_csv(&report.links))?;
     let network = serde_json::json!({
         "clock": match args.clock { ClockArg::LockStep => "lock_step", ClockArg::RealTime => "real_time" },
         "access_control": args.access_control,

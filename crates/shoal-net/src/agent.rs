@@ -242,6 +242,7 @@ pub fn run_agent_with(
             from: l.link.sender().to_string(),
             stats: l.link.stats,
             unused_steps: l.unused_steps,
+            latency: l.link.latency(),
         })
         .collect();
     report_out.send(Payload::Report(ReportMsg {
@@ -266,8 +267,9 @@ impl InLink {
     }
 
     /// Accepts one arrival's bytes into the queue (lock-step keeps all, real-time the latest).
-    fn take(&mut self, bytes: &[u8], now: f64, ages: Ages, keep_all: bool) {
-        let Received::Accepted(payload) = self.link.receive(bytes, now, ages) else {
+    fn take(&mut self, bytes: &[u8], now: f64, at_unix: f64, ages: Ages, keep_all: bool) {
+        let Received::Accepted(payload) = self.link.receive_at(bytes, now, ages, Some(at_unix))
+        else {
             return;
         };
         let item = match (self.kind, payload) {
@@ -343,7 +345,7 @@ fn warm_start(
 fn drain(inbox: &Inbox, links: &mut [InLink], start_unix: f64, ages: Ages) {
     while let Ok(a) = inbox.rx.try_recv() {
         if let Some(l) = links.get_mut(a.source) {
-            l.take(&a.bytes, a.at_unix - start_unix, ages, false);
+            l.take(&a.bytes, a.at_unix - start_unix, a.at_unix, ages, false);
         }
     }
 }
@@ -372,7 +374,7 @@ fn wait_for_step(
         match inbox.rx.recv_timeout(left) {
             Ok(a) => {
                 if let Some(l) = links.get_mut(a.source) {
-                    l.take(&a.bytes, 0.0, Ages::default(), true);
+                    l.take(&a.bytes, 0.0, a.at_unix, Ages::default(), true);
                 }
             }
             Err(_) => {

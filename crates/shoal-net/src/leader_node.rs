@@ -105,6 +105,7 @@ pub fn run_leaders(
             from: l.sender().to_string(),
             stats: l.stats,
             unused_steps: 0,
+            latency: l.latency(),
         })
         .collect();
     report_out.send(Payload::Report(ReportMsg {
@@ -117,7 +118,8 @@ pub fn run_leaders(
 /// Lock-step: notes the step of a follower's estimate.
 fn hear(links: &mut [Link], heard: &mut [Option<u64>], a: crate::node::Arrival) {
     if let (Some(l), Some(h)) = (links.get_mut(a.source), heard.get_mut(a.source)) {
-        if let Received::Accepted(Payload::Estimate(m)) = l.receive(&a.bytes, 0.0, Ages::default())
+        if let Received::Accepted(Payload::Estimate(m)) =
+            l.receive_at(&a.bytes, 0.0, Ages::default(), Some(a.at_unix))
         {
             *h = Some(m.step);
         }

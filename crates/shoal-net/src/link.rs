@@ -45,9 +45,42 @@ pub struct Ages {
     pub max_age: Option<f64>,
 }
 
+/// One-way latency statistics of a link (µs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Latency {
+    /// Messages measured.
+    pub count: u64,
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+impl Latency {
+    /// From samples (µs); `None` when there are none.
+    pub fn of(samples: &[f32]) -> Option<Self> {
+        if samples.is_empty() {
+            return None;
+        }
+        let mut s = samples.to_vec();
+        s.sort_by(f32::total_cmp);
+        let at = |q: f64| f64::from(s[((s.len() - 1) as f64 * q).round() as usize]);
+        Some(Latency {
+            count: s.len() as u64,
+            p50_us: at(0.5),
+            p99_us: at(0.99),
+            max_us: at(1.0),
+        })
+    }
+}
+
 /// The receiving end of one in-neighbour.
 #[derive(Debug, Clone)]
 pub struct Link {
+    /// One-way latencies (µs) of accepted messages, when arrival times are given.
+    latencies: Vec<f32>,
     sender: String,
     /// (incarnation, last accepted sequence number).
     last: Option<(u64, u64)>,
@@ -79,8 +112,14 @@ impl Link {
         Link {
             sender: sender.to_string(),
             last: None,
+            latencies: Vec::new(),
             stats: LinkStats::default(),
         }
+    }
+
+    /// One-way latency of the accepted messages so far (those given an arrival time).
+    pub fn latency(&self) -> Option<Latency> {
+        Latency::of(&self.latencies)
     }
 
     /// The sender's name.
@@ -91,6 +130,18 @@ impl Link {
     /// Takes raw bytes arriving at time `now` (the receiver's clock, s), judging their age by
     /// `ages` (no limits: lock-step).
     pub fn receive(&mut self, bytes: &[u8], now: f64, ages: Ages) -> Received {
+        self.receive_at(bytes, now, ages, None)
+    }
+
+    /// [`Self::receive`], also recording the one-way latency of an accepted message from its
+    /// arrival time (s since the Unix epoch).
+    pub fn receive_at(
+        &mut self,
+        bytes: &[u8],
+        now: f64,
+        ages: Ages,
+        arrival_unix: Option<f64>,
+    ) -> Received {
         let env = match Envelope::decode(bytes) {
             Ok(e) => e,
             Err(e) => {
@@ -131,6 +182,9 @@ impl Link {
             self.stats.late += 1;
         }
         self.stats.accepted += 1;
+        if let Some(at) = arrival_unix {
+            self.latencies.push(((at - env.sent_unix) * 1e6) as f32);
+        }
         Received::Accepted(env.payload)
     }
 }
@@ -145,6 +199,7 @@ mod tests {
             version: SCHEMA_VERSION,
             sender: sender.into(),
             incarnation,
+            sent_unix: 0.0,
             seq,
             payload: Payload::Estimate(EstimateMsg {
                 step: seq,

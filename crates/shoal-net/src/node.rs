@@ -245,6 +245,7 @@ impl Outbox {
             version: SCHEMA_VERSION,
             sender: self.sender.clone(),
             incarnation: self.incarnation,
+            sent_unix: unix_now(),
             seq: self.seq,
             payload,
         }
@@ -360,4 +361,7 @@ pub struct LinkReport {
     /// Steps at which this link's latest message was too old to use (real-time; the edge's
     /// term was left out of the estimator's sums).
     pub unused_steps: u64,
+    /// One-way latency of the accepted messages (send to arrival in the receiver's callback).
+    #[serde(default)]
+    pub latency: Option<crate::link::Latency>,
 }

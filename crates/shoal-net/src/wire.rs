@@ -155,6 +155,9 @@ pub struct Envelope {
     /// Drawn afresh each time the sender's process starts: a receiver that sees a new
     /// incarnation knows the sender restarted and its sequence numbers start over.
     pub incarnation: u64,
+    /// The sender's wall clock when it sent this (s since the Unix epoch): one-way latency on
+    /// one machine, or across machines whose clocks agree (NTP/PTP).
+    pub sent_unix: f64,
     /// Per-sender sequence number, +1 per message (within one incarnation).
     pub seq: u64,
     /// The content.
@@ -261,6 +264,7 @@ mod tests {
             version: SCHEMA_VERSION,
             sender: "F3".into(),
             incarnation: 99,
+            sent_unix: 1.0e9,
             seq,
             payload: Payload::Estimate(EstimateMsg {
                 step: 41,

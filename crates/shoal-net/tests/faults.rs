@@ -53,6 +53,7 @@ fn rogue(plan: &NetPlan, user: &str, followers: &[String], seconds: f64) {
                 version: SCHEMA_VERSION,
                 sender: "F3".into(),
                 incarnation,
+                sent_unix: 0.0,
                 seq,
                 payload: Payload::Estimate(EstimateMsg {
                     step: seq - 1_000_000 + step,
