@@ -190,18 +190,8 @@ struct RunArgs {
     /// tau_cmd, q, qhat, gamma, hull, leaders); needs --no-figures. Metrics are unaffected.
     #[arg(long)]
     columns: Option<String>,
-    /// Write no figures, animation or report (timeseries.csv and summary.json only).
-    #[arg(long)]
-    no_figures: bool,
-    /// Skip the fleet animation (fleet.gif).
-    #[arg(long)]
-    no_gif: bool,
-    /// Exit with code 3 when a claim of the scenario fails.
-    #[arg(long)]
-    check_claims: bool,
-    /// No progress bar.
-    #[arg(long, short)]
-    quiet: bool,
+    #[command(flatten)]
+    outputs: OutputChoices,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -387,7 +377,7 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     apply_overrides(&mut loaded.scenario, &args);
     let source = loaded.source.clone();
     let validated: Validated = loaded.validate()?;
-    if args.columns.is_some() && !args.no_figures {
+    if args.columns.is_some() && !args.outputs.no_figures {
         return Err(BadInput(
             "--columns leaves out columns the figures need: add --no-figures".into(),
         )
@@ -407,16 +397,11 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         validated.steps,
         sim.integrator,
     );
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(validated.steps);
-        b.set_style(
-            ProgressStyle::with_template("{bar:40} {percent:>3}% t = {msg} s  [{elapsed} < {eta}]")
-                .expect("valid template"),
-        );
-        b
-    };
+    let bar = progress_bar(
+        validated.steps,
+        args.outputs.quiet,
+        "{bar:40} {percent:>3}% t = {msg} s  [{elapsed} < {eta}]",
+    );
     let dt = sim.dt;
     let started = Instant::now();
     let csv_path = staging.path().join("timeseries.csv");
@@ -444,25 +429,34 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    finish_outputs(
-        staging,
-        &validated,
-        &metrics,
-        wall,
-        &OutputChoices {
-            no_figures: args.no_figures,
-            no_gif: args.no_gif,
-            check_claims: args.check_claims,
-        },
-        None,
-    )
+    finish_outputs(staging, &validated, &metrics, wall, &args.outputs, None)
 }
 
-/// What to write after a run.
+/// A progress bar on stderr (hidden with `quiet`).
+pub(crate) fn progress_bar(len: u64, quiet: bool, template: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let style =
+        ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar());
+    ProgressBar::new(len).with_style(style)
+}
+
+/// What to write after a run (`shoal run` and `shoal fleet`).
+#[derive(clap::Args)]
 pub(crate) struct OutputChoices {
+    /// Write no figures, animation or report (timeseries.csv and summary.json only).
+    #[arg(long)]
     pub no_figures: bool,
+    /// Skip the fleet animation (fleet.gif).
+    #[arg(long)]
     pub no_gif: bool,
+    /// Exit with code 3 when a claim of the scenario fails.
+    #[arg(long)]
     pub check_claims: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// After a run (in-process or networked) whose `timeseries.csv` is in `staging`: prints the

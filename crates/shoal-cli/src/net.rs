@@ -3,12 +3,9 @@
 
 use crate::{finish_outputs, load, output, BadInput, OutputChoices};
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
-use shoal_net::node::{ClockMode, NetPlan, Participant, COLLECTOR, LEADERS, ROUTER};
-use shoal_net::session::Role;
+use shoal_net::node::{ClockMode, NetPlan, Topology, COLLECTOR, LEADERS, ROUTER};
 use shoal_sim::recorder::CsvSink;
 use shoal_sim::Validated;
-use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
@@ -82,18 +79,8 @@ pub struct FleetArgs {
     /// X's keys); without it the processes form a peer-to-peer mesh.
     #[arg(long)]
     access_control: bool,
-    /// No figures (and no report).
-    #[arg(long)]
-    no_figures: bool,
-    /// No fleet animation.
-    #[arg(long)]
-    no_gif: bool,
-    /// Exit with status 3 if a claim fails.
-    #[arg(long)]
-    check_claims: bool,
-    /// No progress bar.
-    #[arg(long, short)]
-    quiet: bool,
+    #[command(flatten)]
+    outputs: OutputChoices,
 }
 
 fn read_plan(path: &Path) -> Result<NetPlan> {
@@ -256,19 +243,6 @@ pub fn cmd_router(args: RouterArgs) -> Result<ExitCode> {
     }
 }
 
-/// Free loopback ports (bound together, then released for the processes to take).
-fn free_ports(n: usize) -> Result<Vec<u16>> {
-    let socks = (0..n)
-        .map(|_| std::net::TcpListener::bind("127.0.0.1:0"))
-        .collect::<std::io::Result<Vec<_>>>()
-        .context("finding free loopback ports")?;
-    socks
-        .iter()
-        .map(|s| Ok(s.local_addr()?.port()))
-        .collect::<std::io::Result<_>>()
-        .context("finding free loopback ports")
-}
-
 /// A random password (hex of 16 bytes of the kernel's randomness).
 fn password() -> Result<String> {
     use std::io::Read;
@@ -334,41 +308,15 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         .context("writing the fleet's scenario")?;
     let mut names = vec![COLLECTOR.to_string(), LEADERS.to_string()];
     names.extend(followers.iter().cloned());
-    let ports = free_ports(names.len() + 1)?;
-    let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
-    let mut participants = BTreeMap::new();
-    let mut dictionary = String::new();
-    for (i, name) in names.iter().enumerate() {
-        let pw = password()?;
-        dictionary.push_str(&format!("{name}:{pw}\n"));
-        let p = if args.access_control {
-            Participant {
-                role: Role::Client,
-                listen: vec![],
-                connect: vec![ep(ports[names.len()])],
-                password: Some(pw),
-            }
-        } else {
-            Participant {
-                role: Role::Peer,
-                listen: vec![ep(ports[i])],
-                connect: ports[..i].iter().map(|&p| ep(p)).collect(),
-                password: Some(pw),
-            }
-        };
-        participants.insert(name.clone(), p);
-    }
-    if args.access_control {
-        participants.insert(
-            ROUTER.to_string(),
-            Participant {
-                role: Role::Router,
-                listen: vec![ep(ports[names.len()])],
-                connect: vec![],
-                password: None,
-            },
-        );
-    }
+    let passwords = names
+        .iter()
+        .map(|_| password())
+        .collect::<Result<Vec<_>>>()?;
+    let dictionary: String = names
+        .iter()
+        .zip(&passwords)
+        .map(|(n, p)| format!("{n}:{p}\n"))
+        .collect();
     let dictionary_file = secrets.path().join("users.txt");
     std::fs::write(&dictionary_file, dictionary).context("writing the fleet's passwords")?;
     let clock = match args.clock {
@@ -381,15 +329,21 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
             max_age: args.max_age,
         },
     };
-    let plan = NetPlan {
-        fleet: fleet_name,
-        clock,
-        multicast_scouting: false,
-        dictionary_file: Some(dictionary_file),
-        access_control: args.access_control,
-        zenoh_config: None,
-        participants,
+    let topology = if args.access_control {
+        Topology::Router
+    } else {
+        Topology::Mesh
     };
+    let plan = NetPlan::loopback(
+        &fleet_name,
+        &names,
+        Some(&passwords),
+        Some(dictionary_file),
+        clock,
+        topology,
+        args.access_control,
+    )
+    .context("finding free loopback ports")?;
     let plan_path = secrets.path().join("net.toml");
     std::fs::write(&plan_path, plan.to_toml()).context("writing the network plan")?;
 
@@ -437,18 +391,11 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         spawn(f, &["agent", "--vehicle", f])?;
     }
 
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(v.steps);
-        b.set_style(
-            ProgressStyle::with_template(
-                "{bar:40} {percent:>3}% step {pos}/{len}  [{elapsed} < {eta}]",
-            )
-            .expect("valid template"),
-        );
-        b
-    };
+    let bar = crate::progress_bar(
+        v.steps,
+        args.outputs.quiet,
+        "{bar:40} {percent:>3}% step {pos}/{len}  [{elapsed} < {eta}]",
+    );
     let started = Instant::now();
     let csv_path = staging.path().join("timeseries.csv");
     let file = std::fs::File::create(&csv_path)
@@ -495,11 +442,7 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         &v,
         &metrics,
         wall,
-        &OutputChoices {
-            no_figures: args.no_figures,
-            no_gif: args.no_gif,
-            check_claims: args.check_claims,
-        },
+        &args.outputs,
         Some(("network", network)),
     )
 }

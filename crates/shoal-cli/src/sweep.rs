@@ -2,7 +2,6 @@
 
 use crate::{load, BadInput, SweepAction, SweepArgs};
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use shoal_sim::sweep::{
     merge, rows_from_csv, rows_to_csv, run_sweep, summarise, Shard, SweepSummary,
 };
@@ -61,14 +60,11 @@ pub fn cmd_sweep(args: SweepArgs) -> Result<ExitCode> {
         shard.count,
         pool.current_num_threads()
     );
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(mine).with_style(
-            ProgressStyle::with_template("{bar:40} {pos}/{len} runs  [{elapsed} < {eta}]")
-                .expect("valid template"),
-        )
-    };
+    let bar = crate::progress_bar(
+        mine,
+        args.quiet,
+        "{bar:40} {pos}/{len} runs  [{elapsed} < {eta}]",
+    );
     let started = Instant::now();
     let rows = pool
         .install(|| {

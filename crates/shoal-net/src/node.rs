@@ -193,6 +193,85 @@ impl NetPlan {
     }
 }
 
+/// How the processes of a fleet on one machine are connected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topology {
+    /// Peers, each listening on its own port and connecting to those started before it: a
+    /// full mesh, no router (what the tests ask for).
+    Mesh,
+    /// Clients of one router, which can enforce access control.
+    Router,
+}
+
+/// Free loopback ports (bound together, then released for the processes to take).
+pub fn free_loopback_ports(n: usize) -> std::io::Result<Vec<u16>> {
+    let socks = (0..n)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0"))
+        .collect::<std::io::Result<Vec<_>>>()?;
+    socks.iter().map(|s| Ok(s.local_addr()?.port())).collect()
+}
+
+impl NetPlan {
+    /// A plan for processes on this machine: `names` in start order (the collector, the
+    /// leaders, the followers, anyone else), `passwords[i]` for `names[i]` when the fleet
+    /// authenticates (then `dictionary_file` must hold the same pairs), access control at the
+    /// router when `access_control` (and `topology` is [`Topology::Router`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn loopback(
+        fleet: &str,
+        names: &[String],
+        passwords: Option<&[String]>,
+        dictionary_file: Option<PathBuf>,
+        clock: ClockMode,
+        topology: Topology,
+        access_control: bool,
+    ) -> std::io::Result<NetPlan> {
+        use crate::session::Role;
+        let ports = free_loopback_ports(names.len() + 1)?;
+        let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
+        let router = ep(ports[names.len()]);
+        let mut participants = BTreeMap::new();
+        for (i, name) in names.iter().enumerate() {
+            let password = passwords.and_then(|p| p.get(i).cloned());
+            let p = match topology {
+                Topology::Mesh => Participant {
+                    role: Role::Peer,
+                    listen: vec![ep(ports[i])],
+                    connect: ports[..i].iter().map(|&p| ep(p)).collect(),
+                    password,
+                },
+                Topology::Router => Participant {
+                    role: Role::Client,
+                    listen: vec![],
+                    connect: vec![router.clone()],
+                    password,
+                },
+            };
+            participants.insert(name.clone(), p);
+        }
+        if topology == Topology::Router {
+            participants.insert(
+                ROUTER.to_string(),
+                Participant {
+                    role: Role::Router,
+                    listen: vec![router],
+                    connect: vec![],
+                    password: None,
+                },
+            );
+        }
+        Ok(NetPlan {
+            fleet: fleet.to_string(),
+            clock,
+            multicast_scouting: false,
+            dictionary_file,
+            access_control,
+            zenoh_config: None,
+            participants,
+        })
+    }
+}
+
 /// Seconds since the Unix epoch.
 pub fn unix_now() -> f64 {
     SystemTime::now()

@@ -3,21 +3,8 @@
 //! participant started before it.
 #![allow(dead_code)]
 
-use shoal_net::node::{ClockMode, NetPlan, Participant, COLLECTOR, LEADERS, ROUTER};
-use shoal_net::session::Role;
-use std::collections::BTreeMap;
+use shoal_net::node::{ClockMode, NetPlan, COLLECTOR, LEADERS, ROUTER};
 use std::path::Path;
-
-/// Free loopback ports (bound, then released).
-pub fn free_ports(n: usize) -> Vec<u16> {
-    let socks: Vec<_> = (0..n)
-        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap())
-        .collect();
-    socks
-        .iter()
-        .map(|s| s.local_addr().unwrap().port())
-        .collect()
-}
 
 /// The participants in start order: collector, leaders, then the followers.
 pub fn order(followers: &[String]) -> Vec<String> {
@@ -26,14 +13,7 @@ pub fn order(followers: &[String]) -> Vec<String> {
     all
 }
 
-/// How the participants are connected.
-#[derive(Clone, Copy, PartialEq)]
-pub enum Net {
-    /// Peers, each listening, each connecting to those started before it.
-    Mesh,
-    /// Clients of one router (which enforces access control when the plan asks).
-    Router,
-}
+pub use shoal_net::node::Topology as Net;
 
 /// A plan for `followers` (plus `extra` names, e.g. a rogue) with passwords `pw-NAME` in a
 /// dictionary under `dir` when `auth`; access control when `acl` (router only).
@@ -50,52 +30,23 @@ pub fn plan(
 ) -> NetPlan {
     let mut names = order(followers);
     names.extend(extra.iter().map(|s| s.to_string()));
-    let ports = free_ports(names.len() + 1);
-    let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
-    let mut participants = BTreeMap::new();
-    for (i, name) in names.iter().enumerate() {
-        let p = match net {
-            Net::Mesh => Participant {
-                role: Role::Peer,
-                listen: vec![ep(ports[i])],
-                connect: ports[..i].iter().map(|&p| ep(p)).collect(),
-                password: auth.then(|| format!("pw-{name}")),
-            },
-            Net::Router => Participant {
-                role: Role::Client,
-                listen: vec![],
-                connect: vec![ep(ports[names.len()])],
-                password: auth.then(|| format!("pw-{name}")),
-            },
-        };
-        participants.insert(name.clone(), p);
-    }
-    if net == Net::Router {
-        participants.insert(
-            ROUTER.to_string(),
-            Participant {
-                role: Role::Router,
-                listen: vec![ep(ports[names.len()])],
-                connect: vec![],
-                password: None,
-            },
-        );
-    }
+    let passwords: Vec<String> = names.iter().map(|n| format!("pw-{n}")).collect();
     let dictionary_file = auth.then(|| {
         let path = dir.join("users.txt");
         let text: String = names.iter().map(|n| format!("{n}:pw-{n}\n")).collect();
         std::fs::write(&path, text).unwrap();
         path
     });
-    NetPlan {
-        fleet: fleet.into(),
-        clock,
-        multicast_scouting: false,
+    NetPlan::loopback(
+        fleet,
+        &names,
+        auth.then_some(passwords.as_slice()),
         dictionary_file,
-        access_control: acl,
-        zenoh_config: None,
-        participants,
-    }
+        clock,
+        net,
+        acl,
+    )
+    .unwrap()
 }
 
 use shoal_net::agent::{run_agent_with, AgentOptions};
