@@ -80,8 +80,9 @@ pub struct NetOptions {
     pub acl: Option<Value>,
     /// A Zenoh configuration file (JSON5) applied first; the settings above override it.
     pub zenoh_config: Option<PathBuf>,
-    /// Puts on the fleet's keys wait for a full queue instead of being dropped (lock-step:
-    /// nothing may be lost); either way they are sent at once, not batched.
+    /// Leaders' states and estimates wait for a full queue instead of being dropped (lock-step:
+    /// nothing may be lost); telemetry and reports always wait; everything is sent at once, not
+    /// batched.
     pub block_when_congested: bool,
 }
 
@@ -138,6 +139,10 @@ impl NetOptions {
                 json!(dict.display().to_string()).to_string(),
             )?;
         }
+        // the control loop's messages (leaders' states, estimates): in lock-step nothing may be
+        // lost, in real time a fresh message beats a queued one; telemetry and reports feed the
+        // outputs, so they always wait for the queue rather than vanish
+        let fleet = &self.fleet;
         let congestion = if self.block_when_congested {
             "block"
         } else {
@@ -145,10 +150,16 @@ impl NetOptions {
         };
         set(
             "qos/publication",
-            json!([{
-                "key_exprs": [format!("shoal/{}/**", self.fleet)],
-                "config": {"congestion_control": congestion, "express": true},
-            }])
+            json!([
+                {
+                    "key_exprs": [format!("shoal/{fleet}/leader/**"), format!("shoal/{fleet}/estimate/**")],
+                    "config": {"congestion_control": congestion, "express": true},
+                },
+                {
+                    "key_exprs": [format!("shoal/{fleet}/telemetry/**"), format!("shoal/{fleet}/report/**")],
+                    "config": {"congestion_control": "block", "express": true},
+                },
+            ])
             .to_string(),
         )?;
         if let Some(acl) = &self.acl {
