@@ -118,13 +118,16 @@ const LINK_COLUMNS: [&str; 16] = [
     "latency_p99_us",
 ];
 
+/// A link's latency p50 and p99 in whole µs (empty when nothing was measured).
+fn latency_cells(l: &shoal_net::node::LinkReport) -> (String, String) {
+    match &l.latency {
+        Some(x) => (format!("{:.0}", x.p50_us), format!("{:.0}", x.p99_us)),
+        None => (String::new(), String::new()),
+    }
+}
+
 fn link_row(l: &shoal_net::node::LinkReport) -> Vec<String> {
     let s = l.stats;
-    let lat = |f: fn(&shoal_net::link::Latency) -> f64| {
-        l.latency
-            .as_ref()
-            .map_or(String::new(), |x| format!("{:.0}", f(x)))
-    };
     let mut row = vec![l.to.clone(), l.from.clone()];
     row.extend(
         [
@@ -143,8 +146,8 @@ fn link_row(l: &shoal_net::node::LinkReport) -> Vec<String> {
         ]
         .map(|x| x.to_string()),
     );
-    row.push(lat(|x| x.p50_us));
-    row.push(lat(|x| x.p99_us));
+    let (p50, p99) = latency_cells(l);
+    row.extend([p50, p99]);
     row
 }
 
@@ -181,23 +184,21 @@ fn print_links(links: &[shoal_net::node::LinkReport]) {
     };
     line(&head.map(String::from));
     for l in links {
-        let r = link_row(l);
-        let n = |i: usize| r[i].parse::<u64>().unwrap_or(0);
-        let bad = (n(6) + n(7) + n(8) + n(9)).to_string();
-        let reordered = (n(10) + n(11)).to_string();
+        let s = l.stats;
+        let (p50, p99) = latency_cells(l);
         line(&[
-            r[0].clone(),
-            r[1].clone(),
-            r[2].clone(),
-            r[3].clone(),
-            r[4].clone(),
-            r[5].clone(),
-            bad,
-            r[12].clone(),
-            reordered,
-            r[13].clone(),
-            r[14].clone(),
-            r[15].clone(),
+            l.to.clone(),
+            l.from.clone(),
+            s.accepted.to_string(),
+            s.late.to_string(),
+            s.stale.to_string(),
+            s.lost.to_string(),
+            (s.malformed + s.wrong_version + s.oversized + s.wrong_sender).to_string(),
+            s.restarts.to_string(),
+            (s.out_of_order + s.duplicate).to_string(),
+            l.unused_steps.to_string(),
+            p50,
+            p99,
         ]);
     }
 }

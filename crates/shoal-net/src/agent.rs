@@ -258,7 +258,13 @@ pub fn run_agent_with(
 impl InLink {
     fn new(sender: &str, kind: Kind) -> Self {
         InLink {
-            link: Link::new(sender),
+            link: Link::new(
+                sender,
+                match kind {
+                    Kind::Leader(_) => Topic::Leader,
+                    Kind::Follower(_) => Topic::Estimate,
+                },
+            ),
             kind,
             queue: VecDeque::new(),
             unused_steps: 0,
@@ -275,12 +281,8 @@ impl InLink {
         let item = match (self.kind, payload) {
             (Kind::Leader(_), Payload::Leader(m)) => (m.step, m.t, Msg::Leader(m.state())),
             (Kind::Follower(_), Payload::Estimate(m)) => (m.step, m.t, Msg::Estimate(m.estimate())),
-            // a valid message of the wrong kind on this key: malformed for this link
-            _ => {
-                self.link.stats.accepted -= 1;
-                self.link.stats.malformed += 1;
-                return;
-            }
+            // the link accepts only its key's kind of message
+            _ => return,
         };
         if !keep_all {
             self.queue.clear();

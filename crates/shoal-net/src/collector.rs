@@ -59,8 +59,14 @@ pub fn run_collector(
         keys_in.push(keys::key(fleet, Topic::Report, r).map_err(SessionError::from)?);
     }
     let inbox = Inbox::new(session, &keys_in)?;
-    let mut telemetry_links: Vec<Link> = followers.iter().map(|f| Link::new(f)).collect();
-    let mut report_links: Vec<Link> = reporters.iter().map(|r| Link::new(r)).collect();
+    let mut telemetry_links: Vec<Link> = followers
+        .iter()
+        .map(|f| Link::new(f, Topic::Telemetry))
+        .collect();
+    let mut report_links: Vec<Link> = reporters
+        .iter()
+        .map(|r| Link::new(r, Topic::Report))
+        .collect();
     let mut report = CollectorReport::default();
     let mut reported = vec![false; reporters.len()];
     let everyone = crate::node::participants(&followers);

@@ -35,7 +35,8 @@ pub struct BadName {
     pub name: String,
 }
 
-fn check(what: &'static str, name: &str) -> Result<(), BadName> {
+/// Checks that `name` can be a segment of a key expression; `what` names it in the error.
+pub fn check(what: &'static str, name: &str) -> Result<(), BadName> {
     let ok = !name.is_empty()
         && name
             .chars()

@@ -46,7 +46,10 @@ pub fn run_leaders(
         Vec::new()
     };
     let inbox = Inbox::new(session, &keys_in)?;
-    let mut links: Vec<Link> = followers.iter().map(|f| Link::new(f)).collect();
+    let mut links: Vec<Link> = followers
+        .iter()
+        .map(|f| Link::new(f, Topic::Estimate))
+        .collect();
     let mut heard: Vec<Option<u64>> = vec![None; followers.len()];
     let everyone = crate::node::participants(&followers);
     let _ready = start_barrier(session, fleet, LEADERS, &everyone, Duration::from_secs(60))?;

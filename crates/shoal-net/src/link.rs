@@ -1,11 +1,13 @@
 //! Per-link bookkeeping on the receiving side: every message from one sender goes through its
-//! [`Link`], which accepts it or drops and counts it — malformed, wrong version, oversized,
+//! [`Link`], which accepts it or drops and counts it — malformed (including a valid message of
+//! another kind than the link's key carries), wrong version, oversized,
 //! from another sender than the key says, a duplicate or out of order (a sequence number not
 //! above the last accepted), stale (older than the allowed age) — counts lost messages from
 //! gaps in the sequence, late ones (accepted, but older than one period when they arrived) and
 //! restarts of the sender (a new incarnation, whose sequence starts over). Nothing here can
 //! fail: a bad message is a number in the statistics.
 
+use crate::keys::Topic;
 use crate::wire::{DecodeError, Envelope, Payload};
 use serde::{Deserialize, Serialize};
 
@@ -82,6 +84,8 @@ pub struct Link {
     /// One-way latencies (µs) of accepted messages, when arrival times are given.
     latencies: Vec<f32>,
     sender: String,
+    /// The topic of the key this link listens to: other payloads are malformed here.
+    topic: Topic,
     /// (incarnation, last accepted sequence number).
     last: Option<(u64, u64)>,
     /// Statistics so far.
@@ -97,6 +101,15 @@ pub enum Received {
     Dropped,
 }
 
+fn payload_topic(p: &Payload) -> Topic {
+    match p {
+        Payload::Leader(_) => Topic::Leader,
+        Payload::Estimate(_) => Topic::Estimate,
+        Payload::Telemetry(_) => Topic::Telemetry,
+        Payload::Report(_) => Topic::Report,
+    }
+}
+
 fn payload_time(p: &Payload) -> f64 {
     match p {
         Payload::Leader(m) => m.t,
@@ -107,10 +120,11 @@ fn payload_time(p: &Payload) -> f64 {
 }
 
 impl Link {
-    /// A link expecting messages from `sender`.
-    pub fn new(sender: &str) -> Self {
+    /// A link expecting `sender`'s messages of `topic`.
+    pub fn new(sender: &str, topic: Topic) -> Self {
         Link {
             sender: sender.to_string(),
+            topic,
             last: None,
             latencies: Vec::new(),
             stats: LinkStats::default(),
@@ -155,6 +169,11 @@ impl Link {
         };
         if env.sender != self.sender {
             self.stats.wrong_sender += 1;
+            return Received::Dropped;
+        }
+        if payload_topic(&env.payload) != self.topic {
+            // a valid message of another kind than this key carries
+            self.stats.malformed += 1;
             return Received::Dropped;
         }
         match self.last {
@@ -222,7 +241,7 @@ mod tests {
 
     #[test]
     fn drops_and_counts_every_kind_of_bad_message() {
-        let mut link = Link::new("F2");
+        let mut link = Link::new("F2", Topic::Estimate);
         let ok = |r: Received| matches!(r, Received::Accepted(_));
         assert!(ok(link.receive(&msg("F2", 1, 0.0), 0.0, NONE)));
         assert_eq!(
@@ -246,6 +265,15 @@ mod tests {
             link.receive(&vec![0u8; 100_000], 0.1, NONE),
             Received::Dropped
         );
+        // a well-formed leader message on this estimate link
+        let mut leader = Envelope::decode(&msg("F2", 5, 0.1)).unwrap();
+        leader.payload = Payload::Leader(crate::wire::LeaderMsg {
+            step: 5,
+            t: 0.1,
+            phi: [0.0; 5],
+            phi_dot: [0.0; 5],
+        });
+        assert_eq!(link.receive(&leader.encode(), 0.1, NONE), Received::Dropped);
         let mut newer = Envelope::decode(&msg("F2", 9, 0.2)).unwrap();
         newer.version = SCHEMA_VERSION + 1;
         assert_eq!(link.receive(&newer.encode(), 0.2, NONE), Received::Dropped);
@@ -266,7 +294,7 @@ mod tests {
             link.stats,
             LinkStats {
                 accepted: 4,
-                malformed: 1,
+                malformed: 2,
                 wrong_version: 1,
                 oversized: 1,
                 wrong_sender: 1,
@@ -282,7 +310,7 @@ mod tests {
 
     #[test]
     fn a_restarted_sender_is_accepted_again_from_sequence_one() {
-        let mut link = Link::new("F3");
+        let mut link = Link::new("F3", Topic::Estimate);
         for seq in 1..=100 {
             link.receive(&msg_of("F3", 1, seq, 0.0), 0.0, NONE);
         }

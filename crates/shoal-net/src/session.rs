@@ -3,7 +3,7 @@
 //! fleet's access-control list (only vehicle X may publish on X's keys), on top of an optional
 //! Zenoh configuration file of the user's (TLS certificates, a router, …).
 
-use crate::keys::{self, Topic};
+use crate::keys;
 use serde_json::{json, Value};
 use std::path::PathBuf;
 
@@ -93,7 +93,7 @@ fn list(v: &[String]) -> String {
 impl NetOptions {
     /// The Zenoh configuration these options describe.
     pub fn config(&self) -> Result<zenoh::Config, SessionError> {
-        keys::key(&self.fleet, Topic::Leader, "x")?; // the fleet name must be usable in keys
+        keys::check("fleet", &self.fleet)?;
         let mut c = match &self.zenoh_config {
             Some(path) => zenoh::Config::from_file(path).map_err(|e| SessionError::Config {
                 key: path.display().to_string(),
