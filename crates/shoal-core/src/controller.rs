@@ -152,20 +152,33 @@ impl Controller {
         reference: Option<(Vec5, Vec5)>,
         dt: f64,
     ) -> Result<StepOutput, CoreError> {
-        self.step_with_inputs(meas, leaders.iter(), followers.iter(), reference, dt)
+        let mut out = StepOutput::default();
+        self.step_into(
+            meas,
+            leaders.iter(),
+            followers.iter(),
+            reference,
+            dt,
+            &mut out,
+        )?;
+        Ok(out)
     }
 
-    /// [`Self::step_with_reference`] reading the in-neighbours' messages from iterators (in the
-    /// same order as the weights), so that a simulator hands out references into its shared
-    /// message arrays instead of copying every neighbour's message into an inbox.
-    pub fn step_with_inputs<'m>(
+    /// The step itself: reads the in-neighbours' messages from iterators (in the same order as
+    /// the weights), so that a simulator hands out references into its shared message arrays
+    /// instead of copying every neighbour's message into an inbox, and writes the output into
+    /// `out` (a simulator's step buffer) instead of returning 400 bytes through a `Result`.
+    /// On an error `out` is left as it was.
+    #[inline]
+    pub fn step_into<'m>(
         &mut self,
         meas: &Measurement,
         leaders: impl ExactSizeIterator<Item = &'m LeaderState>,
         followers: impl ExactSizeIterator<Item = &'m Estimate>,
         reference: Option<(Vec5, Vec5)>,
         dt: f64,
-    ) -> Result<StepOutput, CoreError> {
+        out: &mut StepOutput,
+    ) -> Result<(), CoreError> {
         let cfg = &self.config;
         let g = &cfg.gains;
         if leaders.len() != cfg.leader_weights.len() {
@@ -272,7 +285,7 @@ impl Controller {
         }
         ensure_finite("gamma", &self.auxiliary.gamma)?;
 
-        Ok(StepOutput {
+        *out = StepOutput {
             tau_cmd,
             tau_applied,
             saturated: saturated_channels(&tau_cmd, &g.tau_max),
@@ -282,7 +295,8 @@ impl Controller {
             e1,
             e2,
             attitude: att,
-        })
+        };
+        Ok(())
     }
 }
 

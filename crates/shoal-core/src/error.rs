@@ -40,9 +40,57 @@ pub enum CoreError {
 }
 
 /// Returns an error naming `quantity` when any component of `v` is NaN or infinite.
+///
+/// This runs several times per control step, so the common case is branch-free: 0·x is ±0
+/// for every finite x and NaN for ±∞ and NaN, and a sum of such terms cannot overflow, so the
+/// sum is zero exactly when every component is finite. Only otherwise is the offending
+/// component looked for.
+#[inline]
 pub fn ensure_finite(quantity: &'static str, v: &crate::Vec5) -> Result<(), CoreError> {
-    match v.iter().find(|x| !x.is_finite()) {
-        Some(&value) => Err(CoreError::NonFinite { quantity, value }),
-        None => Ok(()),
+    let probe = (v * 0.0).sum();
+    if probe == 0.0 {
+        Ok(())
+    } else {
+        Err(non_finite(quantity, v))
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn non_finite(quantity: &'static str, v: &crate::Vec5) -> CoreError {
+    let value = v
+        .iter()
+        .copied()
+        .find(|x| !x.is_finite())
+        .unwrap_or(f64::NAN);
+    CoreError::NonFinite { quantity, value }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Vec5;
+
+    #[test]
+    fn finite_vectors_pass_and_the_first_bad_component_is_named() {
+        assert_eq!(
+            ensure_finite("x", &Vec5::new(f64::MAX, -f64::MAX, 0.0, -0.0, 1e-310)),
+            Ok(())
+        );
+        for (i, bad) in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY]
+            .into_iter()
+            .enumerate()
+        {
+            let mut v = Vec5::repeat(1.0);
+            v[i + 1] = bad;
+            v[4] = f64::NAN;
+            match ensure_finite("tau_cmd", &v) {
+                Err(CoreError::NonFinite { quantity, value }) => {
+                    assert_eq!(quantity, "tau_cmd");
+                    assert_eq!(value.to_bits(), bad.to_bits(), "component {}", i + 1);
+                }
+                other => panic!("{other:?} for {v}"),
+            }
+        }
     }
 }

@@ -51,11 +51,11 @@ impl Attitude {
                 value: if theta.is_finite() { psi } else { theta },
             });
         }
-        let (s_theta, c_theta) = theta.sin_cos();
+        let (s_theta, c_theta) = libm::sincos(theta);
         if c_theta.abs() < MIN_COS_PITCH {
             return Err(CoreError::SingularPitch { theta });
         }
-        let (s_psi, c_psi) = psi.sin_cos();
+        let (s_psi, c_psi) = libm::sincos(psi);
         Ok(Attitude {
             c_theta,
             s_theta,

@@ -23,7 +23,7 @@ use shoal_core::gains::Reference;
 use shoal_core::leader::LeaderState;
 use shoal_core::topology::Node;
 use shoal_sim::fleet::StepError;
-use shoal_sim::vehicle::VehicleSim;
+use shoal_sim::vehicle::{VehicleSim, VehicleStep};
 use shoal_sim::Validated;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -158,6 +158,7 @@ pub fn run_agent_with(
         }
     }
     let mut steps = 0;
+    let mut step = VehicleStep::default();
     for n in first..=v.steps {
         let t = n as f64 * dt;
         let own = me.estimate();
@@ -211,17 +212,17 @@ pub fn run_agent_with(
             }
         }
         let time_part = me.disturbance().time_part(t);
-        let step = me
-            .step(
-                t,
-                dt,
-                integrator,
-                &leader_states,
-                &estimates,
-                time_part.as_ref(),
-                None,
-            )
-            .map_err(|cause| fail(t, cause))?;
+        me.step_into(
+            t,
+            dt,
+            integrator,
+            &leader_states,
+            &estimates,
+            time_part.as_ref(),
+            None,
+            &mut step,
+        )
+        .map_err(|cause| fail(t, cause))?;
         telemetry_out.send(Payload::Telemetry(Box::new(TelemetryMsg::new(n, t, &step))))?;
         steps += 1;
         if drill.stop_after == Some(n) {

@@ -2,7 +2,7 @@
 //! Throughput numbers are reported per follower-step where that is the unit.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use shoal_core::controller::{Controller, ControllerConfig, Measurement};
+use shoal_core::controller::{Controller, ControllerConfig, Measurement, StepOutput};
 use shoal_core::disturbance::Disturbance;
 use shoal_core::estimator::Estimate;
 use shoal_core::gains::{ControllerOptions, Gains};
@@ -75,13 +75,15 @@ fn single(c: &mut Criterion) {
         eta_earth: meas.eta_earth,
         nu_body: meas.nu_body,
     };
+    let mut out = StepOutput::default();
     g.bench_function("follower_step_euler", |b| {
         b.iter(|| {
             let m = Measurement {
                 eta_earth: plant.eta_earth,
                 nu_body: plant.nu_body,
             };
-            let out = ctl.step(&m, &l, &est, 1e-3).unwrap();
+            ctl.step_into(&m, l.iter(), est.iter(), None, 1e-3, &mut out)
+                .unwrap();
             let tau_d = dist.force(3.0, &m.nu_body);
             plant
                 .step_with_attitude(

@@ -143,7 +143,8 @@ impl Sink for TraceSink {
     fn record(&mut self, step: &Recorded) -> io::Result<()> {
         let fs: &[FollowerSample] = step.followers;
         let max_ec = fs.iter().map(|s| s.ec.norm()).fold(0.0, f64::max);
-        let mean_tau = fs.iter().map(|s| s.tau_applied.norm()).sum::<f64>() / fs.len() as f64;
+        let mean_tau =
+            fs.iter().map(|s| s.vehicle.tau_applied.norm()).sum::<f64>() / fs.len() as f64;
         self.trace.push((step.t, max_ec, mean_tau));
         Ok(())
     }

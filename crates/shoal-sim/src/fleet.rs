@@ -28,49 +28,37 @@ pub struct StepError {
     pub cause: CoreError,
 }
 
-/// What one follower did in one step: the columns of `timeseries.csv`.
+/// What one follower did in one step: the columns of `timeseries.csv`. The vehicle's own
+/// part is its [`VehicleStep`]; η_d and the errors are what only the whole fleet knows.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FollowerSample {
-    /// η at t_n.
-    pub eta_earth: Vec5,
-    /// ν at t_n.
-    pub nu_body: Vec5,
+    /// η, ν, x̂1, τ, τ_s, saturation, Q, ω3, ‖γ‖ at t_n, as the vehicle reported them.
+    pub vehicle: VehicleStep,
     /// η_d = (W ⊗ I5) φ_L at t_n (simulator's knowledge, for metrics only).
     pub eta_desired: Vec5,
     /// E_c = x1 − η_d.
     pub ec: Vec5,
     /// E_e = x̂1 − η_d.
     pub ee: Vec5,
-    /// τ applied.
-    pub tau_applied: Vec5,
-    /// τ_s commanded.
-    pub tau_cmd: Vec5,
-    /// Channels saturated.
-    pub saturated: [bool; 5],
-    /// True composite disturbance Q (η-space) relative to the nominal B.
-    pub q_true: Vec5,
-    /// Its estimate ω3.
-    pub qhat: Vec5,
-    /// ‖γ‖.
-    pub gamma_norm: f64,
 }
 
 impl FollowerSample {
     /// A vehicle's step completed with what only the whole fleet knows: η_d.
     pub fn new(step: &VehicleStep, eta_desired: Vec5) -> Self {
-        FollowerSample {
-            eta_earth: step.eta_earth,
-            nu_body: step.nu_body,
-            eta_desired,
-            ec: step.eta_earth - eta_desired,
-            ee: step.xhat1 - eta_desired,
-            tau_applied: step.tau_applied,
-            tau_cmd: step.tau_cmd,
-            saturated: step.saturated,
-            q_true: step.q_true,
-            qhat: step.qhat,
-            gamma_norm: step.gamma_norm,
-        }
+        let mut sample = FollowerSample {
+            vehicle: *step,
+            ..Default::default()
+        };
+        sample.set_desired(eta_desired);
+        sample
+    }
+
+    /// Sets η_d and the errors E_c, E_e that follow from it and the vehicle's step.
+    #[inline]
+    pub fn set_desired(&mut self, eta_desired: Vec5) {
+        self.eta_desired = eta_desired;
+        self.ec = self.vehicle.eta_earth - eta_desired;
+        self.ee = self.vehicle.xhat1 - eta_desired;
     }
 }
 
@@ -299,7 +287,7 @@ impl Follower {
         let (eta_desired, eta_desired_dot) = desired(&ctx.w[k * m..(k + 1) * m], ctx.leader_states);
         let reference = ctx.centralised.then_some((eta_desired, eta_desired_dot));
         // the in-neighbours' messages are read in place from this step's shared arrays
-        let step = self.vehicle.step(
+        self.vehicle.step_into(
             ctx.t,
             ctx.dt,
             ctx.integrator,
@@ -307,8 +295,9 @@ impl Follower {
             ctx.estimates,
             ctx.time_parts[self.dist_group].as_ref(),
             reference,
+            &mut sample.vehicle,
         )?;
-        *sample = FollowerSample::new(&step, eta_desired);
+        sample.set_desired(eta_desired);
         Ok(())
     }
 }

@@ -193,7 +193,7 @@ impl MetricsAccumulator {
             }
             fm.final_ec = ec;
             fm.iae_ec += ec * self.dt;
-            fm.effort += s.tau_applied.norm() * self.dt;
+            fm.effort += s.vehicle.tau_applied.norm() * self.dt;
             if t >= m.containment_after {
                 fm.max_ec_after = fm.max_ec_after.max(ec);
             }
@@ -203,15 +203,15 @@ impl MetricsAccumulator {
             if ec >= m.settle_tolerance {
                 self.last_above[k] = Some(t);
             }
-            let tau_abs = s.tau_applied.abs().max();
+            let tau_abs = s.vehicle.tau_applied.abs().max();
             fm.max_abs_tau = fm.max_abs_tau.max(tau_abs);
             if t >= m.containment_after {
                 fm.max_abs_tau_after = fm.max_abs_tau_after.max(tau_abs);
             }
-            if (0..5).any(|i| s.tau_applied[i].abs() > self.tau_max[i]) {
+            if (0..5).any(|i| s.vehicle.tau_applied[i].abs() > self.tau_max[i]) {
                 fm.within_bounds = false;
             }
-            let n_sat = s.saturated.iter().filter(|&&b| b).count() as u64;
+            let n_sat = s.vehicle.saturated.iter().filter(|&&b| b).count() as u64;
             if t >= m.saturation_free_after {
                 fm.saturated_after += n_sat;
             }
@@ -224,7 +224,7 @@ impl MetricsAccumulator {
         }
         if let Some((k, ch, after)) = self.observer {
             if t >= after {
-                let err = (samples[k].qhat[ch] - samples[k].q_true[ch]).abs();
+                let err = (samples[k].vehicle.qhat[ch] - samples[k].vehicle.q_true[ch]).abs();
                 let e = m.observer_max_error.get_or_insert(0.0);
                 *e = e.max(err);
             }

@@ -238,7 +238,7 @@ impl<W: Write> Sink for CsvSink<W> {
             o.write_all(buf.format(v).as_bytes())
         };
         for (s, &hull) in followers.iter().zip(step.hull_distance) {
-            for (on, v) in [(eta, &s.eta_earth), (nu, &s.nu_body)] {
+            for (on, v) in [(eta, &s.vehicle.eta_earth), (nu, &s.vehicle.nu_body)] {
                 if on {
                     for &x in v.iter() {
                         put(o, x)?;
@@ -250,10 +250,10 @@ impl<W: Write> Sink for CsvSink<W> {
                 put(o, s.ee.norm())?;
             }
             for (on, v) in [
-                (tau, &s.tau_applied),
-                (tau_cmd, &s.tau_cmd),
-                (q, &s.q_true),
-                (qhat, &s.qhat),
+                (tau, &s.vehicle.tau_applied),
+                (tau_cmd, &s.vehicle.tau_cmd),
+                (q, &s.vehicle.q_true),
+                (qhat, &s.vehicle.qhat),
             ] {
                 if on {
                     for &x in v.iter() {
@@ -262,7 +262,7 @@ impl<W: Write> Sink for CsvSink<W> {
                 }
             }
             if gamma {
-                put(o, s.gamma_norm)?;
+                put(o, s.vehicle.gamma_norm)?;
             }
             if hull_on {
                 put(o, hull)?;

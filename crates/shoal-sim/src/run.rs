@@ -60,7 +60,7 @@ impl<'s> Analysis<'s> {
                     .map(|l| l.phi.fixed_rows::<3>(0).into_owned()),
             );
             for (h, s) in self.hull.iter_mut().zip(samples) {
-                let p = s.eta_earth.fixed_rows::<3>(0).into_owned();
+                let p = s.vehicle.eta_earth.fixed_rows::<3>(0).into_owned();
                 *h = distance_to_hull(&p, &self.leader_xyz).map_or(f64::NAN, |r| r.distance);
             }
             let step = Recorded {

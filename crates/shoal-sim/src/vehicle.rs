@@ -2,11 +2,11 @@
 //! in-neighbours' messages, and (until hardware replaces it) its simulated plant and the
 //! disturbance acting on it. The in-process [`crate::fleet::Fleet`] steps one of these per
 //! follower; a networked agent (`shoal agent`, crate shoal-net) steps exactly one. Both call the
-//! same [`VehicleSim::step`], which is why a lock-step fleet over a network reproduces
+//! same [`VehicleSim::step_into`], which is why a lock-step fleet over a network reproduces
 //! `shoal run` bit for bit.
 
 use crate::scenario::Validated;
-use shoal_core::controller::{Controller, ControllerConfig, Measurement};
+use shoal_core::controller::{Controller, ControllerConfig, Measurement, StepOutput};
 use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::estimator::Estimate;
 use shoal_core::leader::LeaderState;
@@ -25,6 +25,8 @@ pub struct VehicleSim {
     disturbance: Arc<dyn DisturbanceModel>,
     leader_in: Vec<usize>,
     follower_in: Vec<usize>,
+    /// The controller's output of the last step (its step buffer).
+    output: StepOutput,
 }
 
 /// What a vehicle knows after one step at t_n: everything of its `timeseries.csv` columns but
@@ -91,6 +93,7 @@ impl VehicleSim {
             disturbance: v.disturbances[k].clone(),
             leader_in,
             follower_in,
+            output: StepOutput::default(),
         }
     }
 
@@ -124,14 +127,22 @@ impl VehicleSim {
         self.controller.warm_start(estimate);
     }
 
+    /// The controller's output of the last successful step (τ, e1, e2, γ, J(η), …).
+    pub fn last_output(&self) -> &StepOutput {
+        &self.output
+    }
+
     /// One step at t: the controller on this vehicle's measurement and its in-neighbours'
-    /// messages, then the plant over dt. `leaders` and `followers` are indexed like the
-    /// scenario's leaders and followers (every slot this vehicle hears must hold this step's
-    /// message; the others are not read). `time_part` is the disturbance's time part at t when
-    /// the caller evaluated it once for several vehicles; `reference` is (η_d, η̇_d) for the
-    /// centralised baseline only.
+    /// messages, then the plant over dt; what the vehicle knows afterwards is written into
+    /// `out` (the fleet's sample buffer, so the hot loop moves no results around; on an error
+    /// `out` is left unchanged). `leaders` and `followers` are indexed like the scenario's
+    /// leaders and followers (every slot this vehicle hears must hold this step's message; the
+    /// others are not read). `time_part` is the disturbance's time part at t when the caller
+    /// evaluated it once for several vehicles; `reference` is (η_d, η̇_d) for the centralised
+    /// baseline only.
     #[allow(clippy::too_many_arguments)]
-    pub fn step(
+    #[inline]
+    pub fn step_into(
         &mut self,
         t: f64,
         dt: f64,
@@ -140,7 +151,8 @@ impl VehicleSim {
         followers: &[Estimate],
         time_part: Option<&Vec5>,
         reference: Option<(Vec5, Vec5)>,
-    ) -> Result<VehicleStep, CoreError> {
+        out: &mut VehicleStep,
+    ) -> Result<(), CoreError> {
         let short = |kind, got, idx: &[usize]| match idx.iter().max() {
             Some(&max) if max >= got => Err(CoreError::InboxMismatch {
                 kind,
@@ -155,44 +167,46 @@ impl VehicleSim {
             eta_earth: self.plant.eta_earth,
             nu_body: self.plant.nu_body,
         };
-        let out = self.controller.step_with_inputs(
+        self.controller.step_into(
             &meas,
             self.leader_in.iter().map(|&j| &leaders[j]),
             self.follower_in.iter().map(|&i| &followers[i]),
             reference,
             dt,
+            &mut self.output,
         )?;
+        let ctl = &self.output;
         let tau_d = match time_part {
             Some(tp) => self.disturbance.force_with_time_part(tp, t, &meas.nu_body),
             None => self.disturbance.force(t, &meas.nu_body),
         };
         let rates = self.plant.step_with_attitude(
-            Some(&out.attitude),
-            &out.tau_applied,
+            Some(&ctl.attitude),
+            &ctl.tau_applied,
             tau_d,
             self.disturbance.as_ref(),
             t,
             dt,
             integrator,
         )?;
-        let q_true = composite_disturbance_from_rates(
-            &rates.attitude,
-            &meas.nu_body,
-            &rates.nu_dot,
-            &self.nominal.mass,
-            &out.tau_applied,
-        );
-        Ok(VehicleStep {
+        *out = VehicleStep {
             eta_earth: meas.eta_earth,
             nu_body: meas.nu_body,
-            xhat1: out.estimate.xhat1,
-            tau_applied: out.tau_applied,
-            tau_cmd: out.tau_cmd,
-            saturated: out.saturated,
-            q_true,
-            qhat: out.qhat,
-            gamma_norm: out.gamma.norm(),
-        })
+            xhat1: ctl.estimate.xhat1,
+            tau_applied: ctl.tau_applied,
+            tau_cmd: ctl.tau_cmd,
+            saturated: ctl.saturated,
+            q_true: composite_disturbance_from_rates(
+                &rates.attitude,
+                &meas.nu_body,
+                &rates.nu_dot,
+                &self.nominal.mass,
+                &ctl.tau_applied,
+            ),
+            qhat: ctl.qhat,
+            gamma_norm: ctl.gamma.norm(),
+        };
+        Ok(())
     }
 }
 

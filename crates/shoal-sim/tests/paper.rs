@@ -30,21 +30,22 @@ impl Sink for EveryStep {
         let (t, fs) = (step.t, step.followers);
         self.steps += 1;
         for (k, s) in fs.iter().enumerate() {
-            self.max_tau = self.max_tau.max(s.tau_applied.abs().max());
+            self.max_tau = self.max_tau.max(s.vehicle.tau_applied.abs().max());
             if t >= 40.0 {
                 self.max_ec_after_40[k] = self.max_ec_after_40[k].max(s.ec.norm());
-                self.saturated_after_40 += s.saturated.iter().filter(|&&b| b).count() as u64;
+                self.saturated_after_40 +=
+                    s.vehicle.saturated.iter().filter(|&&b| b).count() as u64;
             }
             if t >= 6.0 {
                 self.max_ee_after_6[k] = self.max_ee_after_6[k].max(s.ee.norm());
             }
-            self.gamma_max = self.gamma_max.max(s.gamma_norm);
+            self.gamma_max = self.gamma_max.max(s.vehicle.gamma_norm);
         }
         if t >= 20.0 {
             let f3 = &fs[2];
             self.max_dob_err_f3_after_20 = self
                 .max_dob_err_f3_after_20
-                .max((f3.qhat[0] - f3.q_true[0]).abs());
+                .max((f3.vehicle.qhat[0] - f3.vehicle.q_true[0]).abs());
         }
         Ok(())
     }

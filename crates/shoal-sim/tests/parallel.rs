@@ -27,18 +27,20 @@ fn parallel_fleet_step_is_bit_identical_to_serial() {
         if n % 100 == 0 || n == 1499 {
             for (a, b) in serial.samples().iter().zip(parallel.samples()) {
                 for (x, y) in a
+                    .vehicle
                     .eta_earth
                     .iter()
-                    .chain(a.nu_body.iter())
-                    .chain(a.tau_applied.iter())
-                    .chain(a.qhat.iter())
+                    .chain(a.vehicle.nu_body.iter())
+                    .chain(a.vehicle.tau_applied.iter())
+                    .chain(a.vehicle.qhat.iter())
                     .chain(a.ee.iter())
                     .zip(
-                        b.eta_earth
+                        b.vehicle
+                            .eta_earth
                             .iter()
-                            .chain(b.nu_body.iter())
-                            .chain(b.tau_applied.iter())
-                            .chain(b.qhat.iter())
+                            .chain(b.vehicle.nu_body.iter())
+                            .chain(b.vehicle.tau_applied.iter())
+                            .chain(b.vehicle.qhat.iter())
                             .chain(b.ee.iter()),
                     )
                 {

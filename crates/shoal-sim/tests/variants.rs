@@ -42,8 +42,8 @@ fn no_observer_keeps_omega3_at_zero() {
     let mut q_seen = 0.0f64;
     every_step(s, 10.0, |st| {
         for f in st.followers {
-            assert_eq!(f.qhat, shoal_core::Vec5::zeros());
-            q_seen = q_seen.max(f.q_true.norm());
+            assert_eq!(f.vehicle.qhat, shoal_core::Vec5::zeros());
+            q_seen = q_seen.max(f.vehicle.q_true.norm());
         }
     });
     assert!(q_seen > 0.1, "the disturbance it ignores is real: {q_seen}");
@@ -75,8 +75,8 @@ fn no_aux_keeps_gamma_at_zero_while_saturated() {
     let mut saturated = 0;
     every_step(s, 20.0, |st| {
         for f in st.followers {
-            assert_eq!(f.gamma_norm, 0.0);
-            saturated += f.saturated.iter().filter(|&&x| x).count();
+            assert_eq!(f.vehicle.gamma_norm, 0.0);
+            saturated += f.vehicle.saturated.iter().filter(|&&x| x).count();
         }
     });
     assert!(
@@ -95,17 +95,17 @@ fn bounded_aux_leaves_the_ball_only_while_saturated_and_stays_finite() {
     let mut engaged = 0;
     every_step(s, 60.0, |st| {
         for (k, f) in st.followers.iter().enumerate() {
-            assert!(f.gamma_norm.is_finite());
+            assert!(f.vehicle.gamma_norm.is_finite());
             let (g_prev, sat_prev) = prev[k];
-            if g_prev <= b && f.gamma_norm > b * (1.0 + 1e-9) {
+            if g_prev <= b && f.vehicle.gamma_norm > b * (1.0 + 1e-9) {
                 assert!(
                     sat_prev,
                     "follower {k} left the ball unsaturated at t = {}",
                     st.t
                 );
             }
-            engaged += usize::from(f.gamma_norm > 0.0);
-            prev[k] = (f.gamma_norm, f.saturated.iter().any(|&x| x));
+            engaged += usize::from(f.vehicle.gamma_norm > 0.0);
+            prev[k] = (f.vehicle.gamma_norm, f.vehicle.saturated.iter().any(|&x| x));
         }
     });
     assert!(
@@ -120,7 +120,7 @@ fn paper_aux_stays_inert_under_saturation() {
     let mut paper = s.clone();
     paper.controller.auxiliary = AuxiliaryVariant::Paper;
     every_step(paper, 20.0, |st| {
-        assert!(st.followers.iter().all(|f| f.gamma_norm == 0.0));
+        assert!(st.followers.iter().all(|f| f.vehicle.gamma_norm == 0.0));
     });
 }
 
