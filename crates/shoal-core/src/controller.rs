@@ -92,7 +92,7 @@ impl Controller {
     pub fn new(config: ControllerConfig) -> Self {
         Controller {
             sqrt_c: config.gains.c.map(f64::sqrt),
-            inv_mass: config.nominal.mass.map(|m| 1.0 / m),
+            inv_mass: config.nominal.inverse_mass(),
             config,
             estimator: Estimator::default(),
             differentiator: TrackingDifferentiator::new(),
@@ -285,17 +285,16 @@ impl Controller {
         }
         ensure_finite("gamma", &self.auxiliary.gamma)?;
 
-        *out = StepOutput {
-            tau_cmd,
-            tau_applied,
-            saturated: saturated_channels(&tau_cmd, &g.tau_max),
-            estimate: est,
-            qhat: omega3,
-            gamma,
-            e1,
-            e2,
-            attitude: att,
-        };
+        // field by field: a struct literal is built on the stack and then copied
+        out.tau_cmd = tau_cmd;
+        out.tau_applied = tau_applied;
+        out.saturated = saturated_channels(&tau_cmd, &g.tau_max);
+        out.estimate = est;
+        out.qhat = omega3;
+        out.gamma = gamma;
+        out.e1 = e1;
+        out.e2 = e2;
+        out.attitude = att;
         Ok(())
     }
 }
@@ -380,11 +379,7 @@ mod tests {
             phi_dot: Vec5::zeros(),
         };
         let mut c = Controller::new(config(1, 0));
-        let mut plant = Plant {
-            params: Preset::PaperFit.params(),
-            eta_earth: Vec5::zeros(),
-            nu_body: Vec5::zeros(),
-        };
+        let mut plant = Plant::new(Preset::PaperFit.params(), Vec5::zeros(), Vec5::zeros());
         let dt = 1e-3;
         for n in 0..30_000 {
             let meas = Measurement {

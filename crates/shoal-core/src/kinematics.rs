@@ -12,17 +12,21 @@ use nalgebra::Matrix3;
 /// Smallest |cos θ| accepted before J2 is declared singular (|θ| within ~1e-6 rad of 90°).
 pub const MIN_COS_PITCH: f64 = 1e-6;
 
-/// The trigonometric state of J(η): everything J, J⁻¹ and J̇ need, computed once per step.
+/// The trigonometric state of J(η): everything J, J⁻¹ and J̇ need, computed once per step
+/// (private, so that the cached values cannot disagree with each other).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Attitude {
     /// cos θ
-    pub c_theta: f64,
+    c_theta: f64,
     /// sin θ
-    pub s_theta: f64,
+    s_theta: f64,
     /// cos ψ
-    pub c_psi: f64,
+    c_psi: f64,
     /// sin ψ
-    pub s_psi: f64,
+    s_psi: f64,
+    /// 1 / cos θ, cached: J2's (2, 2) entry, used by every J ν and J̇ ν (a division costs
+    /// several multiplications).
+    inv_c_theta: f64,
     /// The (θ, ψ) this attitude was computed from, so that a caller handed an attitude can
     /// check it belongs to its own η ([`Self::is_of`]).
     angles: (f64, f64),
@@ -36,6 +40,7 @@ impl Default for Attitude {
             s_theta: 0.0,
             c_psi: 1.0,
             s_psi: 0.0,
+            inv_c_theta: 1.0,
             angles: (0.0, 0.0),
         }
     }
@@ -61,8 +66,21 @@ impl Attitude {
             s_theta,
             c_psi,
             s_psi,
+            inv_c_theta: 1.0 / c_theta,
             angles: (theta, psi),
         })
+    }
+
+    /// (sin θ, cos θ).
+    #[inline]
+    pub fn sin_cos_theta(&self) -> (f64, f64) {
+        (self.s_theta, self.c_theta)
+    }
+
+    /// (sin ψ, cos ψ).
+    #[inline]
+    pub fn sin_cos_psi(&self) -> (f64, f64) {
+        (self.s_psi, self.c_psi)
     }
 
     /// True when this attitude was computed from exactly this η's (θ, ψ): a shared attitude
@@ -84,7 +102,7 @@ impl Attitude {
         let mut j = Mat5::zeros();
         j.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.j1());
         j[(3, 3)] = 1.0;
-        j[(4, 4)] = 1.0 / self.c_theta;
+        j[(4, 4)] = self.inv_c_theta;
         j
     }
 
@@ -98,7 +116,7 @@ impl Attitude {
             ct * sp * u + cp * v + st * sp * w,
             -st * u + ct * w,
             nu_body[3],
-            nu_body[4] / self.c_theta,
+            nu_body[4] * self.inv_c_theta,
         )
     }
 
@@ -120,7 +138,7 @@ impl Attitude {
     pub fn j_dot(&self, nu_body: &Vec5) -> Mat5 {
         let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
         let theta_dot = nu_body[3];
-        let psi_dot = nu_body[4] / ct;
+        let psi_dot = nu_body[4] * self.inv_c_theta;
         let d_theta = Matrix3::new(
             -st * cp,
             0.0,
@@ -146,7 +164,7 @@ impl Attitude {
         let mut jd = Mat5::zeros();
         jd.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&(d_theta * theta_dot + d_psi * psi_dot));
-        jd[(4, 4)] = st / (ct * ct) * theta_dot;
+        jd[(4, 4)] = st * self.inv_c_theta * self.inv_c_theta * theta_dot;
         jd
     }
 
@@ -157,13 +175,13 @@ impl Attitude {
         let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
         let (u, v, w, q, r) = (nu_body[0], nu_body[1], nu_body[2], nu_body[3], nu_body[4]);
         let td = q;
-        let pd = r / ct;
+        let pd = r * self.inv_c_theta;
         Vec5::new(
             td * (-st * cp * u + ct * cp * w) + pd * (-ct * sp * u - cp * v - st * sp * w),
             td * (-st * sp * u + ct * sp * w) + pd * (ct * cp * u - sp * v + st * cp * w),
             td * (-ct * u - st * w),
             0.0,
-            st / (ct * ct) * td * r,
+            st * self.inv_c_theta * self.inv_c_theta * td * r,
         )
     }
 }

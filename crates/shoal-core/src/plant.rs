@@ -31,11 +31,12 @@ pub struct PlantRates {
     pub nu_dot: Vec5,
 }
 
-/// The state of one vehicle: η (earth, NED) and ν (body).
+/// The state of one vehicle: η (earth, NED) and ν (body), and its true parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plant {
-    /// The true parameters.
-    pub params: VehicleParams,
+    /// The true parameters (private: M⁻¹ is cached from them).
+    params: VehicleParams,
+    inverse_mass: Vec5,
     /// η = [x, y, z, θ, ψ].
     pub eta_earth: Vec5,
     /// ν = [u, v, w, q, r].
@@ -43,6 +44,21 @@ pub struct Plant {
 }
 
 impl Plant {
+    /// A vehicle of parameters `params` at (η, ν).
+    pub fn new(params: VehicleParams, eta_earth: Vec5, nu_body: Vec5) -> Self {
+        Plant {
+            params,
+            inverse_mass: params.inverse_mass(),
+            eta_earth,
+            nu_body,
+        }
+    }
+
+    /// The true parameters.
+    pub fn params(&self) -> &VehicleParams {
+        &self.params
+    }
+
     /// (η̇, ν̇) at a state, with τ held and τ_d(t, ν).
     #[inline]
     fn rates(
@@ -55,7 +71,10 @@ impl Plant {
     ) -> Result<(Vec5, Vec5), CoreError> {
         let att = Attitude::of(eta)?;
         let force = tau + dist.force(t, nu);
-        Ok((att.apply(nu), self.params.nu_dot_at(&att, nu, &force)))
+        Ok((
+            att.apply(nu),
+            self.params.nu_dot_at(&att, nu, &force, &self.inverse_mass),
+        ))
     }
 
     /// Advances (η, ν) from t to t + dt under the applied input `tau_applied`, and returns the
@@ -106,9 +125,12 @@ impl Plant {
             Some(a) if a.is_of(&eta) => *a,
             _ => Attitude::of(&eta)?,
         };
-        let nu_dot = self
-            .params
-            .nu_dot_at(&attitude, &nu, &(tau_applied + tau_disturbance));
+        let nu_dot = self.params.nu_dot_at(
+            &attitude,
+            &nu,
+            &(tau_applied + tau_disturbance),
+            &self.inverse_mass,
+        );
         let eta_dot = attitude.apply(&nu);
         let (eta_new, nu_new) = match integrator {
             Integrator::Euler => (eta + eta_dot * dt, nu + nu_dot * dt),
@@ -156,11 +178,7 @@ mod tests {
     use crate::vehicle::Preset;
 
     fn surge_only() -> Plant {
-        Plant {
-            params: Preset::DoPan.params(),
-            eta_earth: Vec5::zeros(),
-            nu_body: Vec5::zeros(),
-        }
+        Plant::new(Preset::DoPan.params(), Vec5::zeros(), Vec5::zeros())
     }
 
     #[test]

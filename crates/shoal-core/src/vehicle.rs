@@ -96,23 +96,38 @@ impl VehicleParams {
         )
     }
 
+    /// diag(M)⁻¹ componentwise. Every product with M⁻¹ below multiplies by it (a hot loop
+    /// caches it: a division costs several multiplications).
+    #[inline]
+    pub fn inverse_mass(&self) -> Vec5 {
+        self.mass.map(|m| 1.0 / m)
+    }
+
     /// ν̇ = M⁻¹ (τ + τ_d − C(ν)ν − Dν − g(η)), eq. (6). `force_body` is τ + τ_d.
     #[inline]
     pub fn nu_dot(&self, eta_earth: &Vec5, nu_body: &Vec5, force_body: &Vec5) -> Vec5 {
-        (force_body - self.hydro_and_restoring(eta_earth, nu_body)).component_div(&self.mass)
+        (force_body - self.hydro_and_restoring(eta_earth, nu_body))
+            .component_mul(&self.inverse_mass())
     }
 
-    /// [`Self::nu_dot`] at the attitude of η (its sin θ, no trigonometry evaluated again).
+    /// [`Self::nu_dot`] at the attitude of η (its sin θ, no trigonometry evaluated again), with
+    /// M⁻¹ = [`Self::inverse_mass`] cached by the caller.
     #[inline]
-    pub fn nu_dot_at(&self, att: &Attitude, nu_body: &Vec5, force_body: &Vec5) -> Vec5 {
-        (force_body - self.hydro_and_restoring_sin_theta(att.s_theta, nu_body))
-            .component_div(&self.mass)
+    pub fn nu_dot_at(
+        &self,
+        att: &Attitude,
+        nu_body: &Vec5,
+        force_body: &Vec5,
+        inverse_mass: &Vec5,
+    ) -> Vec5 {
+        (force_body - self.hydro_and_restoring_sin_theta(att.sin_cos_theta().0, nu_body))
+            .component_mul(inverse_mass)
     }
 
     /// B x = J(η) M⁻¹ x (eq. 7).
     #[inline]
     pub fn b_apply(&self, att: &Attitude, tau_body: &Vec5) -> Vec5 {
-        att.apply(&tau_body.component_div(&self.mass))
+        att.apply(&tau_body.component_mul(&self.inverse_mass()))
     }
 
     /// B⁻¹ y = M J(η)⁻¹ y.
@@ -139,21 +154,29 @@ impl VehicleParams {
         tau_disturbance: &Vec5,
     ) -> Vec5 {
         let nu_dot = self.nu_dot(eta_earth, nu_body, &(tau_applied + tau_disturbance));
-        composite_disturbance_from_rates(att, nu_body, &nu_dot, &nominal.mass, tau_applied)
+        composite_disturbance_from_rates(
+            att,
+            nu_body,
+            &nu_dot,
+            &nominal.inverse_mass(),
+            tau_applied,
+        )
     }
 }
 
 /// Q = J̇ν + J ν̇_true − J M_nominal⁻¹ τ from rates already computed (e.g. by the plant's step):
 /// the same quantity as [`VehicleParams::composite_disturbance`] without evaluating ν̇ again.
+/// `nominal_inverse_mass` is the nominal model's [`VehicleParams::inverse_mass`].
 #[inline]
 pub fn composite_disturbance_from_rates(
     att: &Attitude,
     nu_body: &Vec5,
     nu_dot_true: &Vec5,
-    nominal_mass: &Vec5,
+    nominal_inverse_mass: &Vec5,
     tau_applied: &Vec5,
 ) -> Vec5 {
-    att.j_dot_times(nu_body) + att.apply(&(nu_dot_true - tau_applied.component_div(nominal_mass)))
+    att.j_dot_times(nu_body)
+        + att.apply(&(nu_dot_true - tau_applied.component_mul(nominal_inverse_mass)))
 }
 
 #[cfg(test)]

@@ -33,11 +33,11 @@ fn bounded_auxiliary_system_keeps_the_proof_inequality_along_a_saturated_run() {
         leader_weights: vec![1.0],
         follower_weights: vec![],
     });
-    let mut plant = Plant {
-        params: Preset::DoPan.params(),
-        eta_earth: Vec5::new(-30.0, 20.0, 10.0, 0.0, 0.0),
-        nu_body: Vec5::zeros(),
-    };
+    let mut plant = Plant::new(
+        Preset::DoPan.params(),
+        Vec5::new(-30.0, 20.0, 10.0, 0.0, 0.0),
+        Vec5::zeros(),
+    );
     let dist = Disturbance::paper();
     let dt = 1e-3;
     let (mut outside_checked, mut discrete_checked, mut saturated_steps) = (0, 0, 0);

@@ -51,11 +51,7 @@ fn single(c: &mut Criterion) {
         ("plant_step_euler", Integrator::Euler),
         ("plant_step_rk4", Integrator::Rk4),
     ] {
-        let mut plant = Plant {
-            params: Preset::PaperFit.params(),
-            eta_earth: meas.eta_earth,
-            nu_body: meas.nu_body,
-        };
+        let mut plant = Plant::new(Preset::PaperFit.params(), meas.eta_earth, meas.nu_body);
         let tau = Vec5::new(10.0, -5.0, 3.0, 1.0, -1.0);
         g.bench_function(name, |b| {
             b.iter(|| {
@@ -70,11 +66,7 @@ fn single(c: &mut Criterion) {
     // one follower-step as the simulator does it: controller + plant (Euler), the plant reusing
     // the controller's J(η)
     let mut ctl = controller();
-    let mut plant = Plant {
-        params: Preset::PaperFit.params(),
-        eta_earth: meas.eta_earth,
-        nu_body: meas.nu_body,
-    };
+    let mut plant = Plant::new(Preset::PaperFit.params(), meas.eta_earth, meas.nu_body);
     let mut out = StepOutput::default();
     g.bench_function("follower_step_euler", |b| {
         b.iter(|| {

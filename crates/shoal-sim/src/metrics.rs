@@ -233,20 +233,22 @@ impl MetricsAccumulator {
         m.steps += 1;
     }
 
-    /// Folds in the hull distances of a recorded step (computed at the recording rate only: a
-    /// hull query costs far more than a control step).
-    pub fn update_recorded(&mut self, step: &crate::recorder::Recorded) {
-        for (fm, &d) in self.m.followers.iter_mut().zip(step.hull_distance) {
-            fm.final_hull_distance = d;
-            if step.t >= self.m.containment_after {
-                fm.max_hull_distance_after = fm.max_hull_distance_after.max(d);
-            }
+    /// An empty tracker of the hull distances of the recorded steps, with this run's
+    /// containment time (it can be fed on another thread than this accumulator).
+    pub fn hull_stats(&self) -> HullStats {
+        let n = self.m.followers.len();
+        HullStats {
+            containment_after: self.m.containment_after,
+            last: vec![f64::NAN; n],
+            max_after: vec![0.0; n],
         }
     }
 
-    /// The final metrics.
-    pub fn finish(mut self) -> RunMetrics {
+    /// The final metrics, with the hull distances tracked over the recorded steps.
+    pub fn finish(mut self, hull: &HullStats) -> RunMetrics {
         for (k, fm) in self.m.followers.iter_mut().enumerate() {
+            fm.final_hull_distance = hull.last.get(k).copied().unwrap_or(f64::NAN);
+            fm.max_hull_distance_after = hull.max_after.get(k).copied().unwrap_or(0.0);
             fm.settle_time = match self.last_above[k] {
                 None => Some(0.0),
                 Some(t) if t >= self.m.t_end => None,
@@ -267,6 +269,29 @@ impl MetricsAccumulator {
             };
         }
         self.m
+    }
+}
+
+/// Each follower's distance to the leaders' convex hull over the recorded steps (a hull query
+/// costs far more than a control step, so it runs at the recording rate only): the last one
+/// and the largest from the containment time on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HullStats {
+    containment_after: f64,
+    last: Vec<f64>,
+    max_after: Vec<f64>,
+}
+
+impl HullStats {
+    /// Folds in one recorded step's distances (one per follower, in scenario order).
+    pub fn update(&mut self, t: f64, distances: &[f64]) {
+        let after = t >= self.containment_after;
+        for ((last, max), &d) in self.last.iter_mut().zip(&mut self.max_after).zip(distances) {
+            *last = d;
+            if after {
+                *max = max.max(d);
+            }
+        }
     }
 }
 

@@ -1,11 +1,14 @@
 //! The in-process run loop.
 
-use crate::fleet::{Fleet, StepError};
-use crate::metrics::{MetricsAccumulator, RunMetrics};
+use crate::fleet::{Fleet, FollowerSample, StepError};
+use crate::metrics::{HullStats, MetricsAccumulator, RunMetrics};
 use crate::recorder::{Recorded, Sink};
 
 use crate::scenario::Validated;
 use shoal_core::hull::distance_to_hull;
+use shoal_core::leader::LeaderState;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::thread::{Scope, ScopedJoinHandle};
 
 /// Why a run stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -21,25 +24,178 @@ pub enum RunError {
 /// What follows every step of a run, wherever the steps come from (the in-process fleet, or
 /// a collector of networked vehicles' telemetry): the metrics, and every `record_stride`-th
 /// step each follower's distance to the leaders' hull and a row for the sink.
+///
+/// The metrics see every step and stay on the stepping thread. The recorded steps (hull
+/// queries, the CSV formatting, the writes) can instead go to a worker thread
+/// ([`Analysis::with_worker`]): they are a tenth of a small fleet's work, and a recorded step
+/// is handed over only every `record_stride` steps, so the hand-over costs nothing next to
+/// them. Rows reach the sink in order either way, so the output is the same byte for byte.
 pub struct Analysis<'s> {
     metrics: MetricsAccumulator,
     stride: u64,
-    hull: Vec<f64>,
-    leader_xyz: Vec<shoal_core::Vec3>,
-    sink: &'s mut dyn Sink,
+    rows: Rows<'s>,
 }
 
+enum Rows<'s> {
+    /// Hull distances and the sink's rows on the stepping thread.
+    Inline(RowWriter<'s, dyn Sink + 's>),
+    /// On a worker thread, fed through a bounded queue of reused buffers.
+    Worker(Worker<'s>),
+}
+
+/// Turns a recorded step into a row: the hull distances, their statistics, the sink.
+struct RowWriter<'s, S: Sink + ?Sized> {
+    sink: &'s mut S,
+    hull: Vec<f64>,
+    leader_xyz: Vec<shoal_core::Vec3>,
+    stats: HullStats,
+}
+
+impl<S: Sink + ?Sized> RowWriter<'_, S> {
+    fn write(
+        &mut self,
+        t: f64,
+        samples: &[FollowerSample],
+        leaders: &[LeaderState],
+    ) -> std::io::Result<()> {
+        self.leader_xyz.clear();
+        self.leader_xyz.extend(
+            leaders
+                .iter()
+                .map(|l| l.phi.fixed_rows::<3>(0).into_owned()),
+        );
+        for (h, s) in self.hull.iter_mut().zip(samples) {
+            let p = s.vehicle.eta_earth.fixed_rows::<3>(0).into_owned();
+            *h = distance_to_hull(&p, &self.leader_xyz).map_or(f64::NAN, |r| r.distance);
+        }
+        self.stats.update(t, &self.hull);
+        self.sink.record(&Recorded {
+            t,
+            followers: samples,
+            leaders,
+            hull_distance: &self.hull,
+        })
+    }
+}
+
+/// A recorded step on its way to the worker.
+struct RowBuffer {
+    t: f64,
+    samples: Vec<FollowerSample>,
+    leaders: Vec<LeaderState>,
+}
+
+enum ToWorker {
+    Row(Box<RowBuffer>),
+    /// The run completed: finish the sink.
+    Finish,
+}
+
+struct Worker<'s> {
+    rows: SyncSender<ToWorker>,
+    free: Receiver<Box<RowBuffer>>,
+    /// `None` once joined.
+    handle: Option<ScopedJoinHandle<'s, std::io::Result<HullStats>>>,
+}
+
+impl Worker<'_> {
+    /// Waits for the worker to end (it ends after `Finish`, on an error, or when the queue
+    /// closes) and returns what it returned.
+    fn join(&mut self) -> std::io::Result<HullStats> {
+        match self.handle.take() {
+            Some(h) => h
+                .join()
+                .map_err(|_| std::io::Error::other("the recorder thread panicked"))?,
+            None => Err(std::io::Error::other(
+                "the recorder thread has already ended",
+            )),
+        }
+    }
+
+    /// The error that made the worker stop taking rows.
+    fn stopped(&mut self) -> std::io::Error {
+        match self.join() {
+            Err(e) => e,
+            Ok(_) => std::io::Error::other("the recorder thread stopped taking rows"),
+        }
+    }
+}
+
+/// Recorded steps in flight between the stepping thread and the worker.
+const ROWS_IN_FLIGHT: usize = 8;
+
 impl<'s> Analysis<'s> {
-    /// Starts the analysis of a run of `v` (calls `sink.begin`).
+    /// Starts the analysis of a run of `v` (calls `sink.begin`); everything runs on the
+    /// calling thread.
     pub fn new(v: &Validated, sink: &'s mut dyn Sink) -> std::io::Result<Self> {
         let followers: Vec<String> = v.follower_names();
         sink.begin(&followers, v.topology.leader_names())?;
+        let metrics = MetricsAccumulator::new(v);
         Ok(Analysis {
-            metrics: MetricsAccumulator::new(v),
+            rows: Rows::Inline(RowWriter {
+                sink,
+                hull: vec![0.0; v.topology.followers()],
+                leader_xyz: Vec::with_capacity(v.topology.leaders()),
+                stats: metrics.hull_stats(),
+            }),
+            metrics,
             stride: v.record_stride,
-            hull: vec![0.0; v.topology.followers()],
-            leader_xyz: Vec::with_capacity(v.topology.leaders()),
+        })
+    }
+
+    /// [`Self::new`] with the recorded steps (hull distances, the sink's rows and writes)
+    /// handled by a worker thread of `scope`.
+    pub fn with_worker<'e>(
+        v: &Validated,
+        sink: &'s mut (dyn Sink + Send + 'e),
+        scope: &'s Scope<'s, 'e>,
+    ) -> std::io::Result<Self> {
+        let followers: Vec<String> = v.follower_names();
+        sink.begin(&followers, v.topology.leader_names())?;
+        let metrics = MetricsAccumulator::new(v);
+        let (n, m) = (v.topology.followers(), v.topology.leaders());
+        let mut writer = RowWriter {
             sink,
+            hull: vec![0.0; n],
+            leader_xyz: Vec::with_capacity(m),
+            stats: metrics.hull_stats(),
+        };
+        let (rows_tx, rows_rx) = sync_channel::<ToWorker>(ROWS_IN_FLIGHT);
+        let (free_tx, free_rx) = sync_channel::<Box<RowBuffer>>(ROWS_IN_FLIGHT);
+        for _ in 0..ROWS_IN_FLIGHT {
+            let _ = free_tx.send(Box::new(RowBuffer {
+                t: 0.0,
+                samples: Vec::with_capacity(n),
+                leaders: Vec::with_capacity(m),
+            }));
+        }
+        let handle = std::thread::Builder::new()
+            .name("shoal-recorder".into())
+            .spawn_scoped(scope, move || {
+                for msg in rows_rx {
+                    match msg {
+                        ToWorker::Row(buf) => {
+                            writer.write(buf.t, &buf.samples, &buf.leaders)?;
+                            let _ = free_tx.send(buf);
+                        }
+                        ToWorker::Finish => {
+                            writer.sink.finish()?;
+                            break;
+                        }
+                    }
+                }
+                // without `Finish` the run stopped early: the rows so far are written, the
+                // sink is not finished (as on the stepping thread)
+                Ok(writer.stats)
+            })?;
+        Ok(Analysis {
+            rows: Rows::Worker(Worker {
+                rows: rows_tx,
+                free: free_rx,
+                handle: Some(handle),
+            }),
+            metrics,
+            stride: v.record_stride,
         })
     }
 
@@ -48,60 +204,73 @@ impl<'s> Analysis<'s> {
         &mut self,
         n: u64,
         t: f64,
-        samples: &[crate::fleet::FollowerSample],
-        leaders: &[shoal_core::leader::LeaderState],
+        samples: &[FollowerSample],
+        leaders: &[LeaderState],
     ) -> std::io::Result<()> {
         self.metrics.update(t, samples);
-        if n % self.stride == 0 {
-            self.leader_xyz.clear();
-            self.leader_xyz.extend(
-                leaders
-                    .iter()
-                    .map(|l| l.phi.fixed_rows::<3>(0).into_owned()),
-            );
-            for (h, s) in self.hull.iter_mut().zip(samples) {
-                let p = s.vehicle.eta_earth.fixed_rows::<3>(0).into_owned();
-                *h = distance_to_hull(&p, &self.leader_xyz).map_or(f64::NAN, |r| r.distance);
-            }
-            let step = Recorded {
-                t,
-                followers: samples,
-                leaders,
-                hull_distance: &self.hull,
-            };
-            self.metrics.update_recorded(&step);
-            self.sink.record(&step)?;
+        if n % self.stride != 0 {
+            return Ok(());
         }
-        Ok(())
+        match &mut self.rows {
+            Rows::Inline(writer) => writer.write(t, samples, leaders),
+            Rows::Worker(w) => {
+                // a closed queue means the worker stopped on an error: report it now
+                let Ok(mut buf) = w.free.recv() else {
+                    return Err(w.stopped());
+                };
+                buf.t = t;
+                buf.samples.clear();
+                buf.samples.extend_from_slice(samples);
+                buf.leaders.clear();
+                buf.leaders.extend_from_slice(leaders);
+                w.rows.send(ToWorker::Row(buf)).map_err(|_| w.stopped())
+            }
+        }
     }
 
     /// Ends the run (calls `sink.finish`): the metrics.
     pub fn finish(self) -> std::io::Result<RunMetrics> {
-        self.sink.finish()?;
-        Ok(self.metrics.finish())
+        let stats = match self.rows {
+            Rows::Inline(writer) => {
+                writer.sink.finish()?;
+                writer.stats
+            }
+            Rows::Worker(mut w) => {
+                let _ = w.rows.send(ToWorker::Finish);
+                w.join()?
+            }
+        };
+        Ok(self.metrics.finish(&stats))
     }
 }
 
 /// Runs a validated scenario from t = 0 to the horizon (both ends included), feeding every
 /// `record_stride`-th step to `sink` (with each follower's distance to the leaders' hull), and
-/// calls `progress(step, steps)` about 200 times.
+/// calls `progress(step, steps)` about 200 times. A fleet that leaves a core idle
+/// ([`Fleet::has_idle_core`]) hands its recorded steps to a worker thread on it.
 pub fn run(
     v: &Validated,
-    sink: &mut dyn Sink,
+    sink: &mut (dyn Sink + Send),
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<RunMetrics, RunError> {
     let mut fleet = Fleet::new(v);
-    let mut analysis = Analysis::new(v, sink)?;
-    let every = (v.steps / 200).max(1);
-    for n in 0..=v.steps {
-        let t = fleet.time();
-        fleet.step()?;
-        analysis.step(n, t, fleet.samples(), fleet.leader_states())?;
-        if n % every == 0 {
-            progress(n, v.steps);
+    std::thread::scope(|scope| {
+        let mut analysis = if fleet.has_idle_core() {
+            Analysis::with_worker(v, sink, scope)?
+        } else {
+            Analysis::new(v, sink)?
+        };
+        let every = (v.steps / 200).max(1);
+        for n in 0..=v.steps {
+            let t = fleet.time();
+            fleet.step()?;
+            analysis.step(n, t, fleet.samples(), fleet.leader_states())?;
+            if n % every == 0 {
+                progress(n, v.steps);
+            }
         }
-    }
-    let metrics = analysis.finish()?;
-    progress(v.steps, v.steps);
-    Ok(metrics)
+        let metrics = analysis.finish()?;
+        progress(v.steps, v.steps);
+        Ok(metrics)
+    })
 }

@@ -12,7 +12,7 @@ use shoal_core::estimator::Estimate;
 use shoal_core::leader::LeaderState;
 use shoal_core::plant::{Integrator, Plant};
 use shoal_core::topology::Node;
-use shoal_core::vehicle::{composite_disturbance_from_rates, VehicleParams};
+use shoal_core::vehicle::composite_disturbance_from_rates;
 use shoal_core::{CoreError, Vec5};
 use std::sync::Arc;
 
@@ -21,7 +21,8 @@ pub struct VehicleSim {
     name: String,
     controller: Controller,
     plant: Plant,
-    nominal: VehicleParams,
+    /// The nominal model's M⁻¹ (for the true composite disturbance Q).
+    nominal_inverse_mass: Vec5,
     disturbance: Arc<dyn DisturbanceModel>,
     leader_in: Vec<usize>,
     follower_in: Vec<usize>,
@@ -84,12 +85,8 @@ impl VehicleSim {
         VehicleSim {
             name: spec.name.clone(),
             controller: Controller::new(config),
-            plant: Plant {
-                params: truth,
-                eta_earth: Vec5::from(spec.eta0),
-                nu_body: Vec5::from(spec.nu0),
-            },
-            nominal,
+            plant: Plant::new(truth, Vec5::from(spec.eta0), Vec5::from(spec.nu0)),
+            nominal_inverse_mass: nominal.inverse_mass(),
             disturbance: v.disturbances[k].clone(),
             leader_in,
             follower_in,
@@ -189,23 +186,22 @@ impl VehicleSim {
             dt,
             integrator,
         )?;
-        *out = VehicleStep {
-            eta_earth: meas.eta_earth,
-            nu_body: meas.nu_body,
-            xhat1: ctl.estimate.xhat1,
-            tau_applied: ctl.tau_applied,
-            tau_cmd: ctl.tau_cmd,
-            saturated: ctl.saturated,
-            q_true: composite_disturbance_from_rates(
-                &rates.attitude,
-                &meas.nu_body,
-                &rates.nu_dot,
-                &self.nominal.mass,
-                &ctl.tau_applied,
-            ),
-            qhat: ctl.qhat,
-            gamma_norm: ctl.gamma.norm(),
-        };
+        // field by field: a struct literal is built on the stack and then copied
+        out.eta_earth = meas.eta_earth;
+        out.nu_body = meas.nu_body;
+        out.xhat1 = ctl.estimate.xhat1;
+        out.tau_applied = ctl.tau_applied;
+        out.tau_cmd = ctl.tau_cmd;
+        out.saturated = ctl.saturated;
+        out.q_true = composite_disturbance_from_rates(
+            &rates.attitude,
+            &meas.nu_body,
+            &rates.nu_dot,
+            &self.nominal_inverse_mass,
+            &ctl.tau_applied,
+        );
+        out.qhat = ctl.qhat;
+        out.gamma_norm = ctl.gamma.norm();
         Ok(())
     }
 }

@@ -22,7 +22,7 @@ impl<F: FnMut(&Recorded)> Sink for Every<F> {
     }
 }
 
-fn every_step(mut s: Scenario, horizon: f64, check: impl FnMut(&Recorded)) {
+fn every_step(mut s: Scenario, horizon: f64, check: impl FnMut(&Recorded) + Send) {
     s.simulation.horizon = horizon;
     s.simulation.record_every = s.simulation.dt;
     let v = s.validate().unwrap();

@@ -1,0 +1,108 @@
+//! Recorded steps handed to a worker thread (`Analysis::with_worker`, what `run` does when a
+//! core is idle) give the same rows and metrics as recording on the stepping thread, and a sink
+//! that fails on the worker stops the run with its error.
+
+use shoal_sim::fleet::Fleet;
+use shoal_sim::metrics::RunMetrics;
+use shoal_sim::recorder::{CsvSink, Recorded, Sink};
+use shoal_sim::run::Analysis;
+use shoal_sim::{Scenario, Validated};
+use std::io;
+
+fn paper(horizon: f64, record_every: f64) -> Validated {
+    let mut s = Scenario::paper();
+    s.simulation.horizon = horizon;
+    s.simulation.record_every = record_every;
+    s.validate().unwrap()
+}
+
+/// Steps `v` to its horizon through an analysis on a worker or inline.
+fn analyse(v: &Validated, sink: &mut (dyn Sink + Send), worker: bool) -> io::Result<RunMetrics> {
+    let mut fleet = Fleet::new(v);
+    fleet.set_parallel(false);
+    std::thread::scope(|scope| {
+        let mut analysis = if worker {
+            Analysis::with_worker(v, sink, scope)?
+        } else {
+            Analysis::new(v, sink)?
+        };
+        for n in 0..=v.steps {
+            let t = fleet.time();
+            fleet.step().unwrap();
+            analysis.step(n, t, fleet.samples(), fleet.leader_states())?;
+        }
+        analysis.finish()
+    })
+}
+
+#[test]
+fn rows_recorded_on_a_worker_equal_rows_recorded_inline_byte_for_byte() {
+    // every step recorded for the first seconds (the queue is full most of the time), then at
+    // the paper's 10 Hz
+    for record_every in [0.001, 0.1] {
+        let v = paper(if record_every < 0.01 { 3.0 } else { 30.0 }, record_every);
+        let mut inline = CsvSink::new(Vec::new());
+        let m_inline = analyse(&v, &mut inline, false).unwrap();
+        let mut worker = CsvSink::new(Vec::new());
+        let m_worker = analyse(&v, &mut worker, true).unwrap();
+        let (a, b) = (inline.into_inner(), worker.into_inner());
+        let rows = a.iter().filter(|&&c| c == b'\n').count();
+        assert_eq!(rows as u64, v.steps / v.record_stride + 2, "header + rows");
+        assert!(a == b, "CSVs differ (record_every = {record_every})");
+        assert_eq!(m_inline, m_worker);
+        assert!(m_worker
+            .followers
+            .iter()
+            .all(|f| f.final_hull_distance.is_finite()));
+    }
+}
+
+/// Fails with "disk full" at its `fail_at`-th row.
+struct FullDisk {
+    rows: usize,
+    fail_at: usize,
+    finished: bool,
+}
+
+impl Sink for FullDisk {
+    fn begin(&mut self, _: &[String], _: &[String]) -> io::Result<()> {
+        Ok(())
+    }
+    fn record(&mut self, _: &Recorded) -> io::Result<()> {
+        self.rows += 1;
+        if self.rows >= self.fail_at {
+            return Err(io::Error::other("disk full"));
+        }
+        Ok(())
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        self.finished = true;
+        Ok(())
+    }
+}
+
+#[test]
+fn a_sink_failing_on_the_worker_stops_the_run_with_its_error() {
+    let v = paper(60.0, 0.1);
+    for worker in [false, true] {
+        let mut sink = FullDisk {
+            rows: 0,
+            fail_at: 50,
+            finished: false,
+        };
+        let err = analyse(&v, &mut sink, worker).unwrap_err();
+        assert_eq!(err.kind(), io::ErrorKind::Other, "{err}");
+        assert_eq!(err.to_string(), "disk full");
+        assert_eq!(sink.rows, 50, "no row after the failing one");
+        assert!(!sink.finished);
+    }
+    // and through `run`, whichever way it records on this machine
+    let mut sink = FullDisk {
+        rows: 0,
+        fail_at: 50,
+        finished: false,
+    };
+    let err = shoal_sim::run(&v, &mut sink, &mut |_, _| {}).unwrap_err();
+    assert!(matches!(err, shoal_sim::run::RunError::Io(_)), "{err}");
+    assert!(err.to_string().contains("disk full"), "{err}");
+}
