@@ -240,7 +240,9 @@ impl Controller {
                 None => Vec5::zeros(),
             },
         };
-        self.alpha_prev = Some(alpha);
+        if cfg.options.alpha_derivative == AlphaDerivative::BackwardDifference {
+            self.alpha_prev = Some(alpha);
+        }
         let e2 = match cfg.options.e2_reference {
             E2Reference::Alpha => x2 - alpha,
             E2Reference::AlphaD => x2 - self.differentiator.alpha_d,

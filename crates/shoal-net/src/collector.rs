@@ -16,7 +16,7 @@ use shoal_sim::fleet::{FollowerSample, StepError};
 use shoal_sim::metrics::RunMetrics;
 use shoal_sim::recorder::Sink;
 use shoal_sim::run::Analysis;
-use shoal_sim::vehicle::{desired, VehicleStep};
+use shoal_sim::vehicle::{desired_position, VehicleStep};
 use shoal_sim::Validated;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -154,7 +154,7 @@ pub fn run_collector(
                 })?;
             }
             for (k, sample) in samples.iter_mut().enumerate() {
-                let (eta_d, _) = desired(&w[k * m..(k + 1) * m], &leader_states);
+                let eta_d = desired_position(&w[k * m..(k + 1) * m], &leader_states);
                 *sample = FollowerSample::new(&last[k], eta_d);
             }
             analysis.step(next, t, &samples, &leader_states)?;

@@ -8,7 +8,7 @@
 
 use crate::leaders::LeaderFeed;
 use crate::scenario::Validated;
-use crate::vehicle::{desired, VehicleSim, VehicleStep};
+use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
 use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::estimator::Estimate;
 use shoal_core::leader::{Leader, LeaderState};
@@ -284,8 +284,8 @@ impl Follower {
         ctx: &StepContext,
     ) -> Result<(), CoreError> {
         let m = ctx.leader_states.len();
-        let (eta_desired, eta_desired_dot) = desired(&ctx.w[k * m..(k + 1) * m], ctx.leader_states);
-        let reference = ctx.centralised.then_some((eta_desired, eta_desired_dot));
+        let w_row = &ctx.w[k * m..(k + 1) * m];
+        let reference = ctx.centralised.then(|| desired(w_row, ctx.leader_states));
         // the in-neighbours' messages are read in place from this step's shared arrays
         self.vehicle.step_into(
             ctx.t,
@@ -297,7 +297,10 @@ impl Follower {
             reference,
             &mut sample.vehicle,
         )?;
-        sample.set_desired(eta_desired);
+        sample.set_desired(match reference {
+            Some((eta_desired, _)) => eta_desired,
+            None => desired_position(w_row, ctx.leader_states),
+        });
         Ok(())
     }
 }

@@ -26,6 +26,9 @@ pub struct VehicleSim {
     disturbance: Arc<dyn DisturbanceModel>,
     leader_in: Vec<usize>,
     follower_in: Vec<usize>,
+    /// How many leader and follower message slots a step's arrays must hold (1 + the largest
+    /// index heard).
+    slots_needed: (usize, usize),
     /// The controller's output of the last step (its step buffer).
     output: StepOutput,
 }
@@ -88,6 +91,10 @@ impl VehicleSim {
             plant: Plant::new(truth, Vec5::from(spec.eta0), Vec5::from(spec.nu0)),
             nominal_inverse_mass: nominal.inverse_mass(),
             disturbance: v.disturbances[k].clone(),
+            slots_needed: (
+                leader_in.iter().max().map_or(0, |&j| j + 1),
+                follower_in.iter().max().map_or(0, |&i| i + 1),
+            ),
             leader_in,
             follower_in,
             output: StepOutput::default(),
@@ -150,16 +157,19 @@ impl VehicleSim {
         reference: Option<(Vec5, Vec5)>,
         out: &mut VehicleStep,
     ) -> Result<(), CoreError> {
-        let short = |kind, got, idx: &[usize]| match idx.iter().max() {
-            Some(&max) if max >= got => Err(CoreError::InboxMismatch {
-                kind,
-                got,
-                expected: max + 1,
-            }),
-            _ => Ok(()),
+        let short = |kind, got, needed: usize| {
+            if got < needed {
+                Err(CoreError::InboxMismatch {
+                    kind,
+                    got,
+                    expected: needed,
+                })
+            } else {
+                Ok(())
+            }
         };
-        short("leader", leaders.len(), &self.leader_in)?;
-        short("follower", followers.len(), &self.follower_in)?;
+        short("leader", leaders.len(), self.slots_needed.0)?;
+        short("follower", followers.len(), self.slots_needed.1)?;
         let meas = Measurement {
             eta_earth: self.plant.eta_earth,
             nu_body: self.plant.nu_body,
@@ -209,11 +219,19 @@ impl VehicleSim {
 /// η_d = Σ_j w_kj φ_j and η̇_d = Σ_j w_kj φ̇_j for one follower's row of W (what only a simulator
 /// or an observer of the whole fleet can compute).
 pub fn desired(w_row: &[f64], leaders: &[LeaderState]) -> (Vec5, Vec5) {
-    let mut eta_desired = Vec5::zeros();
     let mut eta_desired_dot = Vec5::zeros();
     for (l, &wkj) in leaders.iter().zip(w_row) {
-        eta_desired += l.phi * wkj;
         eta_desired_dot += l.phi_dot * wkj;
     }
-    (eta_desired, eta_desired_dot)
+    (desired_position(w_row, leaders), eta_desired_dot)
+}
+
+/// η_d = Σ_j w_kj φ_j alone (the metrics need no η̇_d).
+#[inline]
+pub fn desired_position(w_row: &[f64], leaders: &[LeaderState]) -> Vec5 {
+    let mut eta_desired = Vec5::zeros();
+    for (l, &wkj) in leaders.iter().zip(w_row) {
+        eta_desired += l.phi * wkj;
+    }
+    eta_desired
 }
