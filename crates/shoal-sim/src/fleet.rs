@@ -182,7 +182,8 @@ impl Fleet {
     /// True when this fleet leaves a core idle: parallel stepping is on but the fleet is too
     /// small for it, the machine has a second core, and the run is not itself a task of a
     /// parallel job (a sweep or a comparison, which keeps every core busy already). The leaders
-    /// and the run's analysis then use that core.
+    /// (computed ahead) and, in [`crate::run::run`], the recorded steps (hull distances, CSV)
+    /// then use that core.
     pub fn has_idle_core(&self) -> bool {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let small = self.followers.len() < Self::PARALLEL_THRESHOLD;
