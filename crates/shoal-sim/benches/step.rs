@@ -26,48 +26,46 @@ fn controller() -> Controller {
     })
 }
 
-/// One follower-step as the simulator does it: controller + plant (Euler), the plant reusing
-/// the controller's J(η).
-struct FollowerStep {
-    ctl: Controller,
-    plant: Plant,
-    out: StepOutput,
-    leaders: Vec<LeaderState>,
-    estimates: [Estimate; 1],
-    dist: Disturbance,
+#[inline(always)]
+fn follower_step(
+    ctl: &mut Controller,
+    plant: &mut Plant,
+    out: &mut StepOutput,
+    l: &[LeaderState],
+    est: &[Estimate],
+    dist: &Disturbance,
+) {
+    let m = Measurement {
+        eta_earth: plant.eta_earth,
+        nu_body: plant.nu_body,
+    };
+    ctl.step_into(&m, l.iter(), est.iter(), None, 1e-3, out)
+        .unwrap();
+    let tau_d = dist.force(3.0, &m.nu_body);
+    plant
+        .step_with_attitude(
+            Some(&out.attitude),
+            &out.tau_applied,
+            tau_d,
+            dist,
+            3.0,
+            1e-3,
+            Integrator::Euler,
+        )
+        .unwrap();
 }
 
-impl FollowerStep {
-    #[inline(always)]
-    fn step(&mut self) {
-        let m = Measurement {
-            eta_earth: self.plant.eta_earth,
-            nu_body: self.plant.nu_body,
-        };
-        let (l, est) = (self.leaders.iter(), self.estimates.iter());
-        self.ctl
-            .step_into(&m, l, est, None, 1e-3, &mut self.out)
-            .unwrap();
-        let tau_d = self.dist.force(3.0, &m.nu_body);
-        self.plant
-            .step_with_attitude(
-                Some(&self.out.attitude),
-                &self.out.tau_applied,
-                tau_d,
-                &self.dist,
-                3.0,
-                1e-3,
-                Integrator::Euler,
-            )
-            .unwrap();
-    }
-
-    /// [`Self::step`] compiled for AVX2, as the fleet's follower loop runs it on such CPUs.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn step_avx2(&mut self) {
-        self.step()
-    }
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn follower_step_avx2(
+    ctl: &mut Controller,
+    plant: &mut Plant,
+    out: &mut StepOutput,
+    l: &[LeaderState],
+    est: &[Estimate],
+    dist: &Disturbance,
+) {
+    follower_step(ctl, plant, out, l, est, dist)
 }
 
 fn single(c: &mut Criterion) {
@@ -110,20 +108,19 @@ fn single(c: &mut Criterion) {
     // one follower-step as the simulator does it: controller + plant (Euler), the plant reusing
     // the controller's J(η); portable, and (x86-64 with AVX2) compiled for AVX2 as the fleet's
     // follower loop runs it
-    let mut fs = FollowerStep {
-        ctl: controller(),
-        plant: Plant::new(Preset::PaperFit.params(), meas.eta_earth, meas.nu_body),
-        out: StepOutput::default(),
-        leaders: l.clone(),
-        estimates: est,
-        dist: Disturbance::paper(),
-    };
-    g.bench_function("follower_step_euler", |b| b.iter(|| fs.step()));
+    let mut ctl = controller();
+    let mut plant = Plant::new(Preset::PaperFit.params(), meas.eta_earth, meas.nu_body);
+    let mut out = StepOutput::default();
+    g.bench_function("follower_step_euler", |b| {
+        b.iter(|| follower_step(&mut ctl, &mut plant, &mut out, &l, &est, &dist))
+    });
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 was detected just above.
         g.bench_function("follower_step_euler_avx2", |b| {
-            b.iter(|| unsafe { fs.step_avx2() })
+            // SAFETY: AVX2 was detected just above.
+            b.iter(|| unsafe {
+                follower_step_avx2(&mut ctl, &mut plant, &mut out, &l, &est, &dist)
+            })
         });
     }
     g.finish();
