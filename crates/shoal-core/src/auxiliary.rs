@@ -20,7 +20,6 @@ pub struct AuxiliarySystem {
 impl AuxiliarySystem {
     /// γ̇ of (35) as printed. `delta_tau` is Δτ = τ − τ_s; `e2_b_dtau` computes e2ᵀ B Δτ, called
     /// only outside the ball (inside, γ̇ = 0 and the product is not needed).
-    #[inline]
     pub fn rate_paper(
         &self,
         h4: &Vec5,
@@ -38,7 +37,6 @@ impl AuxiliarySystem {
     }
 
     /// Explicit Euler update.
-    #[inline]
     pub fn advance(&mut self, gamma_dot: &Vec5, dt: f64) {
         self.gamma += gamma_dot * dt;
     }
@@ -53,7 +51,6 @@ impl AuxiliarySystem {
     ///
     /// Step 2 keeps the direction of γ and stops on the ball, so γ can never be thrown across
     /// it, and every quantity stays finite for finite Δτ (an infinite S only lands γ on the ball).
-    #[inline]
     pub fn step_bounded(
         &mut self,
         h4: &Vec5,

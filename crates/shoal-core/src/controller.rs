@@ -169,7 +169,7 @@ impl Controller {
     /// instead of copying every neighbour's message into an inbox, and writes the output into
     /// `out` (a simulator's step buffer) instead of returning 400 bytes through a `Result`.
     /// On an error `out` is left as it was.
-    #[inline(always)]
+    #[inline]
     pub fn step_into<'m>(
         &mut self,
         meas: &Measurement,

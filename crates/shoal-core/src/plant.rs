@@ -110,8 +110,6 @@ impl Plant {
     /// (the controller's, [`crate::controller::StepOutput::attitude`]) instead of evaluating
     /// the trigonometry again; an attitude of any other η is ignored and recomputed.
     #[allow(clippy::too_many_arguments)]
-    // hot path: always inlined, so that it runs as AVX2 code in fleet.rs's follower loop
-    #[inline(always)]
     pub fn step_with_attitude(
         &mut self,
         attitude: Option<&Attitude>,

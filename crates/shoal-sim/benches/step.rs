@@ -6,7 +6,7 @@ use shoal_core::controller::{Controller, ControllerConfig, Measurement, StepOutp
 use shoal_core::disturbance::Disturbance;
 use shoal_core::estimator::Estimate;
 use shoal_core::gains::{ControllerOptions, Gains};
-use shoal_core::leader::{leader_state, LeaderState, Path, SinePath};
+use shoal_core::leader::{leader_state, Path, SinePath};
 use shoal_core::plant::{Integrator, Plant};
 use shoal_core::vehicle::Preset;
 use shoal_core::Vec5;
@@ -24,48 +24,6 @@ fn controller() -> Controller {
         leader_weights: vec![1.0, 1.0],
         follower_weights: vec![1.0],
     })
-}
-
-#[inline(always)]
-fn follower_step(
-    ctl: &mut Controller,
-    plant: &mut Plant,
-    out: &mut StepOutput,
-    l: &[LeaderState],
-    est: &[Estimate],
-    dist: &Disturbance,
-) {
-    let m = Measurement {
-        eta_earth: plant.eta_earth,
-        nu_body: plant.nu_body,
-    };
-    ctl.step_into(&m, l.iter(), est.iter(), None, 1e-3, out)
-        .unwrap();
-    let tau_d = dist.force(3.0, &m.nu_body);
-    plant
-        .step_with_attitude(
-            Some(&out.attitude),
-            &out.tau_applied,
-            tau_d,
-            dist,
-            3.0,
-            1e-3,
-            Integrator::Euler,
-        )
-        .unwrap();
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn follower_step_avx2(
-    ctl: &mut Controller,
-    plant: &mut Plant,
-    out: &mut StepOutput,
-    l: &[LeaderState],
-    est: &[Estimate],
-    dist: &Disturbance,
-) {
-    follower_step(ctl, plant, out, l, est, dist)
 }
 
 fn single(c: &mut Criterion) {
@@ -106,23 +64,32 @@ fn single(c: &mut Criterion) {
         });
     }
     // one follower-step as the simulator does it: controller + plant (Euler), the plant reusing
-    // the controller's J(η); portable, and (x86-64 with AVX2) compiled for AVX2 as the fleet's
-    // follower loop runs it
+    // the controller's J(η)
     let mut ctl = controller();
     let mut plant = Plant::new(Preset::PaperFit.params(), meas.eta_earth, meas.nu_body);
     let mut out = StepOutput::default();
     g.bench_function("follower_step_euler", |b| {
-        b.iter(|| follower_step(&mut ctl, &mut plant, &mut out, &l, &est, &dist))
+        b.iter(|| {
+            let m = Measurement {
+                eta_earth: plant.eta_earth,
+                nu_body: plant.nu_body,
+            };
+            ctl.step_into(&m, l.iter(), est.iter(), None, 1e-3, &mut out)
+                .unwrap();
+            let tau_d = dist.force(3.0, &m.nu_body);
+            plant
+                .step_with_attitude(
+                    Some(&out.attitude),
+                    &out.tau_applied,
+                    tau_d,
+                    &dist,
+                    3.0,
+                    1e-3,
+                    Integrator::Euler,
+                )
+                .unwrap();
+        })
     });
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        g.bench_function("follower_step_euler_avx2", |b| {
-            // SAFETY: AVX2 was detected just above.
-            b.iter(|| unsafe {
-                follower_step_avx2(&mut ctl, &mut plant, &mut out, &l, &est, &dist)
-            })
-        });
-    }
     g.finish();
 }
 

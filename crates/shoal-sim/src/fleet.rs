@@ -83,8 +83,6 @@ pub struct Fleet {
     /// Centralised-reference baseline: every controller is given η_d, η̇_d.
     centralised: bool,
     parallel: bool,
-    /// Use the CPU's wider vector instructions when it has them ([`Self::set_wide_simd`]).
-    wide_simd: bool,
     /// The distinct disturbance models and, per step, their time parts.
     dist_groups: Vec<Arc<dyn DisturbanceModel>>,
     time_parts: Vec<Option<Vec5>>,
@@ -137,7 +135,6 @@ impl Fleet {
             dt: v.scenario.simulation.dt,
             centralised: v.options.reference == shoal_core::gains::Reference::Centralised,
             parallel: true,
-            wide_simd: true,
             time_parts: vec![None; dist_groups.len()],
             dist_groups,
             step_index: 0,
@@ -180,13 +177,6 @@ impl Fleet {
     /// either way: every follower reads the same step's messages and writes only its own state.
     pub fn set_parallel(&mut self, on: bool) {
         self.parallel = on;
-    }
-
-    /// Whether followers are stepped by code compiled for AVX2 when the CPU has it (default: on;
-    /// see [`step_followers`]). The results are the same bit for bit either way (test
-    /// `parallel.rs`); off is for that test and for comparisons.
-    pub fn set_wide_simd(&mut self, on: bool) {
-        self.wide_simd = on;
     }
 
     /// True when this fleet leaves a core idle: parallel stepping is on but the fleet is too
@@ -243,17 +233,17 @@ impl Fleet {
             centralised: self.centralised,
             integrator: self.integrator,
         };
-        let wide = self.wide_simd;
         if self.parallel && self.followers.len() >= Self::PARALLEL_THRESHOLD {
             use rayon::prelude::*;
-            const CHUNK: usize = 64;
             self.followers
-                .par_chunks_mut(CHUNK)
-                .zip(self.samples.par_chunks_mut(CHUNK))
+                .par_iter_mut()
+                .zip(self.samples.par_iter_mut())
                 .enumerate()
-                .for_each(|(c, (fs, ss))| step_followers(c * CHUNK, fs, ss, &ctx, wide));
+                .for_each(|(k, (f, sample))| f.step(k, sample, &ctx));
         } else {
-            step_followers(0, &mut self.followers, &mut self.samples, &ctx, wide);
+            for (k, (f, sample)) in self.followers.iter_mut().zip(&mut self.samples).enumerate() {
+                f.step(k, sample, &ctx);
+            }
         }
         // the first failure in follower order, whatever the thread count
         if let Some(e) = self.followers.iter_mut().find_map(|f| f.error.take()) {
@@ -276,56 +266,8 @@ struct StepContext<'a> {
     integrator: Integrator,
 }
 
-/// Steps followers `first..first + followers.len()` one after the other. With `wide` on an x86-64
-/// CPU that has AVX2, the loop and everything it inlines (the whole controller, plant and
-/// disturbance of a follower-step) run as code compiled for AVX2: the five-component vectors of
-/// the scheme then take one 256-bit and one scalar instruction instead of two 128-bit and one
-/// scalar (measured 5–9 % faster per follower-step). Every operation is still one IEEE-754
-/// operation on the same operands — AVX2 alone enables no fused multiply-add and Rust contracts
-/// no `a * b + c` — so results are bit for bit those of the portable build (test `parallel.rs`).
-fn step_followers(
-    first: usize,
-    followers: &mut [Follower],
-    samples: &mut [FollowerSample],
-    ctx: &StepContext,
-    wide: bool,
-) {
-    #[cfg(target_arch = "x86_64")]
-    if wide && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2, checked on the line above.
-        unsafe { step_followers_avx2(first, followers, samples, ctx) };
-        return;
-    }
-    let _ = wide;
-    step_followers_portable(first, followers, samples, ctx);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn step_followers_avx2(
-    first: usize,
-    followers: &mut [Follower],
-    samples: &mut [FollowerSample],
-    ctx: &StepContext,
-) {
-    step_followers_portable(first, followers, samples, ctx);
-}
-
-#[inline(always)]
-fn step_followers_portable(
-    first: usize,
-    followers: &mut [Follower],
-    samples: &mut [FollowerSample],
-    ctx: &StepContext,
-) {
-    for (k, (f, sample)) in followers.iter_mut().zip(samples).enumerate() {
-        f.step(first + k, sample, ctx);
-    }
-}
-
 impl Follower {
     /// Steps this follower; a failure is left in `self.error`.
-    #[inline(always)]
     fn step(&mut self, k: usize, sample: &mut FollowerSample, ctx: &StepContext) {
         if let Err(cause) = self.try_step(k, sample, ctx) {
             self.error = Some(StepError {
@@ -336,7 +278,6 @@ impl Follower {
         }
     }
 
-    #[inline(always)]
     fn try_step(
         &mut self,
         k: usize,

@@ -145,7 +145,7 @@ impl VehicleSim {
     /// evaluated it once for several vehicles; `reference` is (η_d, η̇_d) for the centralised
     /// baseline only.
     #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
+    #[inline]
     pub fn step_into(
         &mut self,
         t: f64,

@@ -112,38 +112,3 @@ fn a_failing_leader_stops_both_feeds_at_the_same_step() {
     assert_eq!(e.vehicle, "L6");
     assert!((1400..=1600).contains(n), "failed at step {n}: {e}");
 }
-
-/// Followers stepped by the AVX2 build of the step loop (on a CPU that has it) equal the portable
-/// build bit for bit: AVX2 changes how many components one instruction handles, not any
-/// operation's result. Serial on the paper fleet, and rayon's chunks on a large one.
-#[test]
-fn wide_simd_step_is_bit_identical_to_portable() {
-    let large = random_fleet(&FleetSpec {
-        followers: 2 * Fleet::PARALLEL_THRESHOLD + 37,
-        leaders: 5,
-        seed: 5,
-        horizon: 10.0,
-        mean_in_degree: 2.5,
-    });
-    for (s, steps) in [(shoal_sim::Scenario::paper(), 20_000), (large, 300)] {
-        let v = s.validate().unwrap();
-        let mut portable = Fleet::new(&v);
-        portable.set_parallel(false);
-        portable.set_wide_simd(false);
-        let mut wide = Fleet::new(&v);
-        wide.set_wide_simd(true);
-        for n in 0..steps {
-            portable.step().unwrap();
-            wide.step().unwrap();
-            if n % 97 == 0 || n + 1 == steps {
-                // Debug prints every f64 exactly (shortest round trip), −0 and 0 apart
-                assert_eq!(
-                    format!("{:?}", portable.samples()),
-                    format!("{:?}", wide.samples()),
-                    "{} at step {n}",
-                    s.name
-                );
-            }
-        }
-    }
-}
