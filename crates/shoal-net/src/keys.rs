@@ -55,7 +55,14 @@ pub fn check(what: &'static str, name: &str) -> Result<(), BadName> {
 pub fn key(fleet: &str, topic: Topic, vehicle: &str) -> Result<String, BadName> {
     check("fleet", fleet)?;
     check("vehicle", vehicle)?;
-    Ok(format!("shoal/{fleet}/{}/{vehicle}", topic.segment()))
+    Ok(expr(fleet, topic, vehicle))
+}
+
+/// The key expression `shoal/<fleet>/<topic>/<tail>`, where `tail` may also be a wildcard
+/// (`*`, `**`): for QoS and access-control patterns. Nothing is checked here; [`key`] checks
+/// the names of a concrete key.
+pub fn expr(fleet: &str, topic: Topic, tail: &str) -> String {
+    format!("shoal/{fleet}/{}/{tail}", topic.segment())
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! fleet's access-control list (only vehicle X may publish on X's keys), on top of an optional
 //! Zenoh configuration file of the user's (TLS certificates, a router, …).
 
-use crate::keys;
+use crate::keys::{self, expr, Topic};
 use serde_json::{json, Value};
 use std::path::PathBuf;
 
@@ -152,11 +152,11 @@ impl NetOptions {
             "qos/publication",
             json!([
                 {
-                    "key_exprs": [format!("shoal/{fleet}/leader/**"), format!("shoal/{fleet}/estimate/**")],
+                    "key_exprs": [expr(fleet, Topic::Leader, "**"), expr(fleet, Topic::Estimate, "**")],
                     "config": {"congestion_control": congestion, "express": true},
                 },
                 {
-                    "key_exprs": [format!("shoal/{fleet}/telemetry/**"), format!("shoal/{fleet}/report/**")],
+                    "key_exprs": [expr(fleet, Topic::Telemetry, "**"), expr(fleet, Topic::Report, "**")],
                     "config": {"congestion_control": "block", "express": true},
                 },
             ])
@@ -205,7 +205,7 @@ pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str) -> Value
             "messages": ["put"],
             "flows": ["ingress"],
             "permission": "allow",
-            "key_exprs": [format!("shoal/{fleet}/leader/*"), format!("shoal/{fleet}/report/{leaders_user}")],
+            "key_exprs": [expr(fleet, Topic::Leader, "*"), expr(fleet, Topic::Report, leaders_user)],
         }),
     ];
     let mut subjects = vec![
@@ -223,9 +223,9 @@ pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str) -> Value
             "flows": ["ingress"],
             "permission": "allow",
             "key_exprs": [
-                format!("shoal/{fleet}/estimate/{f}"),
-                format!("shoal/{fleet}/telemetry/{f}"),
-                format!("shoal/{fleet}/report/{f}"),
+                expr(fleet, Topic::Estimate, f),
+                expr(fleet, Topic::Telemetry, f),
+                expr(fleet, Topic::Report, f),
             ],
         }));
         subjects.push(json!({"id": format!("user-{f}"), "usernames": [f]}));

@@ -121,6 +121,22 @@ impl Worker<'_> {
     }
 }
 
+/// Calls `sink.begin` and sets up the metrics and the row writer of a run of `v`.
+fn start<'s, S: Sink + ?Sized>(
+    v: &Validated,
+    sink: &'s mut S,
+) -> std::io::Result<(MetricsAccumulator, RowWriter<'s, S>)> {
+    sink.begin(&v.follower_names(), v.topology.leader_names())?;
+    let metrics = MetricsAccumulator::new(v);
+    let writer = RowWriter {
+        sink,
+        hull: vec![0.0; v.topology.followers()],
+        leader_xyz: Vec::with_capacity(v.topology.leaders()),
+        stats: metrics.hull_stats(),
+    };
+    Ok((metrics, writer))
+}
+
 /// Recorded steps in flight between the stepping thread and the worker.
 const ROWS_IN_FLIGHT: usize = 8;
 
@@ -128,16 +144,9 @@ impl<'s> Analysis<'s> {
     /// Starts the analysis of a run of `v` (calls `sink.begin`); everything runs on the
     /// calling thread.
     pub fn new(v: &Validated, sink: &'s mut dyn Sink) -> std::io::Result<Self> {
-        let followers: Vec<String> = v.follower_names();
-        sink.begin(&followers, v.topology.leader_names())?;
-        let metrics = MetricsAccumulator::new(v);
+        let (metrics, writer) = start(v, sink)?;
         Ok(Analysis {
-            rows: Rows::Inline(RowWriter {
-                sink,
-                hull: vec![0.0; v.topology.followers()],
-                leader_xyz: Vec::with_capacity(v.topology.leaders()),
-                stats: metrics.hull_stats(),
-            }),
+            rows: Rows::Inline(writer),
             metrics,
             stride: v.record_stride,
         })
@@ -150,16 +159,8 @@ impl<'s> Analysis<'s> {
         sink: &'s mut (dyn Sink + Send + 'e),
         scope: &'s Scope<'s, 'e>,
     ) -> std::io::Result<Self> {
-        let followers: Vec<String> = v.follower_names();
-        sink.begin(&followers, v.topology.leader_names())?;
-        let metrics = MetricsAccumulator::new(v);
+        let (metrics, mut writer) = start(v, sink)?;
         let (n, m) = (v.topology.followers(), v.topology.leaders());
-        let mut writer = RowWriter {
-            sink,
-            hull: vec![0.0; n],
-            leader_xyz: Vec::with_capacity(m),
-            stats: metrics.hull_stats(),
-        };
         let (rows_tx, rows_rx) = sync_channel::<ToWorker>(ROWS_IN_FLIGHT);
         let (free_tx, free_rx) = sync_channel::<Box<RowBuffer>>(ROWS_IN_FLIGHT);
         for _ in 0..ROWS_IN_FLIGHT {

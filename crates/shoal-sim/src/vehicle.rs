@@ -131,11 +131,6 @@ impl VehicleSim {
         self.controller.warm_start(estimate);
     }
 
-    /// The controller's output of the last successful step (τ, e1, e2, γ, J(η), …).
-    pub fn last_output(&self) -> &StepOutput {
-        &self.output
-    }
-
     /// One step at t: the controller on this vehicle's measurement and its in-neighbours'
     /// messages, then the plant over dt; what the vehicle knows afterwards is written into
     /// `out` (the fleet's sample buffer, so the hot loop moves no results around; on an error
