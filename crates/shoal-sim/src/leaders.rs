@@ -4,10 +4,13 @@
 //! followers in parallel) can have them computed *ahead* on a second core while the main thread
 //! steps the followers: [`LeaderFeed::ahead`]. Both feeds evaluate exactly the same
 //! `Leader::state(n · dt)` in the same order, so the results are bit-identical (tested).
+//!
+//! The chunks circulate in a [`handoff`](crate::handoff) pool made once: the feed never
+//! allocates while it runs.
 
+use crate::handoff::{self, Drainer};
 use shoal_core::leader::{Leader, LeaderState};
 use shoal_core::CoreError;
-use std::sync::mpsc::{self, Receiver, SyncSender};
 use std::thread::JoinHandle;
 
 /// Steps per chunk handed from the producer thread to the fleet.
@@ -34,8 +37,8 @@ pub(crate) enum LeaderFeed {
 
 pub(crate) struct Ahead {
     m: usize,
-    rx: Receiver<Chunk>,
-    recycle: SyncSender<Chunk>,
+    chunks: Drainer<Chunk>,
+    /// The chunk being handed out.
     current: Option<Chunk>,
     /// Next step to hand out within `current`.
     pos: usize,
@@ -48,24 +51,18 @@ impl LeaderFeed {
     pub(crate) fn ahead(leaders: Vec<Leader>, dt: f64) -> Self {
         let m = leaders.len();
         let mut moved = leaders.clone();
-        let (tx, rx) = mpsc::sync_channel::<Chunk>(CHUNKS_AHEAD);
-        let (recycle, recycled) = mpsc::sync_channel::<Chunk>(CHUNKS_AHEAD + 3);
-        // a fixed set of chunks circulates, allocated here: none once the feed runs
-        for _ in 0..CHUNKS_AHEAD + 2 {
-            let _ = recycle.try_send(Chunk {
-                states: vec![LeaderState::default(); CHUNK_STEPS * m.max(1)],
-                steps: 0,
-                error: None,
-            });
-        }
+        // a fixed set of chunks circulates, made here: none once the feed runs
+        let (filler, drainer) = handoff::pool((0..CHUNKS_AHEAD + 1).map(|_| Chunk {
+            states: vec![LeaderState::default(); CHUNK_STEPS * m.max(1)],
+            steps: 0,
+            error: None,
+        }));
         let producer = std::thread::Builder::new()
             .name("shoal-leaders".into())
             .spawn(move || {
                 let mut n: u64 = 0;
-                loop {
-                    let Ok(mut chunk) = recycled.recv() else {
-                        return; // the fleet is gone
-                    };
+                // `None`: the fleet hung up (run over or failed): stop
+                while let Some(mut chunk) = filler.take_empty() {
                     chunk.steps = 0;
                     chunk.error = None;
                     'steps: for row in chunk.states.chunks_exact_mut(m.max(1)).take(CHUNK_STEPS) {
@@ -83,8 +80,7 @@ impl LeaderFeed {
                         n += 1;
                     }
                     let failed = chunk.error.is_some();
-                    // the fleet hung up (run over or failed): stop
-                    if tx.send(chunk).is_err() || failed {
+                    if filler.send(chunk).is_err() || failed {
                         return;
                     }
                 }
@@ -92,8 +88,7 @@ impl LeaderFeed {
         match producer {
             Ok(handle) => LeaderFeed::Ahead(Box::new(Ahead {
                 m,
-                rx,
-                recycle,
+                chunks: drainer,
                 current: None,
                 pos: 0,
                 producer: Some(handle),
@@ -101,7 +96,6 @@ impl LeaderFeed {
             Err(_) => LeaderFeed::Inline(leaders),
         }
     }
-
     /// Writes the states of the next step into `out`; on failure, the failing leader's index.
     pub(crate) fn next(
         &mut self,
@@ -133,17 +127,18 @@ impl Ahead {
                 if let Some(err) = &chunk.error {
                     return Err(err.clone());
                 }
-                let used = self.current.take().expect("checked above");
-                let _ = self.recycle.try_send(used);
             }
-            match self.rx.recv() {
-                Ok(chunk) => {
+            if let Some(used) = self.current.take() {
+                self.chunks.give_back(used);
+            }
+            match self.chunks.recv() {
+                Some(chunk) => {
                     self.current = Some(chunk);
                     self.pos = 0;
                 }
                 // the producer only stops early after sending its failure, so this is a panic
                 // in a path: re-raise it here
-                Err(_) => match self.producer.take().map(JoinHandle::join) {
+                None => match self.producer.take().map(JoinHandle::join) {
                     Some(Err(panic)) => std::panic::resume_unwind(panic),
                     _ => unreachable!("the leader producer stopped without a failure"),
                 },
@@ -154,10 +149,8 @@ impl Ahead {
 
 impl Drop for Ahead {
     fn drop(&mut self) {
-        // hang up first so that a producer blocked on a full channel wakes and returns
-        let (dead_tx, dead_rx) = mpsc::sync_channel(0);
-        drop(std::mem::replace(&mut self.rx, dead_rx));
-        drop(std::mem::replace(&mut self.recycle, dead_tx));
+        // hang up first so that a producer waiting for an empty chunk wakes and returns
+        self.chunks.close();
         if let Some(h) = self.producer.take() {
             let _ = h.join();
         }

@@ -9,6 +9,7 @@ pub mod compare;
 pub mod expr;
 pub mod fleet;
 pub mod gen;
+mod handoff;
 mod leaders;
 pub mod locate;
 pub mod metrics;

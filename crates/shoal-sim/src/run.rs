@@ -1,13 +1,13 @@
 //! The in-process run loop.
 
 use crate::fleet::{Fleet, FollowerSample, StepError};
+use crate::handoff::{self, Filler};
 use crate::metrics::{HullStats, MetricsAccumulator, RunMetrics};
 use crate::recorder::{Recorded, Sink};
 
 use crate::scenario::Validated;
 use shoal_core::hull::distance_to_hull;
 use shoal_core::leader::LeaderState;
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::{Scope, ScopedJoinHandle};
 
 /// Why a run stopped early.
@@ -83,17 +83,14 @@ struct RowBuffer {
     t: f64,
     samples: Vec<FollowerSample>,
     leaders: Vec<LeaderState>,
-}
-
-enum ToWorker {
-    Row(Box<RowBuffer>),
-    /// The run completed: finish the sink.
-    Finish,
+    /// The run completed: no row, finish the sink.
+    finish: bool,
 }
 
 struct Worker<'s> {
-    rows: SyncSender<ToWorker>,
-    free: Receiver<Box<RowBuffer>>,
+    /// Recorded steps in reused buffers (a [`handoff`] pool: handing a step over never
+    /// allocates).
+    rows: Filler<RowBuffer>,
     /// `None` once joined.
     handle: Option<ScopedJoinHandle<'s, std::io::Result<HullStats>>>,
 }
@@ -161,38 +158,30 @@ impl<'s> Analysis<'s> {
     ) -> std::io::Result<Self> {
         let (metrics, mut writer) = start(v, sink)?;
         let (n, m) = (v.topology.followers(), v.topology.leaders());
-        let (rows_tx, rows_rx) = sync_channel::<ToWorker>(ROWS_IN_FLIGHT);
-        let (free_tx, free_rx) = sync_channel::<Box<RowBuffer>>(ROWS_IN_FLIGHT);
-        for _ in 0..ROWS_IN_FLIGHT {
-            let _ = free_tx.send(Box::new(RowBuffer {
-                t: 0.0,
-                samples: Vec::with_capacity(n),
-                leaders: Vec::with_capacity(m),
-            }));
-        }
+        let (rows_tx, rows_rx) = handoff::pool((0..ROWS_IN_FLIGHT).map(|_| RowBuffer {
+            t: 0.0,
+            samples: Vec::with_capacity(n),
+            leaders: Vec::with_capacity(m),
+            finish: false,
+        }));
         let handle = std::thread::Builder::new()
             .name("shoal-recorder".into())
             .spawn_scoped(scope, move || {
-                for msg in rows_rx {
-                    match msg {
-                        ToWorker::Row(buf) => {
-                            writer.write(buf.t, &buf.samples, &buf.leaders)?;
-                            let _ = free_tx.send(buf);
-                        }
-                        ToWorker::Finish => {
-                            writer.sink.finish()?;
-                            break;
-                        }
+                while let Some(buf) = rows_rx.recv() {
+                    if buf.finish {
+                        writer.sink.finish()?;
+                        break;
                     }
+                    writer.write(buf.t, &buf.samples, &buf.leaders)?;
+                    rows_rx.give_back(buf);
                 }
-                // without `Finish` the run stopped early: the rows so far are written, the
+                // without `finish` the run stopped early: the rows so far are written, the
                 // sink is not finished (as on the stepping thread)
                 Ok(writer.stats)
             })?;
         Ok(Analysis {
             rows: Rows::Worker(Worker {
                 rows: rows_tx,
-                free: free_rx,
                 handle: Some(handle),
             }),
             metrics,
@@ -216,7 +205,7 @@ impl<'s> Analysis<'s> {
             Rows::Inline(writer) => writer.write(t, samples, leaders),
             Rows::Worker(w) => {
                 // a closed queue means the worker stopped on an error: report it now
-                let Ok(mut buf) = w.free.recv() else {
+                let Some(mut buf) = w.rows.take_empty() else {
                     return Err(w.stopped());
                 };
                 buf.t = t;
@@ -224,7 +213,7 @@ impl<'s> Analysis<'s> {
                 buf.samples.extend_from_slice(samples);
                 buf.leaders.clear();
                 buf.leaders.extend_from_slice(leaders);
-                w.rows.send(ToWorker::Row(buf)).map_err(|_| w.stopped())
+                w.rows.send(buf).map_err(|_| w.stopped())
             }
         }
     }
@@ -237,7 +226,10 @@ impl<'s> Analysis<'s> {
                 writer.stats
             }
             Rows::Worker(mut w) => {
-                let _ = w.rows.send(ToWorker::Finish);
+                if let Some(mut buf) = w.rows.take_empty() {
+                    buf.finish = true;
+                    let _ = w.rows.send(buf);
+                }
                 w.join()?
             }
         };
