@@ -7,7 +7,7 @@
 //! points, coplanar, collinear, repeated) without special cases.
 
 use crate::Vec3;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{SMatrix, SVector};
 
 /// The nearest point of the hull and its distance.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,7 +29,58 @@ pub enum HullError {
     NonFinite,
 }
 
-/// Distance from `x` to conv(`points`).
+/// Most points in a corral: four affinely independent points span 3-D, plus the newcomer
+/// being tried (five points in 3-D are always affinely dependent, so the set never grows past
+/// this; the bound is checked anyway).
+const MAX_SET: usize = 5;
+
+/// The current set of points (indices into the leaders) and their convex weights, on the
+/// stack: a hull query allocates nothing (the recorder runs one per follower per recorded
+/// step).
+#[derive(Clone, Copy)]
+struct Corral {
+    index: [usize; MAX_SET],
+    lambda: [f64; MAX_SET],
+    len: usize,
+}
+
+impl Corral {
+    fn of(i: usize) -> Self {
+        let mut c = Corral {
+            index: [0; MAX_SET],
+            lambda: [0.0; MAX_SET],
+            len: 1,
+        };
+        c.index[0] = i;
+        c.lambda[0] = 1.0;
+        c
+    }
+    fn indices(&self) -> &[usize] {
+        &self.index[..self.len]
+    }
+    fn contains(&self, i: usize) -> bool {
+        self.indices().contains(&i)
+    }
+    fn push(&mut self, i: usize) {
+        self.index[self.len] = i;
+        self.lambda[self.len] = 0.0;
+        self.len += 1;
+    }
+    fn remove(&mut self, k: usize) {
+        self.index.copy_within(k + 1..self.len, k);
+        self.lambda.copy_within(k + 1..self.len, k);
+        self.len -= 1;
+    }
+    /// Σ λ_k q_k.
+    fn point(&self, q: impl Fn(usize) -> Vec3) -> Vec3 {
+        self.indices()
+            .iter()
+            .zip(&self.lambda)
+            .fold(Vec3::zeros(), |acc, (&i, &l)| acc + q(i) * l)
+    }
+}
+
+/// Distance from `x` to conv(`points`). Allocates nothing.
 pub fn distance_to_hull(x: &Vec3, points: &[Vec3]) -> Result<HullProjection, HullError> {
     if points.is_empty() {
         return Err(HullError::Empty);
@@ -41,108 +92,110 @@ pub fn distance_to_hull(x: &Vec3, points: &[Vec3]) -> Result<HullProjection, Hul
     {
         return Err(HullError::NonFinite);
     }
-    let q: Vec<Vec3> = points.iter().map(|p| p - x).collect();
-    let scale = q
-        .iter()
-        .map(|v| v.norm_squared())
+    // the translated points q_i = p_i − x
+    let q = |i: usize| points[i] - x;
+    let scale = (0..points.len())
+        .map(|i| q(i).norm_squared())
         .fold(0.0, f64::max)
         .max(1e-300);
     let tol = 1e-12 * scale;
 
     // start at the nearest point
-    let first = (0..q.len())
-        .min_by(|&a, &b| q[a].norm_squared().total_cmp(&q[b].norm_squared()))
+    let first = (0..points.len())
+        .min_by(|&a, &b| q(a).norm_squared().total_cmp(&q(b).norm_squared()))
         .unwrap_or(0);
-    let mut set: Vec<usize> = vec![first];
-    let mut lambda: Vec<f64> = vec![1.0];
-    let mut y = q[first];
+    let mut set = Corral::of(first);
+    let mut y = q(first);
 
-    for _major in 0..(100 + 10 * q.len()) {
+    for _major in 0..(100 + 10 * points.len()) {
         // the point most "behind" y
-        let (j, dot_j) = (0..q.len())
-            .map(|i| (i, y.dot(&q[i])))
+        let (j, dot_j) = (0..points.len())
+            .map(|i| (i, y.dot(&q(i))))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .unwrap_or((first, 0.0));
-        if y.norm_squared() - dot_j <= tol || set.contains(&j) || y.norm_squared() <= tol * 1e-6 {
+        if y.norm_squared() - dot_j <= tol
+            || set.contains(j)
+            || y.norm_squared() <= tol * 1e-6
+            || set.len == MAX_SET
+        {
             break;
         }
         set.push(j);
-        lambda.push(0.0);
         // minor cycle
         loop {
-            let mu = match affine_min_norm(&q, &set) {
-                Some(mu) => mu,
-                None => {
-                    // numerically dependent set: drop the newcomer and stop
-                    set.pop();
-                    lambda.pop();
-                    return Ok(finish(x, &q, &set, &lambda));
-                }
+            let Some(mu) = affine_min_norm(q, set.indices()) else {
+                // numerically dependent set: drop the newcomer and stop
+                set.len -= 1;
+                return Ok(finish(x, &set, q));
             };
+            let mu = &mu[..set.len];
             if mu.iter().all(|&m| m > 1e-14) {
-                lambda = mu;
+                set.lambda[..set.len].copy_from_slice(mu);
                 break;
             }
             // step from lambda towards mu until a weight hits zero
+            let lambda = &mut set.lambda[..set.len];
             let mut theta = 1.0f64;
-            for (l, m) in lambda.iter().zip(&mu) {
+            for (l, m) in lambda.iter().zip(mu) {
                 if *m <= 1e-14 && l - m > 0.0 {
                     theta = theta.min(l / (l - m));
                 }
             }
-            for (l, m) in lambda.iter_mut().zip(&mu) {
+            for (l, m) in lambda.iter_mut().zip(mu) {
                 *l = (1.0 - theta) * *l + theta * m;
             }
             let mut k = 0;
-            while k < set.len() {
-                if lambda[k] <= 1e-14 {
+            while k < set.len {
+                if set.lambda[k] <= 1e-14 {
                     set.remove(k);
-                    lambda.remove(k);
                 } else {
                     k += 1;
                 }
             }
+            let lambda = &mut set.lambda[..set.len];
             let sum: f64 = lambda.iter().sum();
             lambda.iter_mut().for_each(|l| *l /= sum);
-            if set.len() == 1 {
+            if set.len == 1 {
                 break;
             }
         }
-        y = set
-            .iter()
-            .zip(&lambda)
-            .fold(Vec3::zeros(), |acc, (&i, &l)| acc + q[i] * l);
+        y = set.point(q);
     }
-    Ok(finish(x, &q, &set, &lambda))
+    Ok(finish(x, &set, q))
 }
 
-fn finish(x: &Vec3, q: &[Vec3], set: &[usize], lambda: &[f64]) -> HullProjection {
-    let y = set
-        .iter()
-        .zip(lambda)
-        .fold(Vec3::zeros(), |acc, (&i, &l)| acc + q[i] * l);
+fn finish(x: &Vec3, set: &Corral, q: impl Fn(usize) -> Vec3) -> HullProjection {
+    let y = set.point(q);
     HullProjection {
         distance: y.norm(),
         nearest: x + y,
     }
 }
 
-/// Weights μ (Σμ = 1) of the minimum-norm point of the affine hull of {q_i : i ∈ set}.
-fn affine_min_norm(q: &[Vec3], set: &[usize]) -> Option<Vec<f64>> {
+/// Weights μ (Σμ = 1) of the minimum-norm point of the affine hull of {q_i : i ∈ set}: the
+/// first `set.len()` entries of the result.
+///
+/// The (n+1)×(n+1) system [G 1; 1ᵀ 0] [μ; ν] = [0; 1] (G the Gram matrix) is solved as a 6×6
+/// system on the stack, padded with identity rows and columns: the padding does not change
+/// the elimination of the leading block (its entries below the diagonal are zero), so the
+/// result is that of the small system.
+fn affine_min_norm(q: impl Fn(usize) -> Vec3, set: &[usize]) -> Option<[f64; MAX_SET]> {
     let n = set.len();
-    let mut a = DMatrix::<f64>::zeros(n + 1, n + 1);
+    let mut a = SMatrix::<f64, { MAX_SET + 1 }, { MAX_SET + 1 }>::identity();
     for (r, &i) in set.iter().enumerate() {
         for (c, &j) in set.iter().enumerate() {
-            a[(r, c)] = q[i].dot(&q[j]);
+            a[(r, c)] = q(i).dot(&q(j));
         }
         a[(r, n)] = 1.0;
         a[(n, r)] = 1.0;
     }
-    let mut b = DVector::<f64>::zeros(n + 1);
+    a[(n, n)] = 0.0;
+    let mut b = SVector::<f64, { MAX_SET + 1 }>::zeros();
     b[n] = 1.0;
     let sol = a.lu().solve(&b)?;
-    let mu: Vec<f64> = (0..n).map(|k| sol[k]).collect();
-    mu.iter().all(|m| m.is_finite()).then_some(mu)
+    let mut mu = [0.0; MAX_SET];
+    mu[..n].copy_from_slice(&sol.as_slice()[..n]);
+    mu[..n].iter().all(|m| m.is_finite()).then_some(mu)
 }
 
 #[cfg(test)]

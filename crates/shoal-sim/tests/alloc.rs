@@ -1,8 +1,14 @@
-//! No allocation in the step loop: after a warm-up step, stepping a fleet allocates nothing.
-//! (Alone in its test binary: the counting allocator sees every thread of the process.)
+//! No allocation in the step loop: after a warm-up, stepping a fleet allocates nothing, and
+//! neither does the run loop's analysis (metrics, hull distances, CSV rows), inline or on the
+//! recorder thread.
+//! (One test alone in its binary: the counting allocator sees every thread of the process, and
+//! with a second test the harness's main thread would be printing the first one's result while
+//! the second is counting.)
 
 use shoal_sim::fleet::Fleet;
 use shoal_sim::gen::{random_fleet, FleetSpec};
+use shoal_sim::recorder::CsvSink;
+use shoal_sim::run::Analysis;
 use shoal_sim::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -28,6 +34,11 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 #[test]
+fn stepping_and_the_analysis_allocate_nothing() {
+    stepping_allocates_nothing();
+    the_analysis_allocates_nothing_inline_or_on_the_recorder_thread();
+}
+
 fn stepping_allocates_nothing() {
     let fleets = [
         Scenario::paper(),
@@ -60,4 +71,57 @@ fn stepping_allocates_nothing() {
             after - before
         );
     }
+}
+
+/// Allocations made by `steps` fleet steps and their analysis, after as many warm-up steps.
+fn analysed_steps_allocations(fleet: &mut Fleet, analysis: &mut Analysis, steps: u64) -> usize {
+    let mut n = 0;
+    let mut step = |fleet: &mut Fleet, analysis: &mut Analysis| {
+        let t = fleet.time();
+        fleet.step().unwrap();
+        analysis
+            .step(n, t, fleet.samples(), fleet.leader_states())
+            .unwrap();
+        n += 1;
+    };
+    for _ in 0..steps {
+        step(fleet, analysis);
+    }
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for _ in 0..steps {
+        step(fleet, analysis);
+    }
+    ALLOCATIONS.load(Ordering::Relaxed) - before
+}
+
+fn the_analysis_allocates_nothing_inline_or_on_the_recorder_thread() {
+    let v = Scenario::paper().validate().unwrap();
+    assert!(
+        v.record_stride > 1 && v.record_stride < 200,
+        "rows are recorded"
+    );
+    // inline
+    let mut sink = CsvSink::new(std::io::sink());
+    let mut fleet = Fleet::new(&v);
+    let mut analysis = Analysis::new(&v, &mut sink).unwrap();
+    let inline = analysed_steps_allocations(&mut fleet, &mut analysis, 2000);
+    analysis.finish().unwrap();
+    assert_eq!(
+        inline, 0,
+        "inline analysis: {inline} allocations in 2000 steps"
+    );
+    // on the worker (a recorded step every record_stride steps, so 2000 steps fill every slot
+    // of its queue during the warm-up)
+    let mut sink = CsvSink::new(std::io::sink());
+    let mut fleet = Fleet::new(&v);
+    let worker = std::thread::scope(|scope| {
+        let mut analysis = Analysis::with_worker(&v, &mut sink, scope).unwrap();
+        let allocations = analysed_steps_allocations(&mut fleet, &mut analysis, 2000);
+        analysis.finish().unwrap();
+        allocations
+    });
+    assert_eq!(
+        worker, 0,
+        "analysis on the recorder thread: {worker} allocations in 2000 steps"
+    );
 }
