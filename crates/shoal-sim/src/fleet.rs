@@ -6,7 +6,7 @@
 //! explicit-Euler discretisation of the paper's closed loop (ARCHITECTURE.md). The simulator alone
 //! knows W and η_d = (W ⊗ I5) φ_L, and uses them only to measure E_c and E_e.
 
-use crate::leaders::LeaderFeed;
+use crate::leaders::{LeaderFeed, TimeInputs};
 use crate::scenario::Validated;
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
 use shoal_core::disturbance::DisturbanceModel;
@@ -73,7 +73,8 @@ struct Follower {
 /// The whole fleet of one run.
 pub struct Fleet {
     leader_names: Vec<String>,
-    /// Inline, or computed ahead on a second core for small fleets ([`LeaderFeed`]).
+    /// The leader states and disturbance time parts: inline, or computed ahead on a second
+    /// core for small fleets ([`LeaderFeed`]).
     leaders: LeaderFeed,
     followers: Vec<Follower>,
     /// W (N×M), row-major: row k is what follower k's η_d needs, contiguous in memory.
@@ -83,8 +84,7 @@ pub struct Fleet {
     /// Centralised-reference baseline: every controller is given η_d, η̇_d.
     centralised: bool,
     parallel: bool,
-    /// The distinct disturbance models and, per step, their time parts.
-    dist_groups: Vec<Arc<dyn DisturbanceModel>>,
+    /// Per step, the time parts of the distinct disturbance models (`Follower::dist_group`).
     time_parts: Vec<Option<Vec5>>,
     step_index: u64,
     leader_states: Vec<LeaderState>,
@@ -128,15 +128,17 @@ impl Fleet {
         let m = v.paths.len();
         Fleet {
             leader_names: topo.leader_names().to_vec(),
-            leaders: LeaderFeed::Inline(v.paths.iter().map(|p| Leader::new(p.clone())).collect()),
+            time_parts: vec![None; dist_groups.len()],
+            leaders: LeaderFeed::Inline(TimeInputs {
+                leaders: v.paths.iter().map(|p| Leader::new(p.clone())).collect(),
+                disturbances: dist_groups,
+            }),
             followers,
             w,
             integrator: v.scenario.simulation.integrator,
             dt: v.scenario.simulation.dt,
             centralised: v.options.reference == shoal_core::gains::Reference::Centralised,
             parallel: true,
-            time_parts: vec![None; dist_groups.len()],
-            dist_groups,
             step_index: 0,
             leader_states: vec![LeaderState::default(); m],
             estimates: vec![Estimate::default(); n],
@@ -196,9 +198,13 @@ impl Fleet {
     /// ahead on that core.
     fn choose_leader_feed(&mut self) {
         if self.has_idle_core() {
-            let feed = std::mem::replace(&mut self.leaders, LeaderFeed::Inline(Vec::new()));
+            let none = TimeInputs {
+                leaders: Vec::new(),
+                disturbances: Vec::new(),
+            };
+            let feed = std::mem::replace(&mut self.leaders, LeaderFeed::Inline(none));
             self.leaders = match feed {
-                LeaderFeed::Inline(leaders) => LeaderFeed::ahead(leaders, self.dt),
+                LeaderFeed::Inline(inputs) => LeaderFeed::ahead(inputs, self.dt),
                 ahead => ahead,
             };
         }
@@ -211,7 +217,7 @@ impl Fleet {
             self.choose_leader_feed();
         }
         self.leaders
-            .next(t, &mut self.leader_states)
+            .next(t, &mut self.leader_states, &mut self.time_parts)
             .map_err(|(j, cause)| StepError {
                 vehicle: self.leader_names[j].clone(),
                 t,
@@ -219,9 +225,6 @@ impl Fleet {
             })?;
         for (k, f) in self.followers.iter().enumerate() {
             self.estimates[k] = f.vehicle.estimate();
-        }
-        for (tp, d) in self.time_parts.iter_mut().zip(&self.dist_groups) {
-            *tp = d.time_part(t);
         }
         let ctx = StepContext {
             time_parts: &self.time_parts,

@@ -13,7 +13,9 @@
 //! so a panic on either thread would leave the other waiting forever (and a scoped thread would
 //! never be joined). A mutex and a condition variable (futexes on Linux) do neither, and the
 //! hand-overs here are rare (one per chunk of leader states, one per recorded step), so a lock
-//! costs nothing measurable.
+//! costs nothing measurable. What does cost is waking a waiting thread (a system call and two
+//! context switches, several µs on a VM): an end only signals when the other waits, and a
+//! drainer can ask to be woken only once a batch of buffers is full.
 
 use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
@@ -23,11 +25,27 @@ struct State<T> {
     empty: VecDeque<T>,
     /// One end is gone.
     closed: bool,
+    /// The filler waits for an empty buffer.
+    filler_waits: bool,
+    /// The drainer waits for full buffers.
+    drainer_waits: bool,
+    /// A waiting drainer is woken once this many buffers are full (or the filler has to wait,
+    /// or closes): fewer wake-ups, each a system call and two context switches.
+    batch: usize,
+}
+
+impl<T> State<T> {
+    /// Whether the drainer waits and should be woken now.
+    fn drainer_due(&self) -> bool {
+        self.drainer_waits && (self.full.len() >= self.batch || self.filler_waits || self.closed)
+    }
 }
 
 struct Shared<T> {
     state: Mutex<State<T>>,
-    changed: Condvar,
+    /// The filler waits on this one, the drainer on `drainer`.
+    filler: Condvar,
+    drainer: Condvar,
 }
 
 impl<T> Shared<T> {
@@ -36,38 +54,24 @@ impl<T> Shared<T> {
         self.state.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Waits until `pick` finds something or the pool closes.
-    fn wait_for(&self, mut pick: impl FnMut(&mut State<T>) -> Option<T>) -> Option<T> {
-        let mut state = self.lock();
-        loop {
-            if let Some(item) = pick(&mut state) {
-                return Some(item);
-            }
-            if state.closed {
-                return None;
-            }
-            state = self
-                .changed
-                .wait(state)
-                .unwrap_or_else(PoisonError::into_inner);
-        }
+    /// Waits on `cv` (the caller marks itself waiting before, and unmarks itself after; a
+    /// waker unmarks it too, so that it is woken once).
+    fn wait<'a>(&self, cv: &Condvar, state: MutexGuard<'a, State<T>>) -> MutexGuard<'a, State<T>> {
+        cv.wait(state).unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Queues `item` with `put` and wakes the other end; `Err(item)` if the pool is closed.
-    fn put(&self, item: T, put: impl FnOnce(&mut State<T>, T)) -> Result<(), T> {
-        let mut state = self.lock();
-        if state.closed {
-            return Err(item);
+    /// Wakes the drainer if it waits and is due (once: it is no longer marked waiting).
+    fn wake_drainer_if_due(&self, state: &mut State<T>) {
+        if state.drainer_due() {
+            state.drainer_waits = false;
+            self.drainer.notify_one();
         }
-        put(&mut state, item);
-        drop(state);
-        self.changed.notify_all();
-        Ok(())
     }
 
     fn close(&self) {
         self.lock().closed = true;
-        self.changed.notify_all();
+        self.filler.notify_all();
+        self.drainer.notify_all();
     }
 }
 
@@ -81,16 +85,25 @@ pub(crate) struct Drainer<T> {
     shared: Arc<Shared<T>>,
 }
 
-/// A pool of `buffers`, all empty at first.
-pub(crate) fn pool<T>(buffers: impl IntoIterator<Item = T>) -> (Filler<T>, Drainer<T>) {
+/// A pool of `buffers`, all empty at first. A waiting drainer is woken when `batch` buffers
+/// are full (clamped to 1..=the number of buffers), when the filler has to wait for an empty
+/// one, or when the filler is gone: use 1 when the drainer needs each buffer at once.
+pub(crate) fn pool<T>(
+    buffers: impl IntoIterator<Item = T>,
+    batch: usize,
+) -> (Filler<T>, Drainer<T>) {
     let empty: VecDeque<T> = buffers.into_iter().collect();
     let shared = Arc::new(Shared {
         state: Mutex::new(State {
             full: VecDeque::with_capacity(empty.len()),
+            batch: batch.clamp(1, empty.len().max(1)),
             empty,
             closed: false,
+            filler_waits: false,
+            drainer_waits: false,
         }),
-        changed: Condvar::new(),
+        filler: Condvar::new(),
+        drainer: Condvar::new(),
     });
     (
         Filler {
@@ -103,13 +116,37 @@ pub(crate) fn pool<T>(buffers: impl IntoIterator<Item = T>) -> (Filler<T>, Drain
 impl<T> Filler<T> {
     /// An empty buffer, waiting for one if need be; `None` once the drainer is gone.
     pub(crate) fn take_empty(&self) -> Option<T> {
-        self.shared
-            .wait_for(|s| if s.closed { None } else { s.empty.pop_front() })
+        let sh = &*self.shared;
+        let mut state = sh.lock();
+        loop {
+            if state.closed {
+                return None;
+            }
+            if let Some(buf) = state.empty.pop_front() {
+                return Some(buf);
+            }
+            state.filler_waits = true;
+            sh.wake_drainer_if_due(&mut state);
+            state = sh.wait(&sh.filler, state);
+            state.filler_waits = false; // also after a spurious wake-up
+        }
+    }
+
+    /// Hangs up now (as dropping does): the drainer receives what was sent, then `None`.
+    pub(crate) fn close(&self) {
+        self.shared.close();
     }
 
     /// Sends a filled buffer; `Err` with it back if the drainer is gone.
     pub(crate) fn send(&self, full: T) -> Result<(), T> {
-        self.shared.put(full, |s, b| s.full.push_back(b))
+        let sh = &*self.shared;
+        let mut state = sh.lock();
+        if state.closed {
+            return Err(full);
+        }
+        state.full.push_back(full);
+        sh.wake_drainer_if_due(&mut state);
+        Ok(())
     }
 }
 
@@ -117,7 +154,19 @@ impl<T> Drainer<T> {
     /// The next filled buffer, waiting for it if need be; `None` once the filler is gone and
     /// every buffer it sent has been received.
     pub(crate) fn recv(&self) -> Option<T> {
-        self.shared.wait_for(|s| s.full.pop_front())
+        let sh = &*self.shared;
+        let mut state = sh.lock();
+        loop {
+            if let Some(buf) = state.full.pop_front() {
+                return Some(buf);
+            }
+            if state.closed {
+                return None;
+            }
+            state.drainer_waits = true;
+            state = sh.wait(&sh.drainer, state);
+            state.drainer_waits = false;
+        }
     }
 
     /// Hangs up now (as dropping does): the filler's waits return `None`.
@@ -127,7 +176,16 @@ impl<T> Drainer<T> {
 
     /// Returns a used buffer to be filled again (dropped if the filler is gone).
     pub(crate) fn give_back(&self, empty: T) {
-        let _ = self.shared.put(empty, |s, b| s.empty.push_back(b));
+        let sh = &*self.shared;
+        let mut state = sh.lock();
+        if state.closed {
+            return;
+        }
+        state.empty.push_back(empty);
+        if state.filler_waits {
+            state.filler_waits = false;
+            sh.filler.notify_one();
+        }
     }
 }
 
@@ -149,7 +207,7 @@ mod tests {
 
     #[test]
     fn buffers_arrive_in_order_and_are_reused() {
-        let (filler, drainer) = pool((0..3).map(|_| Vec::<u64>::with_capacity(4)));
+        let (filler, drainer) = pool((0..3).map(|_| Vec::<u64>::with_capacity(4)), 1);
         let producer = std::thread::spawn(move || {
             for n in 0..1000u64 {
                 let mut b = filler.take_empty().expect("the drainer is alive");
@@ -169,8 +227,29 @@ mod tests {
     }
 
     #[test]
+    fn a_batching_drainer_gets_every_buffer_in_order_and_the_last_partial_batch() {
+        for batch in [1, 3, 4, 8] {
+            let (filler, drainer) = pool((0..8).map(|_| 0u32), batch);
+            let producer = std::thread::spawn(move || {
+                for n in 0..1003u32 {
+                    let _ = filler.take_empty().expect("the drainer is alive");
+                    filler.send(n).expect("the drainer is alive");
+                }
+                // dropping the filler wakes the drainer for the last, partial, batch
+            });
+            let mut seen = Vec::new();
+            while let Some(n) = drainer.recv() {
+                seen.push(n);
+                drainer.give_back(0);
+            }
+            producer.join().unwrap();
+            assert_eq!(seen, (0..1003).collect::<Vec<_>>(), "batch {batch}");
+        }
+    }
+
+    #[test]
     fn a_dropped_drainer_wakes_a_waiting_filler() {
-        let (filler, drainer) = pool([1u8]);
+        let (filler, drainer) = pool([1u8], 1);
         let b = filler.take_empty().unwrap();
         filler.send(b).unwrap();
         // the only buffer is full: the filler waits until the drainer goes
@@ -182,7 +261,7 @@ mod tests {
 
     #[test]
     fn a_filler_panicking_closes_the_pool() {
-        let (filler, drainer) = pool([0u8, 0]);
+        let (filler, drainer) = pool([0u8, 0], 1);
         let producer = std::thread::spawn(move || {
             let b = filler.take_empty().unwrap();
             filler.send(b).unwrap();
@@ -196,7 +275,7 @@ mod tests {
 
     #[test]
     fn a_closed_pool_refuses_buffers() {
-        let (filler, drainer) = pool([7u8]);
+        let (filler, drainer) = pool([7u8], 1);
         let b = filler.take_empty().unwrap();
         drop(drainer);
         assert_eq!(filler.send(b), Err(7));

@@ -1,42 +1,80 @@
-//! Where the fleet's leader states come from, step by step.
+//! Where the fleet's time-only inputs come from, step by step: the leader states and the
+//! disturbances' time parts (the terms of τ_d that depend on t alone, shared by every follower
+//! with the same disturbance model).
 //!
-//! The virtual leaders do not depend on the followers, so a small fleet (too small to step its
-//! followers in parallel) can have them computed *ahead* on a second core while the main thread
-//! steps the followers: [`LeaderFeed::ahead`]. Both feeds evaluate exactly the same
-//! `Leader::state(n · dt)` in the same order, so the results are bit-identical (tested).
+//! Neither depends on the followers, so a small fleet (too small to step its followers in
+//! parallel) can have them computed *ahead* on a second core while the main thread steps the
+//! followers: [`LeaderFeed::ahead`]. Both feeds evaluate the same [`TimeInputs::eval`] at
+//! t = n · dt in the same order, so the results are bit-identical (tested).
 //!
 //! The chunks circulate in a [`handoff`](crate::handoff) pool made once: the feed never
-//! allocates while it runs.
+//! allocates while it runs. They are long (up to [`CHUNK_STEPS`] steps) because every hand-over
+//! wakes the producer thread, which on a VM costs several µs.
 
 use crate::handoff::{self, Drainer};
+use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::leader::{Leader, LeaderState};
-use shoal_core::CoreError;
+use shoal_core::{CoreError, Vec5};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
-/// Steps per chunk handed from the producer thread to the fleet.
-const CHUNK_STEPS: usize = 512;
+/// Most steps per chunk handed from the producer thread to the fleet.
+const CHUNK_STEPS: usize = 2048;
+/// A chunk's size is kept under this (many leaders: fewer steps per chunk).
+const CHUNK_BYTES: usize = 1 << 20;
 /// Chunks in flight (the producer is at most this many chunks ahead).
 const CHUNKS_AHEAD: usize = 2;
 
-/// A block of consecutive steps' leader states, `steps × leaders`, row-major.
+/// The inputs of a step that depend on time only.
+#[derive(Clone)]
+pub(crate) struct TimeInputs {
+    pub(crate) leaders: Vec<Leader>,
+    /// The distinct disturbance models, in the fleet's group order.
+    pub(crate) disturbances: Vec<Arc<dyn DisturbanceModel>>,
+}
+
+impl TimeInputs {
+    /// The leader states and the disturbances' time parts at t; on failure, the failing
+    /// leader's index.
+    fn eval(
+        &mut self,
+        t: f64,
+        states: &mut [LeaderState],
+        time_parts: &mut [Option<Vec5>],
+    ) -> Result<(), (usize, CoreError)> {
+        for (j, (slot, leader)) in states.iter_mut().zip(&mut self.leaders).enumerate() {
+            *slot = leader.state(t).map_err(|cause| (j, cause))?;
+        }
+        for (slot, d) in time_parts.iter_mut().zip(&self.disturbances) {
+            *slot = d.time_part(t);
+        }
+        Ok(())
+    }
+}
+
+/// A block of consecutive steps' inputs, row-major: `steps × leaders` states and
+/// `steps × disturbances` time parts.
 struct Chunk {
     states: Vec<LeaderState>,
-    /// Steps of `states` that were computed (all, unless a leader failed).
+    time_parts: Vec<Option<Vec5>>,
+    /// Steps that were computed (all, unless a leader failed).
     steps: usize,
     /// The failure that ended the feed: (leader index, cause) at step `steps` of this chunk.
     error: Option<(usize, CoreError)>,
 }
 
-/// The source of the leader states of each step.
+/// The source of the time-only inputs of each step.
 pub(crate) enum LeaderFeed {
     /// Evaluated on the calling thread, one step at a time.
-    Inline(Vec<Leader>),
+    Inline(TimeInputs),
     /// Evaluated ahead on a producer thread, in chunks.
     Ahead(Box<Ahead>),
 }
 
 pub(crate) struct Ahead {
+    /// Leaders and disturbance groups per step.
     m: usize,
+    g: usize,
     chunks: Drainer<Chunk>,
     /// The chunk being handed out.
     current: Option<Chunk>,
@@ -46,17 +84,24 @@ pub(crate) struct Ahead {
 }
 
 impl LeaderFeed {
-    /// A feed computing on a producer thread the states at t = n·dt, n = 0, 1, …
+    /// A feed computing on a producer thread the inputs at t = n·dt, n = 0, 1, …
     /// If no thread can be started, the feed falls back to [`LeaderFeed::Inline`].
-    pub(crate) fn ahead(leaders: Vec<Leader>, dt: f64) -> Self {
-        let m = leaders.len();
-        let mut moved = leaders.clone();
+    pub(crate) fn ahead(inputs: TimeInputs, dt: f64) -> Self {
+        let (m, g) = (inputs.leaders.len(), inputs.disturbances.len());
+        let row_bytes =
+            m * std::mem::size_of::<LeaderState>() + g * std::mem::size_of::<Option<Vec5>>();
+        let steps = (CHUNK_BYTES / row_bytes.max(1)).clamp(16, CHUNK_STEPS);
+        let mut moved = inputs.clone();
         // a fixed set of chunks circulates, made here: none once the feed runs
-        let (filler, drainer) = handoff::pool((0..CHUNKS_AHEAD + 1).map(|_| Chunk {
-            states: vec![LeaderState::default(); CHUNK_STEPS * m.max(1)],
-            steps: 0,
-            error: None,
-        }));
+        let (filler, drainer) = handoff::pool(
+            (0..CHUNKS_AHEAD + 1).map(|_| Chunk {
+                states: vec![LeaderState::default(); steps * m],
+                time_parts: vec![None; steps * g],
+                steps: 0,
+                error: None,
+            }),
+            1,
+        );
         let producer = std::thread::Builder::new()
             .name("shoal-leaders".into())
             .spawn(move || {
@@ -65,16 +110,13 @@ impl LeaderFeed {
                 while let Some(mut chunk) = filler.take_empty() {
                     chunk.steps = 0;
                     chunk.error = None;
-                    'steps: for row in chunk.states.chunks_exact_mut(m.max(1)).take(CHUNK_STEPS) {
+                    for k in 0..steps {
                         let t = n as f64 * dt;
-                        for (j, (slot, leader)) in row.iter_mut().zip(&mut moved).enumerate() {
-                            match leader.state(t) {
-                                Ok(s) => *slot = s,
-                                Err(cause) => {
-                                    chunk.error = Some((j, cause));
-                                    break 'steps;
-                                }
-                            }
+                        let states = &mut chunk.states[k * m..(k + 1) * m];
+                        let parts = &mut chunk.time_parts[k * g..(k + 1) * g];
+                        if let Err(e) = moved.eval(t, states, parts) {
+                            chunk.error = Some(e);
+                            break;
                         }
                         chunk.steps += 1;
                         n += 1;
@@ -88,39 +130,43 @@ impl LeaderFeed {
         match producer {
             Ok(handle) => LeaderFeed::Ahead(Box::new(Ahead {
                 m,
+                g,
                 chunks: drainer,
                 current: None,
                 pos: 0,
                 producer: Some(handle),
             })),
-            Err(_) => LeaderFeed::Inline(leaders),
+            Err(_) => LeaderFeed::Inline(inputs),
         }
     }
-    /// Writes the states of the next step into `out`; on failure, the failing leader's index.
+
+    /// Writes the inputs of the next step (at t) into `states` and `time_parts`; on failure,
+    /// the failing leader's index.
     pub(crate) fn next(
         &mut self,
         t: f64,
-        out: &mut [LeaderState],
+        states: &mut [LeaderState],
+        time_parts: &mut [Option<Vec5>],
     ) -> Result<(), (usize, CoreError)> {
         match self {
-            LeaderFeed::Inline(leaders) => {
-                for (j, leader) in leaders.iter_mut().enumerate() {
-                    out[j] = leader.state(t).map_err(|cause| (j, cause))?;
-                }
-                Ok(())
-            }
-            LeaderFeed::Ahead(a) => a.next(out),
+            LeaderFeed::Inline(inputs) => inputs.eval(t, states, time_parts),
+            LeaderFeed::Ahead(a) => a.next(states, time_parts),
         }
     }
 }
 
 impl Ahead {
-    fn next(&mut self, out: &mut [LeaderState]) -> Result<(), (usize, CoreError)> {
+    fn next(
+        &mut self,
+        states: &mut [LeaderState],
+        time_parts: &mut [Option<Vec5>],
+    ) -> Result<(), (usize, CoreError)> {
         loop {
             if let Some(chunk) = &self.current {
-                if self.pos < chunk.steps {
-                    let row = &chunk.states[self.pos * self.m..(self.pos + 1) * self.m];
-                    out.copy_from_slice(row);
+                let k = self.pos;
+                if k < chunk.steps {
+                    states.copy_from_slice(&chunk.states[k * self.m..(k + 1) * self.m]);
+                    time_parts.copy_from_slice(&chunk.time_parts[k * self.g..(k + 1) * self.g]);
                     self.pos += 1;
                     return Ok(());
                 }

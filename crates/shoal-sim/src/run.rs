@@ -96,8 +96,8 @@ struct Worker<'s> {
 }
 
 impl Worker<'_> {
-    /// Waits for the worker to end (it ends after `Finish`, on an error, or when the queue
-    /// closes) and returns what it returned.
+    /// Waits for the worker to end (it ends after the `finish` buffer, on an error, or when
+    /// the queue closes) and returns what it returned.
     fn join(&mut self) -> std::io::Result<HullStats> {
         match self.handle.take() {
             Some(h) => h
@@ -134,8 +134,18 @@ fn start<'s, S: Sink + ?Sized>(
     Ok((metrics, writer))
 }
 
-/// Recorded steps in flight between the stepping thread and the worker.
-const ROWS_IN_FLIGHT: usize = 8;
+/// Most recorded steps in flight between the stepping thread and the worker; the worker, once
+/// idle, is woken when half of them wait for it (each wake-up is a system call on the
+/// stepping thread and two context switches: several µs on a VM).
+const ROWS_IN_FLIGHT: usize = 32;
+/// The buffers in flight are kept under this (large fleets: fewer rows).
+const ROWS_BYTES: usize = 8 << 20;
+
+/// How many recorded steps of `n` followers and `m` leaders may be in flight.
+fn rows_in_flight(n: usize, m: usize) -> usize {
+    let row = n * std::mem::size_of::<FollowerSample>() + m * std::mem::size_of::<LeaderState>();
+    (ROWS_BYTES / row.max(1)).clamp(2, ROWS_IN_FLIGHT)
+}
 
 impl<'s> Analysis<'s> {
     /// Starts the analysis of a run of `v` (calls `sink.begin`); everything runs on the
@@ -158,12 +168,16 @@ impl<'s> Analysis<'s> {
     ) -> std::io::Result<Self> {
         let (metrics, mut writer) = start(v, sink)?;
         let (n, m) = (v.topology.followers(), v.topology.leaders());
-        let (rows_tx, rows_rx) = handoff::pool((0..ROWS_IN_FLIGHT).map(|_| RowBuffer {
-            t: 0.0,
-            samples: Vec::with_capacity(n),
-            leaders: Vec::with_capacity(m),
-            finish: false,
-        }));
+        let rows = rows_in_flight(n, m);
+        let (rows_tx, rows_rx) = handoff::pool(
+            (0..rows).map(|_| RowBuffer {
+                t: 0.0,
+                samples: Vec::with_capacity(n),
+                leaders: Vec::with_capacity(m),
+                finish: false,
+            }),
+            rows / 2,
+        );
         let handle = std::thread::Builder::new()
             .name("shoal-recorder".into())
             .spawn_scoped(scope, move || {
@@ -230,6 +244,8 @@ impl<'s> Analysis<'s> {
                     buf.finish = true;
                     let _ = w.rows.send(buf);
                 }
+                // wakes the worker for the last rows, however few
+                w.rows.close();
                 w.join()?
             }
         };

@@ -51,17 +51,18 @@ fn parallel_fleet_step_is_bit_identical_to_serial() {
     }
 }
 
-/// A small fleet computes its leaders ahead on a second core (`Fleet::has_idle_core`); with
-/// parallelism off they are computed inline. Both must give the same states, bit for bit,
-/// across many of the producer's chunk boundaries.
+/// A small fleet computes its time-only inputs (leader states, disturbance time parts) ahead on a
+/// second core (`Fleet::has_idle_core`); with parallelism off they are computed inline. Both
+/// must give the same states and samples (whose q_true holds the time parts), bit for bit,
+/// across the producer's chunk boundaries (every 2048 steps for the paper's four leaders).
 #[test]
-fn leaders_computed_ahead_equal_inline_bit_for_bit() {
+fn time_inputs_computed_ahead_equal_inline_bit_for_bit() {
     let v = shoal_sim::Scenario::paper().validate().unwrap();
     let mut inline = Fleet::new(&v);
     inline.set_parallel(false);
     let mut ahead = Fleet::new(&v);
     ahead.set_parallel(true);
-    for n in 0..5000 {
+    for n in 0..7000 {
         inline.step().unwrap();
         ahead.step().unwrap();
         for (a, b) in inline.leader_states().iter().zip(ahead.leader_states()) {
