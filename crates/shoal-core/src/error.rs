@@ -5,7 +5,7 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CoreError {
     /// SPEC §1: J2(η) = diag(1, 1/cos θ) is singular at θ = ±90°.
-    #[error("pitch θ = {theta_deg:.4}° reached the kinematic singularity at ±90° (J2 = diag(1, 1/cos θ) is undefined)", theta_deg = theta.to_degrees())]
+    #[error("pitch θ = {theta_deg:.4}° reached the kinematic singularity at ±90° (J2 = diag(1, 1/cos θ) is undefined; past it the vehicle has pitched over)", theta_deg = theta.to_degrees())]
     SingularPitch {
         /// The offending pitch angle in radians.
         theta: f64,

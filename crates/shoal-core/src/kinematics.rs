@@ -9,7 +9,11 @@
 use crate::{CoreError, Mat5, Vec5};
 use nalgebra::Matrix3;
 
-/// Smallest |cos θ| accepted before J2 is declared singular (|θ| within ~1e-6 rad of 90°).
+/// Smallest cos θ accepted before J2 is declared singular: |θ| within ~1e-6 rad of 90°, or past
+/// it. A step of a fast-pitching vehicle (θ̇ = 1 rad/s, dt = 1 ms: 1e-3 rad) jumps over the thin
+/// band around ±90° where |cos θ| < 1e-6, so a vehicle whose cos θ turned negative (pitched over,
+/// outside the chart (−90°, 90°) of the 5-DOF model's Euler angles) is stopped too; before this,
+/// such a vehicle went on with ψ̇ = r / cos θ flipped and spun its heading by hundreds of radians.
 pub const MIN_COS_PITCH: f64 = 1e-6;
 
 /// The trigonometric state of J(η): everything J, J⁻¹ and J̇ need, computed once per step
@@ -57,7 +61,7 @@ impl Attitude {
             });
         }
         let (s_theta, c_theta) = libm::sincos(theta);
-        if c_theta.abs() < MIN_COS_PITCH {
+        if c_theta < MIN_COS_PITCH {
             return Err(CoreError::SingularPitch { theta });
         }
         let (s_psi, c_psi) = libm::sincos(psi);
@@ -247,6 +251,20 @@ mod tests {
         assert!(matches!(e, CoreError::SingularPitch { .. }));
         assert!(e.to_string().contains("90"));
         assert!(Attitude::of(&eta(-std::f64::consts::FRAC_PI_2, 1.0)).is_err());
+        // a step jumped over the band around ±90°: pitched over, also the singularity
+        for theta in [1.5718, -1.5718, 2.5, -3.0, std::f64::consts::PI] {
+            assert!(
+                matches!(
+                    Attitude::of(&eta(theta, 0.0)),
+                    Err(CoreError::SingularPitch { .. })
+                ),
+                "θ = {theta}"
+            );
+        }
+        assert!(
+            Attitude::of(&eta(std::f64::consts::FRAC_PI_2 - 1e-4, 0.0)).is_ok(),
+            "just below 90°"
+        );
         assert!(matches!(
             Attitude::of(&eta(f64::NAN, 0.0)),
             Err(CoreError::NonFinite { .. })

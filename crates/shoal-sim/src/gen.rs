@@ -1,8 +1,20 @@
 //! `shoal gen fleet`: random scenarios of any size for benchmarks and studies.
 //!
-//! M leaders sit on a sphere (a Fibonacci lattice, radius 20 m) around a centre that moves along
-//! x = 0.5t, y = 50 sin(2πt/600), z = 0.05t; N followers start scattered in a ball of that
-//! radius around it. The graph is sparse, directed, satisfies Assumption 1 by construction and
+//! M leaders sit on a sphere (a Fibonacci lattice, radius [`LEADER_RADIUS`]) around a centre
+//! that moves along x = 0.5t, y = 50 sin(2πt/600), z = 0.05t. Each of the N followers starts at
+//! a random point of a ball of radius [`START_RADIUS`] around its own desired position
+//! η_d(0) = (W ⊗ I5) φ_L(0), pitch 0 and heading that of η_d(0) ± 0.25 rad: initial errors like
+//! the paper's (‖E_c(0)‖ up to 5 m here, 2.6–12 m there), and estimation errors
+//! ‖x̂1(0) − η_d(0)‖ (the estimators start at 0) under about 12 m.
+//!
+//! Why so close: the saturated inputs cannot handle every large initial error. Chasing a target
+//! 20–40 m away (the first version: leaders 20 m out, followers anywhere in that sphere), a
+//! follower moving at u ≈ 2 m/s and w ≈ 2 m/s meets a Munk moment 180·u·w above the 300 N·m pitch
+//! bound and pitches over (seeds 7 and 8, N = 10 000: a follower at ±90° within 4.3 s, and with
+//! followers around their own targets but leaders 20 m out, still one per seed). With the
+//! present sizes, seed 7, N = 10 000, 40 s (`shoal gen fleet --followers 10000 --leaders 6
+//! --seed 7 --horizon 40`): every follower settles (‖E_c‖ < tolerance) by 7.9 s, final ‖E_c‖
+//! ≤ 0.015 m. The graph is sparse, directed, satisfies Assumption 1 by construction and
 //! has cycles among followers: followers are visited in a random order, each first receiving from
 //! a leader (about one in two, and always the first) or from a follower visited earlier (a
 //! spanning forest rooted at leaders), then extra random follower→follower edges are added, in
@@ -41,6 +53,11 @@ impl Default for FleetSpec {
     }
 }
 
+/// Radius (m) of the leaders' sphere around the moving centre.
+pub const LEADER_RADIUS: f64 = 10.0;
+/// Radius (m) of the ball around its desired position in which a follower starts.
+pub const START_RADIUS: f64 = 5.0;
+
 fn round(x: f64, digits: i32) -> f64 {
     let s = 10f64.powi(digits);
     (x * s).round() / s
@@ -50,7 +67,7 @@ fn round(x: f64, digits: i32) -> f64 {
 pub fn random_fleet(spec: &FleetSpec) -> Scenario {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let (n, m) = (spec.followers.max(1), spec.leaders.max(1));
-    let radius = 20.0;
+    let radius = LEADER_RADIUS;
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let leaders: Vec<LeaderSpec> = (0..m)
         .map(|j| {
@@ -79,9 +96,9 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
             }
         })
         .collect();
-    let followers: Vec<FollowerSpec> = (0..n)
-        .map(|k| {
-            // uniform in a ball of radius 1.5 R
+    // per follower, in this order: a point of the unit ball, a heading offset
+    let draws: Vec<([f64; 3], f64)> = (0..n)
+        .map(|_| {
             let p = loop {
                 let p: [f64; 3] = [
                     rng.gen_range(-1.0..1.0),
@@ -92,21 +109,26 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
                     break p;
                 }
             };
-            let s = 1.0 * radius;
-            FollowerSpec {
-                name: format!("F{}", k + 1),
-                vehicle: "auv".into(),
-                true_vehicle: None,
-                eta0: [
-                    round(s * p[0], 2),
-                    round(s * p[1], 2),
-                    round(s * p[2], 2),
-                    0.0,
-                    round(rng.gen_range(-0.5..0.5), 3),
-                ],
-                nu0: [0.0; 5],
-                disturbance: None,
-            }
+            (p, rng.gen_range(-0.25..0.25))
+        })
+        .collect();
+    // placed around the centre for now; around their desired positions once W is known
+    let followers: Vec<FollowerSpec> = draws
+        .iter()
+        .enumerate()
+        .map(|(k, (p, dpsi))| FollowerSpec {
+            name: format!("F{}", k + 1),
+            vehicle: "auv".into(),
+            true_vehicle: None,
+            eta0: [
+                round(START_RADIUS * p[0], 2),
+                round(START_RADIUS * p[1], 2),
+                round(START_RADIUS * p[2], 2),
+                0.0,
+                round(*dpsi, 3),
+            ],
+            nu0: [0.0; 5],
+            disturbance: None,
         })
         .collect();
 
@@ -150,7 +172,7 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
 
     // gains, vehicle and disturbance are the paper's (one source of truth: the embedded file)
     let paper = Scenario::paper();
-    Scenario {
+    let mut scenario = Scenario {
         name: format!("fleet-n{n}-m{m}-s{}", spec.seed),
         description: format!(
             "generated by `shoal gen fleet --followers {n} --leaders {m} --seed {}`",
@@ -168,6 +190,44 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
         graph,
         claims: Claims::default(),
         sweep: None,
+    };
+    place_around_desired(&mut scenario, &draws);
+    scenario
+}
+
+/// Moves every follower to its desired position η_d(0) plus its drawn offset (and heading
+/// offset). Left around the centre if the scenario does not validate or a leader has no state
+/// at t = 0 (neither happens for the paths above).
+fn place_around_desired(scenario: &mut Scenario, draws: &[([f64; 3], f64)]) {
+    let Ok(v) = scenario.validate() else {
+        return;
+    };
+    let Ok(phi0): Result<Vec<_>, _> = v
+        .paths
+        .iter()
+        .map(|p| {
+            shoal_core::leader::Leader::new(p.clone())
+                .state(0.0)
+                .map(|s| s.phi)
+        })
+        .collect()
+    else {
+        return;
+    };
+    for (k, (f, (p, dpsi))) in scenario.followers.iter_mut().zip(draws).enumerate() {
+        let eta_d = phi0
+            .iter()
+            .enumerate()
+            .fold(shoal_core::Vec5::zeros(), |acc, (j, phi)| {
+                acc + phi * v.weights[(k, j)]
+            });
+        f.eta0 = [
+            round(eta_d[0] + START_RADIUS * p[0], 2),
+            round(eta_d[1] + START_RADIUS * p[1], 2),
+            round(eta_d[2] + START_RADIUS * p[2], 2),
+            0.0,
+            round(eta_d[4] + dpsi, 3),
+        ];
     }
 }
 
@@ -194,6 +254,77 @@ mod tests {
                 // whose reverse path exists by DFS
                 assert!(has_follower_cycle(&v.topology), "no cycle for n = {n}");
             }
+        }
+    }
+
+    /// Every follower of generated fleets (three seeds, 300 followers, 6 leaders) runs to the end
+    /// without pitching over and is contained: max ‖E_c‖ over the last second below 0.05 m.
+    /// (The first generator failed this: followers 20–40 m from their targets pitched over.)
+    #[test]
+    fn generated_fleets_settle() {
+        for seed in [7, 8, 9] {
+            let s = random_fleet(&FleetSpec {
+                followers: 300,
+                leaders: 6,
+                seed,
+                horizon: 12.0,
+                mean_in_degree: 2.5,
+            });
+            let v = s.validate().unwrap();
+            for f in &s.followers {
+                assert_eq!(f.eta0[3], 0.0);
+            }
+            let mut fleet = crate::fleet::Fleet::new(&v);
+            let mut worst: f64 = 0.0;
+            for n in 0..=v.steps {
+                let t = fleet.time();
+                if let Err(e) = fleet.step() {
+                    panic!("seed {seed}, step {n}: {e}");
+                }
+                if t >= 11.0 {
+                    worst = fleet
+                        .samples()
+                        .iter()
+                        .map(|s| s.ec.norm())
+                        .fold(worst, f64::max);
+                }
+            }
+            assert!(
+                worst < 0.05,
+                "seed {seed}: max ‖E_c‖ over 11–12 s = {worst}"
+            );
+        }
+    }
+
+    #[test]
+    fn generated_followers_start_near_their_desired_positions() {
+        let s = random_fleet(&FleetSpec {
+            followers: 500,
+            leaders: 5,
+            seed: 4,
+            horizon: 1.0,
+            mean_in_degree: 2.5,
+        });
+        let v = s.validate().unwrap();
+        let mut fleet = crate::fleet::Fleet::new(&v);
+        fleet.step().unwrap();
+        for (f, sample) in s.followers.iter().zip(fleet.samples()) {
+            // position within the start ball (rounded to cm), heading within 0.25 rad
+            let d = sample.eta_desired;
+            let dist = ((f.eta0[0] - d[0]).powi(2)
+                + (f.eta0[1] - d[1]).powi(2)
+                + (f.eta0[2] - d[2]).powi(2))
+            .sqrt();
+            assert!(
+                dist <= START_RADIUS + 0.01,
+                "{}: {dist} m from η_d(0)",
+                f.name
+            );
+            assert!(
+                (f.eta0[4] - d[4]).abs() <= 0.25 + 1e-3,
+                "{}: heading",
+                f.name
+            );
         }
     }
 
