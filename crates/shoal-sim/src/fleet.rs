@@ -198,11 +198,8 @@ impl Fleet {
     /// ahead on that core.
     fn choose_leader_feed(&mut self) {
         if self.has_idle_core() {
-            let none = TimeInputs {
-                leaders: Vec::new(),
-                disturbances: Vec::new(),
-            };
-            let feed = std::mem::replace(&mut self.leaders, LeaderFeed::Inline(none));
+            let none = LeaderFeed::Inline(TimeInputs::default());
+            let feed = std::mem::replace(&mut self.leaders, none);
             self.leaders = match feed {
                 LeaderFeed::Inline(inputs) => LeaderFeed::ahead(inputs, self.dt),
                 ahead => ahead,

@@ -21,9 +21,12 @@
 //! both directions of the visiting order, until the mean in-degree is `mean_in_degree`.
 
 use crate::scenario::*;
+use crate::vehicle::desired_position;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use shoal_core::leader::Leader;
+use shoal_core::Vec5;
 use std::collections::HashSet;
 
 /// Parameters of a generated fleet.
@@ -116,17 +119,11 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
     let followers: Vec<FollowerSpec> = draws
         .iter()
         .enumerate()
-        .map(|(k, (p, dpsi))| FollowerSpec {
+        .map(|(k, draw)| FollowerSpec {
             name: format!("F{}", k + 1),
             vehicle: "auv".into(),
             true_vehicle: None,
-            eta0: [
-                round(START_RADIUS * p[0], 2),
-                round(START_RADIUS * p[1], 2),
-                round(START_RADIUS * p[2], 2),
-                0.0,
-                round(*dpsi, 3),
-            ],
+            eta0: start_near(&Vec5::zeros(), draw),
             nu0: [0.0; 5],
             disturbance: None,
         })
@@ -195,6 +192,18 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
     scenario
 }
 
+/// η(0) of a follower whose start is `draw` (a point of the unit ball, a heading offset) around
+/// `centre`: within [`START_RADIUS`] of it, pitch 0, heading that of `centre` plus the offset.
+fn start_near(centre: &Vec5, (p, dpsi): &([f64; 3], f64)) -> [f64; 5] {
+    [
+        round(centre[0] + START_RADIUS * p[0], 2),
+        round(centre[1] + START_RADIUS * p[1], 2),
+        round(centre[2] + START_RADIUS * p[2], 2),
+        0.0,
+        round(centre[4] + dpsi, 3),
+    ]
+}
+
 /// Moves every follower to its desired position η_d(0) plus its drawn offset (and heading
 /// offset). Left around the centre if the scenario does not validate or a leader has no state
 /// at t = 0 (neither happens for the paths above).
@@ -202,32 +211,20 @@ fn place_around_desired(scenario: &mut Scenario, draws: &[([f64; 3], f64)]) {
     let Ok(v) = scenario.validate() else {
         return;
     };
-    let Ok(phi0): Result<Vec<_>, _> = v
+    let Ok(leaders0): Result<Vec<_>, _> = v
         .paths
         .iter()
-        .map(|p| {
-            shoal_core::leader::Leader::new(p.clone())
-                .state(0.0)
-                .map(|s| s.phi)
-        })
+        .map(|p| Leader::new(p.clone()).state(0.0))
         .collect()
     else {
         return;
     };
-    for (k, (f, (p, dpsi))) in scenario.followers.iter_mut().zip(draws).enumerate() {
-        let eta_d = phi0
-            .iter()
-            .enumerate()
-            .fold(shoal_core::Vec5::zeros(), |acc, (j, phi)| {
-                acc + phi * v.weights[(k, j)]
-            });
-        f.eta0 = [
-            round(eta_d[0] + START_RADIUS * p[0], 2),
-            round(eta_d[1] + START_RADIUS * p[1], 2),
-            round(eta_d[2] + START_RADIUS * p[2], 2),
-            0.0,
-            round(eta_d[4] + dpsi, 3),
-        ];
+    let mut w_row = vec![0.0; leaders0.len()];
+    for (k, (f, draw)) in scenario.followers.iter_mut().zip(draws).enumerate() {
+        for (j, w) in w_row.iter_mut().enumerate() {
+            *w = v.weights[(k, j)];
+        }
+        f.eta0 = start_near(&desired_position(&w_row, &leaders0), draw);
     }
 }
 

@@ -26,7 +26,7 @@ const CHUNK_BYTES: usize = 1 << 20;
 const CHUNKS_AHEAD: usize = 2;
 
 /// The inputs of a step that depend on time only.
-#[derive(Clone)]
+#[derive(Clone, Default)]
 pub(crate) struct TimeInputs {
     pub(crate) leaders: Vec<Leader>,
     /// The distinct disturbance models, in the fleet's group order.
