@@ -4,6 +4,7 @@
 use crate::fleet::FollowerSample;
 use crate::scenario::{channel_index, Validated};
 use serde::Serialize;
+use shoal_core::Vec5;
 
 /// Per-follower metrics.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -112,6 +113,13 @@ pub struct MetricsAccumulator {
     saturated_all: (u64, u64),
 }
 
+/// ‖v‖: the sum of squares from 0 in index order, as nalgebra's `norm` of a 5-vector adds
+/// them, without its generic code.
+#[inline]
+fn norm(v: &Vec5) -> f64 {
+    v.iter().fold(0.0, |sum, x| sum + x * x).sqrt()
+}
+
 impl MetricsAccumulator {
     /// For a validated scenario. Times default to 40 s (containment, saturation) and 6 s
     /// (estimation), the paper's, when the scenario's `[claims]` does not set them.
@@ -179,48 +187,72 @@ impl MetricsAccumulator {
     }
 
     /// Folds in one step's samples at time t.
+    ///
+    /// Runs at every step of a run on the stepping thread (8 % of its instructions with
+    /// nalgebra's generic norms and maps; the loops below compute the same numbers in the same
+    /// order, so the metrics are unchanged bit for bit, and test
+    /// `norm_matches_nalgebra_bit_for_bit` holds them to that).
     pub fn update(&mut self, t: f64, samples: &[FollowerSample]) {
         let m = &mut self.m;
         let first = m.steps == 0;
         // the window containing t: the last start ≤ t
         let window = self.window_starts.iter().rposition(|&s| s <= t);
-        for (k, s) in samples.iter().enumerate() {
-            let fm = &mut m.followers[k];
-            let ec = s.ec.norm();
-            let ee = s.ee.norm();
+        let containment = t >= m.containment_after;
+        let estimation = t >= m.estimation_after;
+        let saturation_counted = t >= m.saturation_free_after;
+        let mut n_sat_all = 0u64;
+        for ((s, fm), last_above) in samples
+            .iter()
+            .zip(&mut m.followers)
+            .zip(&mut self.last_above)
+        {
+            let ec = norm(&s.ec);
             if first {
                 fm.ec0 = ec;
             }
             fm.final_ec = ec;
             fm.iae_ec += ec * self.dt;
-            fm.effort += s.vehicle.tau_applied.norm() * self.dt;
-            if t >= m.containment_after {
+            let tau = &s.vehicle.tau_applied;
+            fm.effort += norm(tau) * self.dt;
+            if containment {
                 fm.max_ec_after = fm.max_ec_after.max(ec);
             }
-            if t >= m.estimation_after {
-                fm.max_ee_after = fm.max_ee_after.max(ee);
+            if estimation {
+                fm.max_ee_after = fm.max_ee_after.max(norm(&s.ee));
             }
             if ec >= m.settle_tolerance {
-                self.last_above[k] = Some(t);
+                *last_above = Some(t);
             }
-            let tau_abs = s.vehicle.tau_applied.abs().max();
+            let mut tau_abs = 0.0f64;
+            let mut beyond = false;
+            for (x, bound) in tau.iter().zip(self.tau_max.iter()) {
+                tau_abs = tau_abs.max(x.abs());
+                beyond |= x.abs() > *bound;
+            }
             fm.max_abs_tau = fm.max_abs_tau.max(tau_abs);
-            if t >= m.containment_after {
+            if containment {
                 fm.max_abs_tau_after = fm.max_abs_tau_after.max(tau_abs);
             }
-            if (0..5).any(|i| s.vehicle.tau_applied[i].abs() > self.tau_max[i]) {
+            if beyond {
                 fm.within_bounds = false;
             }
-            let n_sat = s.vehicle.saturated.iter().filter(|&&b| b).count() as u64;
-            if t >= m.saturation_free_after {
+            let n_sat = s
+                .vehicle
+                .saturated
+                .iter()
+                .map(|&b| u64::from(b))
+                .sum::<u64>();
+            if saturation_counted {
                 fm.saturated_after += n_sat;
             }
-            self.saturated_all.0 += n_sat;
-            self.saturated_all.1 += 5;
-            if let Some(w) = window {
-                m.saturation[w].saturated += n_sat;
-                m.saturation[w].total += 5;
-            }
+            n_sat_all += n_sat;
+        }
+        let channels = 5 * samples.len() as u64;
+        self.saturated_all.0 += n_sat_all;
+        self.saturated_all.1 += channels;
+        if let Some(w) = window {
+            m.saturation[w].saturated += n_sat_all;
+            m.saturation[w].total += channels;
         }
         if let Some((k, ch, after)) = self.observer {
             if t >= after {
@@ -430,5 +462,31 @@ fn fmt_vec(v: &shoal_core::Vec5) -> String {
         format!("{}", v[0])
     } else {
         format!("{:?}", v.as_slice())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn norm_matches_nalgebra_bit_for_bit() {
+        // magnitudes from 1e-100 to 1e100 and both signs, so that rounding and the order of
+        // the additions show
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let mantissa = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            let exponent = ((state >> 3) % 400) as i32 - 200;
+            mantissa * 10f64.powi(exponent / 2)
+        };
+        for _ in 0..100_000 {
+            let v = Vec5::new(next(), next(), next(), next(), next());
+            assert_eq!(norm(&v).to_bits(), v.norm().to_bits(), "{v:?}");
+        }
+        assert_eq!(norm(&Vec5::zeros()).to_bits(), 0.0f64.to_bits());
+        assert!(norm(&Vec5::new(f64::NAN, 0.0, 0.0, 0.0, 0.0)).is_nan());
     }
 }

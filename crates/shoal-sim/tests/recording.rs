@@ -106,3 +106,76 @@ fn a_sink_failing_on_the_worker_stops_the_run_with_its_error() {
     assert!(matches!(err, shoal_sim::run::RunError::Io(_)), "{err}");
     assert!(err.to_string().contains("disk full"), "{err}");
 }
+
+#[test]
+fn a_run_that_fails_keeps_every_step_before_the_failure_on_a_worker_as_inline() {
+    // A 0.5 s Euler step on this plant (m/d ≈ 1.7 s, gains H1 = 5) is unstable: the loop blows
+    // up after a few dozen steps; the rows of the steps before the failure must all reach the sink,
+    // also those still queued for a worker when the run stops.
+    let mut s = Scenario::paper();
+    s.simulation.dt = 0.5;
+    s.simulation.record_every = 0.5;
+    let v = s.validate().unwrap();
+    let rows = |csv: &[u8]| csv.iter().filter(|&&c| c == b'\n').count() as u64 - 1;
+    let mut inline = CsvSink::new(Vec::new());
+    let failed_at = {
+        let mut fleet = Fleet::new(&v);
+        let mut analysis = Analysis::new(&v, &mut inline).unwrap();
+        let mut n = 0;
+        while fleet.step().is_ok() {
+            analysis
+                .step(
+                    n,
+                    n as f64 * v.scenario.simulation.dt,
+                    fleet.samples(),
+                    fleet.leader_states(),
+                )
+                .unwrap();
+            n += 1;
+        }
+        drop(analysis);
+        n
+    };
+    assert!(
+        failed_at >= 2 && failed_at < v.steps,
+        "failed at step {failed_at}"
+    );
+    let inline = inline.into_inner();
+    assert_eq!(
+        rows(&inline),
+        failed_at,
+        "a row per step before the failure"
+    );
+    for worker in [true, false] {
+        // through a worker, and through `run` (a worker when the machine has a second core)
+        let mut sink = CsvSink::new(Vec::new());
+        let err = if worker {
+            let mut fleet = Fleet::new(&v);
+            std::thread::scope(|scope| {
+                let mut analysis = Analysis::with_worker(&v, &mut sink, scope).unwrap();
+                let mut n = 0;
+                let err = loop {
+                    match fleet.step() {
+                        Ok(()) => {
+                            let t = n as f64 * v.scenario.simulation.dt;
+                            analysis
+                                .step(n, t, fleet.samples(), fleet.leader_states())
+                                .unwrap();
+                            n += 1;
+                        }
+                        Err(e) => break e,
+                    }
+                };
+                drop(analysis); // the scope joins the worker
+                err.to_string()
+            })
+        } else {
+            shoal_sim::run(&v, &mut sink, &mut |_, _| {})
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(err.contains(" failed at t = "), "{err}");
+        let csv = sink.into_inner();
+        assert!(csv == inline, "worker = {worker}: {} rows", rows(&csv));
+    }
+}
