@@ -15,6 +15,7 @@ use std::time::Instant;
 
 mod check;
 mod compare;
+mod cpu;
 mod net;
 mod output;
 mod plot;
@@ -215,8 +216,20 @@ enum AuxArg {
     Off,
 }
 
-/// Exit codes: 0 success, 1 the run failed, 2 bad input, 3 a claim failed (with --check-claims).
+/// Exit codes: 0 success, 1 the run failed, 2 bad input (or a CPU this binary was not built
+/// for), 3 a claim failed (with --check-claims).
 fn main() -> ExitCode {
+    // first, before any code that may use the features the build assumed
+    let missing = cpu::missing_features();
+    if !missing.is_empty() {
+        eprintln!("error: {}", cpu::unsupported_message(&missing));
+        return ExitCode::from(2);
+    }
+    shoal_main()
+}
+
+#[inline(never)]
+fn shoal_main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => cmd_run(args),
