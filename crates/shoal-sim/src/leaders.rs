@@ -105,6 +105,7 @@ impl LeaderFeed {
         let producer = std::thread::Builder::new()
             .name("shoal-leaders".into())
             .spawn(move || {
+                crate::helper_thread::yield_to_the_stepping_thread();
                 let mut n: u64 = 0;
                 // `None`: the fleet hung up (run over or failed): stop
                 while let Some(mut chunk) = filler.take_empty() {

@@ -10,6 +10,7 @@ pub mod expr;
 pub mod fleet;
 pub mod gen;
 mod handoff;
+mod helper_thread;
 mod leaders;
 pub mod locate;
 pub mod metrics;

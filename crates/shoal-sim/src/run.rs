@@ -181,6 +181,7 @@ impl<'s> Analysis<'s> {
         let handle = std::thread::Builder::new()
             .name("shoal-recorder".into())
             .spawn_scoped(scope, move || {
+                crate::helper_thread::yield_to_the_stepping_thread();
                 while let Some(buf) = rows_rx.recv() {
                     if buf.finish {
                         writer.sink.finish()?;
