@@ -6,8 +6,12 @@
 #   scripts/bench-compare.sh COMMIT [ROUNDS]
 #
 # Prints, per round, criterion's [low median high] for the follower-step, the paper and the
-# 10 000-follower fleet steps and the 550 s paper run with CSV, then min/median of ten
-# `shoal run -q --no-figures` per binary.
+# 10 000-follower fleet steps and the 550 s paper run with CSV, then min/median/max of ten
+# `shoal run -q --no-figures` per binary, run by run in turn (scripts/wall-ab.sh).
+#
+# The older commit's worktree and build (≈ 1.5 GB) are removed at the end; KEEP_BUILD=1 keeps
+# them for the next comparison (session 4's left-over builds filled the shared disk, and the
+# next CI failed with "No space left on device").
 set -euo pipefail
 old=${1:?usage: scripts/bench-compare.sh COMMIT [ROUNDS]}
 rounds=${2:-2}
@@ -22,6 +26,13 @@ build() { # DIR TARGET_DIR -> prints the bench executable
         sed -n 's/.*Executable .*(\(.*\)).*/\1/p' | tail -1)
 }
 
+cleanup() {
+    if [ "${KEEP_BUILD:-0}" != 1 ]; then
+        git -C "$root" worktree remove --force "$wt" 2>/dev/null || rm -rf "$wt"
+        rm -rf "$tmp/shoal-bench-target-$old"
+    fi
+}
+trap cleanup EXIT
 [ -d "$wt" ] || git -C "$root" worktree add -f "$wt" "$old" >&2
 old_bench=$(build "$wt" "$tmp/shoal-bench-target-$old")
 old_bench=$(cd "$wt" && realpath "$old_bench")
@@ -30,21 +41,13 @@ new_bench=$(cd "$root" && realpath "$new_bench")
 old_bin="$tmp/shoal-bench-target-$old/release/shoal"
 new_bin="$root/target/release/shoal"
 
-runs() { # BINARY -> min and median wall of ten paper runs
-    local d
-    d=$(mktemp -d)
-    (cd "$d" && for _ in $(seq 10); do
-        /usr/bin/time -f %e "$1" run -q --no-figures 2>&1 >/dev/null | tail -1
-    done) | sort -n | awk '{a[NR]=$1} END {printf "min %s s, median %s s\n", a[1], a[int((NR+1)/2)]}'
-    rm -rf "$d"
-}
-
 for r in $(seq "$rounds"); do
     for side in old new; do
-        if [ $side = old ]; then b=$old_bench; s=$old_bin; else b=$new_bench; s=$new_bin; fi
+        if [ $side = old ]; then b=$old_bench; else b=$new_bench; fi
         echo "== round $r, $side"
         "$b" --bench "$filter" --measurement-time 4 --warm-up-time 1 2>&1 |
             grep -E '^(single|fleet|paper)|time:' | grep -v '%' || true
-        echo "shoal run -q --no-figures: $(runs "$s")"
     done
+    echo "== round $r, shoal run -q --no-figures (old, then new)"
+    "$root/scripts/wall-ab.sh" 10 "$old_bin" "$new_bin"
 done
