@@ -220,6 +220,7 @@ pub fn run_agent_with(
             &estimates,
             time_part.as_ref(),
             None,
+            true, // the telemetry carries Q and ‖γ‖ of every step
             &mut step,
         )
         .map_err(|cause| fail(t, cause))?;

@@ -209,6 +209,13 @@ impl Fleet {
 
     /// One synchronous step at t_n: computes every follower's sample at t_n, then advances.
     pub fn step(&mut self) -> Result<(), StepError> {
+        self.step_with(Diagnostics::All)
+    }
+
+    /// [`Self::step`] computing the samples' true composite disturbance Q and ‖γ‖ only for the
+    /// followers `diagnostics` names (the others' hold NaN): no step needs them, only what is
+    /// recorded or measured from them ([`crate::run::Analysis::diagnostics`] says which).
+    pub fn step_with(&mut self, diagnostics: Diagnostics) -> Result<(), StepError> {
         let t = self.time();
         if self.step_index == 0 {
             self.choose_leader_feed();
@@ -232,6 +239,7 @@ impl Fleet {
             w: &self.w,
             centralised: self.centralised,
             integrator: self.integrator,
+            diagnostics,
         };
         if self.parallel && self.followers.len() >= Self::PARALLEL_THRESHOLD {
             use rayon::prelude::*;
@@ -264,6 +272,31 @@ struct StepContext<'a> {
     w: &'a [f64],
     centralised: bool,
     integrator: Integrator,
+    diagnostics: Diagnostics,
+}
+
+/// Which followers' samples of a step carry the diagnostics nothing in the step needs: the
+/// true composite disturbance Q and ‖γ‖.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Diagnostics {
+    /// Every follower's (what [`Fleet::step`] computes).
+    All,
+    /// Only this follower's (index in scenario order).
+    One(usize),
+    /// No follower's.
+    None,
+}
+
+impl Diagnostics {
+    /// Whether follower `k`'s sample carries them.
+    #[inline]
+    pub fn includes(self, k: usize) -> bool {
+        match self {
+            Diagnostics::All => true,
+            Diagnostics::One(i) => i == k,
+            Diagnostics::None => false,
+        }
+    }
 }
 
 impl Follower {
@@ -296,6 +329,7 @@ impl Follower {
             ctx.estimates,
             ctx.time_parts[self.dist_group].as_ref(),
             reference,
+            ctx.diagnostics.includes(k),
             &mut sample.vehicle,
         )?;
         sample.set_desired(match reference {

@@ -265,6 +265,13 @@ impl MetricsAccumulator {
         m.steps += 1;
     }
 
+    /// The follower whose true composite disturbance Q the observer claim reads at time t,
+    /// if any (the others' Q is only recorded).
+    pub fn observed_follower(&self, t: f64) -> Option<usize> {
+        self.observer
+            .and_then(|(k, _, after)| (t >= after).then_some(k))
+    }
+
     /// An empty tracker of the hull distances of the recorded steps, with this run's
     /// containment time (it can be fed on another thread than this accumulator).
     pub fn hull_stats(&self) -> HullStats {

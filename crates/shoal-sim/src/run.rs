@@ -1,6 +1,6 @@
 //! The in-process run loop.
 
-use crate::fleet::{Fleet, FollowerSample, StepError};
+use crate::fleet::{Diagnostics, Fleet, FollowerSample, StepError};
 use crate::handoff::{self, Filler};
 use crate::metrics::{HullStats, MetricsAccumulator, RunMetrics};
 use crate::recorder::{Recorded, Sink};
@@ -204,6 +204,19 @@ impl<'s> Analysis<'s> {
         })
     }
 
+    /// Which followers' diagnostics (true Q, ‖γ‖) step n at time t must carry: every
+    /// follower's on a recorded step, the observer claim's follower's once its time has come,
+    /// none otherwise.
+    pub fn diagnostics(&self, n: u64, t: f64) -> Diagnostics {
+        if n % self.stride == 0 {
+            Diagnostics::All
+        } else {
+            self.metrics
+                .observed_follower(t)
+                .map_or(Diagnostics::None, Diagnostics::One)
+        }
+    }
+
     /// Step n at time t: every follower's sample and every leader's state.
     pub fn step(
         &mut self,
@@ -273,7 +286,7 @@ pub fn run(
         let every = (v.steps / 200).max(1);
         for n in 0..=v.steps {
             let t = fleet.time();
-            fleet.step()?;
+            fleet.step_with(analysis.diagnostics(n, t))?;
             analysis.step(n, t, fleet.samples(), fleet.leader_states())?;
             if n % every == 0 {
                 progress(n, v.steps);

@@ -138,7 +138,9 @@ impl VehicleSim {
     /// leaders and followers (every slot this vehicle hears must hold this step's message; the
     /// others are not read). `time_part` is the disturbance's time part at t when the caller
     /// evaluated it once for several vehicles; `reference` is (η_d, η̇_d) for the centralised
-    /// baseline only.
+    /// baseline only. Without `diagnostics` the two quantities no step needs, the true
+    /// composite disturbance Q and ‖γ‖ (5 % of a paper fleet step), are not computed: `out`
+    /// holds NaN for them.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn step_into(
@@ -150,6 +152,7 @@ impl VehicleSim {
         followers: &[Estimate],
         time_part: Option<&Vec5>,
         reference: Option<(Vec5, Vec5)>,
+        diagnostics: bool,
         out: &mut VehicleStep,
     ) -> Result<(), CoreError> {
         let short = |kind, got, needed: usize| {
@@ -198,15 +201,20 @@ impl VehicleSim {
         out.tau_applied = ctl.tau_applied;
         out.tau_cmd = ctl.tau_cmd;
         out.saturated = ctl.saturated;
-        out.q_true = composite_disturbance_from_rates(
-            &rates.attitude,
-            &meas.nu_body,
-            &rates.nu_dot,
-            &self.nominal_inverse_mass,
-            &ctl.tau_applied,
-        );
         out.qhat = ctl.qhat;
-        out.gamma_norm = ctl.gamma.norm();
+        if diagnostics {
+            out.q_true = composite_disturbance_from_rates(
+                &rates.attitude,
+                &meas.nu_body,
+                &rates.nu_dot,
+                &self.nominal_inverse_mass,
+                &ctl.tau_applied,
+            );
+            out.gamma_norm = ctl.gamma.norm();
+        } else {
+            out.q_true = Vec5::repeat(f64::NAN);
+            out.gamma_norm = f64::NAN;
+        }
         Ok(())
     }
 }

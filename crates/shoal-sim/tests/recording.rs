@@ -179,3 +179,55 @@ fn a_run_that_fails_keeps_every_step_before_the_failure_on_a_worker_as_inline() 
         assert!(csv == inline, "worker = {worker}: {} rows", rows(&csv));
     }
 }
+
+#[test]
+fn run_skips_unrecorded_diagnostics_and_writes_the_same_rows_and_metrics() {
+    // `run` computes the true Q and ‖γ‖ only on recorded steps and for the observer claim's
+    // follower (after its time); stepping every step with all diagnostics must give the same
+    // bytes and the same metrics, the observer's maximum error included (paper: F3 after 20 s)
+    let v = paper(30.0, 0.1);
+    let mut full = CsvSink::new(Vec::new());
+    let m_full = analyse(&v, &mut full, false).unwrap();
+    let mut skipping = CsvSink::new(Vec::new());
+    let m_skipping = shoal_sim::run(&v, &mut skipping, &mut |_, _| {}).unwrap();
+    assert!(full.into_inner() == skipping.into_inner(), "CSVs differ");
+    assert_eq!(m_full, m_skipping);
+    assert!(m_full
+        .observer_max_error
+        .is_some_and(|e| e > 0.0 && e.is_finite()));
+}
+
+#[test]
+fn diagnostics_change_no_state_and_are_nan_where_skipped() {
+    use shoal_sim::fleet::Diagnostics;
+    let v = paper(2.0, 0.1);
+    let (mut all, mut one) = (Fleet::new(&v), Fleet::new(&v));
+    all.set_parallel(false);
+    one.set_parallel(false);
+    for n in 0..2000 {
+        all.step().unwrap();
+        let choice = if n % 3 == 0 {
+            Diagnostics::None
+        } else {
+            Diagnostics::One(2)
+        };
+        one.step_with(choice).unwrap();
+        for (k, (a, b)) in all.samples().iter().zip(one.samples()).enumerate() {
+            let (a, b) = (&a.vehicle, &b.vehicle);
+            assert_eq!(
+                (a.eta_earth, a.nu_body, a.xhat1),
+                (b.eta_earth, b.nu_body, b.xhat1)
+            );
+            assert_eq!((a.tau_applied, a.qhat), (b.tau_applied, b.qhat));
+            if choice.includes(k) {
+                assert_eq!(
+                    (a.q_true, a.gamma_norm),
+                    (b.q_true, b.gamma_norm),
+                    "step {n}"
+                );
+            } else {
+                assert!(b.q_true.iter().all(|x| x.is_nan()) && b.gamma_norm.is_nan());
+            }
+        }
+    }
+}
