@@ -72,8 +72,9 @@ pub(crate) enum LeaderFeed {
 }
 
 pub(crate) struct Ahead {
-    /// Leaders and disturbance groups per step.
+    /// Leaders per step.
     m: usize,
+    /// Disturbance groups (time parts) per step.
     g: usize,
     chunks: Drainer<Chunk>,
     /// The chunk being handed out.

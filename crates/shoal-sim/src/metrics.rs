@@ -480,15 +480,9 @@ mod tests {
     fn norm_matches_nalgebra_bit_for_bit() {
         // magnitudes from 1e-100 to 1e100 and both signs, so that rounding and the order of
         // the additions show
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let mantissa = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-            let exponent = ((state >> 3) % 400) as i32 - 200;
-            mantissa * 10f64.powi(exponent / 2)
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut next = || rng.gen_range(-0.5..0.5) * 10f64.powi(rng.gen_range(-100..=100));
         for _ in 0..100_000 {
             let v = Vec5::new(next(), next(), next(), next(), next());
             assert_eq!(norm(&v).to_bits(), v.norm().to_bits(), "{v:?}");

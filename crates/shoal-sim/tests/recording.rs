@@ -107,6 +107,35 @@ fn a_sink_failing_on_the_worker_stops_the_run_with_its_error() {
     assert!(err.to_string().contains("disk full"), "{err}");
 }
 
+/// Steps `v` through an analysis on a worker or inline until the fleet fails; the number of
+/// steps handed to the analysis and the failure.
+fn analyse_until_failure(
+    v: &Validated,
+    sink: &mut (dyn Sink + Send),
+    worker: bool,
+) -> (u64, String) {
+    let mut fleet = Fleet::new(v);
+    std::thread::scope(|scope| {
+        let mut analysis = if worker {
+            Analysis::with_worker(v, sink, scope).unwrap()
+        } else {
+            Analysis::new(v, sink).unwrap()
+        };
+        let mut n = 0;
+        loop {
+            let t = fleet.time();
+            if let Err(e) = fleet.step() {
+                drop(analysis); // the scope joins the worker
+                return (n, e.to_string());
+            }
+            analysis
+                .step(n, t, fleet.samples(), fleet.leader_states())
+                .unwrap();
+            n += 1;
+        }
+    })
+}
+
 #[test]
 fn a_run_that_fails_keeps_every_step_before_the_failure_on_a_worker_as_inline() {
     // A 0.5 s Euler step on this plant (m/d ≈ 1.7 s, gains H1 = 5) is unstable: the loop blows
@@ -118,24 +147,7 @@ fn a_run_that_fails_keeps_every_step_before_the_failure_on_a_worker_as_inline() 
     let v = s.validate().unwrap();
     let rows = |csv: &[u8]| csv.iter().filter(|&&c| c == b'\n').count() as u64 - 1;
     let mut inline = CsvSink::new(Vec::new());
-    let failed_at = {
-        let mut fleet = Fleet::new(&v);
-        let mut analysis = Analysis::new(&v, &mut inline).unwrap();
-        let mut n = 0;
-        while fleet.step().is_ok() {
-            analysis
-                .step(
-                    n,
-                    n as f64 * v.scenario.simulation.dt,
-                    fleet.samples(),
-                    fleet.leader_states(),
-                )
-                .unwrap();
-            n += 1;
-        }
-        drop(analysis);
-        n
-    };
+    let (failed_at, _) = analyse_until_failure(&v, &mut inline, false);
     assert!(
         failed_at >= 2 && failed_at < v.steps,
         "failed at step {failed_at}"
@@ -150,25 +162,7 @@ fn a_run_that_fails_keeps_every_step_before_the_failure_on_a_worker_as_inline() 
         // through a worker, and through `run` (a worker when the machine has a second core)
         let mut sink = CsvSink::new(Vec::new());
         let err = if worker {
-            let mut fleet = Fleet::new(&v);
-            std::thread::scope(|scope| {
-                let mut analysis = Analysis::with_worker(&v, &mut sink, scope).unwrap();
-                let mut n = 0;
-                let err = loop {
-                    match fleet.step() {
-                        Ok(()) => {
-                            let t = n as f64 * v.scenario.simulation.dt;
-                            analysis
-                                .step(n, t, fleet.samples(), fleet.leader_states())
-                                .unwrap();
-                            n += 1;
-                        }
-                        Err(e) => break e,
-                    }
-                };
-                drop(analysis); // the scope joins the worker
-                err.to_string()
-            })
+            analyse_until_failure(&v, &mut sink, true).1
         } else {
             shoal_sim::run(&v, &mut sink, &mut |_, _| {})
                 .unwrap_err()
