@@ -20,6 +20,7 @@ pub struct AuxiliarySystem {
 impl AuxiliarySystem {
     /// γ̇ of (35) as printed. `delta_tau` is Δτ = τ − τ_s; `e2_b_dtau` computes e2ᵀ B Δτ, called
     /// only outside the ball (inside, γ̇ = 0 and the product is not needed).
+    #[inline]
     pub fn rate_paper(
         &self,
         h4: &Vec5,
@@ -37,6 +38,7 @@ impl AuxiliarySystem {
     }
 
     /// Explicit Euler update.
+    #[inline]
     pub fn advance(&mut self, gamma_dot: &Vec5, dt: f64) {
         self.gamma += gamma_dot * dt;
     }

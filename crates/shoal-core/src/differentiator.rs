@@ -25,6 +25,7 @@ impl TrackingDifferentiator {
     }
 
     /// Sets α_d = α and α_t = 0 on the first call (the paper's initial condition); no-op after.
+    #[inline]
     pub fn initialise(&mut self, alpha: &Vec5) {
         if !self.initialised {
             self.alpha_d = *alpha;
@@ -34,6 +35,7 @@ impl TrackingDifferentiator {
     }
 
     /// One explicit Euler step of (24) driven by `alpha`.
+    #[inline]
     pub fn advance(&mut self, eps_d: f64, alpha: &Vec5, dt: f64) {
         self.initialise(alpha);
         let alpha_t_dot = -(self.alpha_d - alpha) * (eps_d * eps_d) - self.alpha_t * (2.0 * eps_d);

@@ -45,7 +45,7 @@ pub enum CoreError {
 /// for every finite x and NaN for ±∞ and NaN, and a sum of such terms cannot overflow, so the
 /// sum is zero exactly when every component is finite. Only otherwise is the offending
 /// component looked for.
-#[inline]
+#[inline(always)]
 pub fn ensure_finite(quantity: &'static str, v: &crate::Vec5) -> Result<(), CoreError> {
     let probe = (v * 0.0).sum();
     if probe == 0.0 {

@@ -38,6 +38,7 @@ pub struct EstimatorRates {
 
 impl Estimator {
     /// Eq. (9). `leaders` and `followers` pair each in-neighbour's weight a_kj with its message.
+    #[inline]
     pub fn rates<'a>(
         &self,
         delta1: f64,
@@ -63,6 +64,7 @@ impl Estimator {
     }
 
     /// Explicit Euler update with rates computed at the start of the step.
+    #[inline]
     pub fn advance(&mut self, rates: &EstimatorRates, dt: f64) {
         self.estimate.xhat1 += rates.xhat1_dot * dt;
         self.estimate.xhat2 += rates.xhat2_dot * dt;

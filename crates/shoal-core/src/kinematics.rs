@@ -52,6 +52,7 @@ impl Default for Attitude {
 
 impl Attitude {
     /// Builds the attitude of η = [x, y, z, θ, ψ]; errors at the pitch singularity or on NaN.
+    #[inline]
     pub fn of(eta_earth: &Vec5) -> Result<Self, CoreError> {
         let (theta, psi) = (eta_earth[3], eta_earth[4]);
         if !theta.is_finite() || !psi.is_finite() {

@@ -30,6 +30,7 @@ impl DisturbanceObserver {
     /// One explicit Euler step of (26). `b_tau` is B τ with the *applied* (saturated) τ;
     /// `c_diag` is diag(C) and `sqrt_c` its square root (precomputed by the caller: this runs at
     /// every step).
+    #[inline]
     #[allow(clippy::too_many_arguments)]
     pub fn advance(
         &mut self,

@@ -109,6 +109,7 @@ impl Plant {
     /// [`Self::step_with_disturbance`] reusing an attitude already computed for the current η
     /// (the controller's, [`crate::controller::StepOutput::attitude`]) instead of evaluating
     /// the trigonometry again; an attitude of any other η is ignored and recomputed.
+    #[inline]
     #[allow(clippy::too_many_arguments)]
     pub fn step_with_attitude(
         &mut self,
