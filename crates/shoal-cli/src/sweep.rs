@@ -16,6 +16,19 @@ fn print_summary(s: &SweepSummary) {
         "{}: {} runs (shard {}/{}), {} diverged, {} never settled",
         s.scenario, s.runs, s.shard.index, s.shard.count, s.diverged, s.never_settled
     );
+    if !s.failures.is_empty() {
+        let kinds: Vec<String> = s.failures.iter().map(|(k, n)| format!("{n} {k}")).collect();
+        let when = s.failed_at.as_ref().map_or(String::new(), |q| {
+            format!(
+                ", at t p05 {:.2} s, p50 {:.2} s, max {:.2} s",
+                q.p05, q.p50, q.max
+            )
+        });
+        println!(
+            "  failures: {}{when} (sweep.csv: failed_vehicle, failed_at, failure)",
+            kinds.join(", ")
+        );
+    }
     for (name, q) in [
         ("settle time (s)", &s.settle_time),
         ("max ‖E_c‖ after", &s.max_ec_after),

@@ -39,6 +39,20 @@ pub enum CoreError {
     },
 }
 
+impl CoreError {
+    /// A short, stable name of the kind of failure (for tables and counts: a sweep's
+    /// `failure` column), the same whatever the numbers in the message.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            CoreError::SingularPitch { .. } => "singular_pitch",
+            CoreError::NonFinite { .. } => "non_finite",
+            CoreError::InboxMismatch { .. } => "inbox_mismatch",
+            CoreError::MissingReference => "missing_reference",
+            CoreError::VerticalLeader { .. } => "vertical_leader",
+        }
+    }
+}
+
 /// Returns an error naming `quantity` when any component of `v` is NaN or infinite.
 ///
 /// This runs several times per control step, so the common case is branch-free: 0·x is ±0

@@ -61,6 +61,13 @@ pub struct SweepRow {
     pub saturated_share: f64,
     /// Whether the run failed.
     pub diverged: bool,
+    /// The vehicle whose step failed, if the run failed.
+    pub failed_vehicle: Option<String>,
+    /// Simulated time of the failure (s).
+    pub failed_at: Option<f64>,
+    /// What failed ([`shoal_core::CoreError::kind`], e.g. `singular_pitch`; `io` if the run
+    /// could not write).
+    pub failure: Option<String>,
 }
 
 /// Which slice of the seeds to run: shard `index` (1-based) of `count`.
@@ -205,17 +212,31 @@ pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, Sc
             max_ec_after: m.fleet_max(|f| f.max_ec_after),
             saturated_share: m.saturated_share,
             diverged: false,
+            failed_vehicle: None,
+            failed_at: None,
+            failure: None,
         },
-        Err(_) => SweepRow {
-            seed,
-            max_initial_offset: max_offset,
-            disturbance_scale: d_scale,
-            mass_scale: m_scale,
-            settle_time: None,
-            max_ec_after: f64::NAN,
-            saturated_share: f64::NAN,
-            diverged: true,
-        },
+        Err(e) => {
+            let (vehicle, at, kind) = match &e {
+                crate::RunError::Step(step) => {
+                    (Some(step.vehicle.clone()), Some(step.t), step.cause.kind())
+                }
+                crate::RunError::Io(_) => (None, None, "io"),
+            };
+            SweepRow {
+                seed,
+                max_initial_offset: max_offset,
+                disturbance_scale: d_scale,
+                mass_scale: m_scale,
+                settle_time: None,
+                max_ec_after: f64::NAN,
+                saturated_share: f64::NAN,
+                diverged: true,
+                failed_vehicle: vehicle,
+                failed_at: at,
+                failure: Some(kind.to_string()),
+            }
+        }
     })
 }
 
@@ -244,60 +265,54 @@ pub fn run_sweep(
     Ok(rows)
 }
 
-/// CSV text of rows (deterministic: shortest round-trip floats).
+/// CSV text of rows, one per run, columns in [`SweepRow`]'s field order (deterministic:
+/// shortest round-trip floats; an absent value is an empty field; a field holding a comma or a
+/// quote, as a vehicle's name may, is quoted).
 pub fn rows_to_csv(rows: &[SweepRow]) -> String {
-    let mut buf = ryu::Buffer::new();
-    let mut f = |v: f64| buf.format(v).to_string();
-    let mut out = String::from(
-        "seed,max_initial_offset,disturbance_scale,mass_scale,settle_time,max_ec_after,saturated_share,diverged\n",
-    );
+    let mut w = csv::Writer::from_writer(Vec::new());
     for r in rows {
-        out.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
-            r.seed,
-            f(r.max_initial_offset),
-            f(r.disturbance_scale),
-            f(r.mass_scale),
-            r.settle_time.map_or(String::new(), &mut f),
-            f(r.max_ec_after),
-            f(r.saturated_share),
-            r.diverged
-        ));
+        // writing into memory cannot fail, nor can serialising these plain fields
+        w.serialize(r).expect("a sweep row serialises to CSV");
     }
-    out
+    if rows.is_empty() {
+        w.write_record(CSV_COLUMNS).expect("a CSV header");
+    }
+    let bytes = w.into_inner().expect("flushing into memory");
+    String::from_utf8(bytes).expect("CSV of UTF-8 fields is UTF-8")
 }
 
-/// Parses what [`rows_to_csv`] wrote.
+/// The columns of sweep.csv.
+const CSV_COLUMNS: [&str; 11] = [
+    "seed",
+    "max_initial_offset",
+    "disturbance_scale",
+    "mass_scale",
+    "settle_time",
+    "max_ec_after",
+    "saturated_share",
+    "diverged",
+    "failed_vehicle",
+    "failed_at",
+    "failure",
+];
+
+/// Parses what [`rows_to_csv`] wrote; an error names the line.
 pub fn rows_from_csv(text: &str) -> Result<Vec<SweepRow>, String> {
-    let mut lines = text.lines();
-    match lines.next() {
-        Some(h) if h.starts_with("seed,") => {}
-        _ => return Err("not a sweep.csv (bad header)".into()),
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    let header = r
+        .headers()
+        .map_err(|e| format!("not a sweep.csv ({e})"))?
+        .clone();
+    if header.iter().ne(CSV_COLUMNS) {
+        return Err(format!(
+            "not a sweep.csv of this version (columns {:?}, expected {:?})",
+            header.iter().collect::<Vec<_>>(),
+            CSV_COLUMNS
+        ));
     }
-    lines
+    r.deserialize()
         .enumerate()
-        .map(|(i, l)| {
-            let c: Vec<&str> = l.split(',').collect();
-            let bad = || format!("line {}: {l:?}", i + 2);
-            if c.len() != 8 {
-                return Err(bad());
-            }
-            let num = |s: &str| s.parse::<f64>().map_err(|_| bad());
-            Ok(SweepRow {
-                seed: c[0].parse().map_err(|_| bad())?,
-                max_initial_offset: num(c[1])?,
-                disturbance_scale: num(c[2])?,
-                mass_scale: num(c[3])?,
-                settle_time: if c[4].is_empty() {
-                    None
-                } else {
-                    Some(num(c[4])?)
-                },
-                max_ec_after: num(c[5])?,
-                saturated_share: num(c[6])?,
-                diverged: c[7].parse().map_err(|_| bad())?,
-            })
-        })
+        .map(|(i, row)| row.map_err(|e| format!("line {}: {e}", i + 2)))
         .collect()
 }
 
@@ -347,6 +362,12 @@ pub struct SweepSummary {
     pub diverged: usize,
     /// Runs that never settled (including diverged).
     pub never_settled: usize,
+    /// Failed runs per kind of failure (the `failure` column), e.g. `singular_pitch: 53`.
+    #[serde(default)]
+    pub failures: std::collections::BTreeMap<String, usize>,
+    /// When the failed runs failed (s).
+    #[serde(default)]
+    pub failed_at: Option<Quantiles>,
     /// Settling time quantiles over the runs that settled.
     pub settle_time: Option<Quantiles>,
     /// max ‖E_c‖ quantiles.
@@ -369,6 +390,14 @@ pub fn summarise(
         runs: rows.len(),
         diverged: rows.iter().filter(|r| r.diverged).count(),
         never_settled: rows.iter().filter(|r| r.settle_time.is_none()).count(),
+        failures: rows.iter().filter_map(|r| r.failure.clone()).fold(
+            Default::default(),
+            |mut counts, kind| {
+                *counts.entry(kind).or_insert(0) += 1;
+                counts
+            },
+        ),
+        failed_at: quantiles(rows.iter().filter_map(|r| r.failed_at).collect()),
         settle_time: quantiles(rows.iter().filter_map(|r| r.settle_time).collect()),
         max_ec_after: quantiles(rows.iter().map(|r| r.max_ec_after).collect()),
         saturated_share: quantiles(rows.iter().map(|r| r.saturated_share).collect()),
@@ -490,6 +519,91 @@ mod tests {
         assert!(a
             .windows(2)
             .all(|w| w[0].disturbance_scale != w[1].disturbance_scale));
+    }
+
+    #[test]
+    fn a_failed_run_names_its_vehicle_time_and_kind_and_the_summary_counts_them() {
+        // the shipped sweep's seeds 10-15 over 7 s: in five a follower pitches over (SPEC §1's
+        // singularity, which stops the run), seed 15 runs to the end
+        let mut s =
+            Scenario::from_toml(include_str!("../../../scenarios/paper-sweep.toml")).unwrap();
+        s.simulation.horizon = 7.0;
+        let spec = s.sweep.as_mut().unwrap();
+        spec.first_seed = 10;
+        spec.runs = 6;
+        let spec = spec.clone();
+        let rows = run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap();
+        let failed: Vec<_> = rows.iter().filter(|r| r.diverged).collect();
+        assert_eq!(failed.len(), 5, "{rows:?}");
+        let names: Vec<String> = s.followers.iter().map(|f| f.name.clone()).collect();
+        for r in &failed {
+            assert_eq!(r.failure.as_deref(), Some("singular_pitch"), "{r:?}");
+            assert!(names.contains(r.failed_vehicle.as_ref().unwrap()), "{r:?}");
+            let t = r.failed_at.unwrap();
+            assert!(t > 0.0 && t < 7.0, "{r:?}");
+            assert_eq!(r.settle_time, None);
+        }
+        let ok = rows.iter().find(|r| !r.diverged).unwrap();
+        assert_eq!(
+            (&ok.failed_vehicle, ok.failed_at, &ok.failure),
+            (&None, None, &None)
+        );
+        let summary = summarise(&s.name, &spec, Shard::ALL, &rows);
+        assert_eq!(summary.failures.get("singular_pitch"), Some(&5));
+        assert_eq!(summary.failed_at.as_ref().unwrap().n, 5);
+        // and the file format keeps all of it
+        assert_eq!(
+            rows_to_csv(&rows_from_csv(&rows_to_csv(&rows)).unwrap()),
+            rows_to_csv(&rows)
+        );
+    }
+
+    #[test]
+    fn sweep_csv_round_trips_awkward_names_and_refuses_other_files() {
+        let row = SweepRow {
+            seed: 3,
+            max_initial_offset: 4.5,
+            disturbance_scale: 1.25,
+            mass_scale: 0.875,
+            settle_time: None,
+            max_ec_after: f64::NAN,
+            saturated_share: f64::NAN,
+            diverged: true,
+            failed_vehicle: Some("F1, \"port\"".into()),
+            failed_at: Some(4.128),
+            failure: Some("singular_pitch".into()),
+        };
+        let ok = SweepRow {
+            seed: 4,
+            settle_time: Some(15.833),
+            max_ec_after: 0.0058,
+            saturated_share: 0.02,
+            diverged: false,
+            failed_vehicle: None,
+            failed_at: None,
+            failure: None,
+            ..row.clone()
+        };
+        let text = rows_to_csv(&[row.clone(), ok.clone()]);
+        assert!(text.starts_with(&(CSV_COLUMNS.join(",") + "\n")), "{text}");
+        let back = rows_from_csv(&text).unwrap();
+        assert_eq!(back[1], ok);
+        assert_eq!(back[0].failed_vehicle, row.failed_vehicle);
+        assert!(back[0].max_ec_after.is_nan());
+        assert_eq!(rows_to_csv(&back), text);
+        // no rows: still the header
+        assert_eq!(rows_to_csv(&[]), CSV_COLUMNS.join(",") + "\n");
+        // another file, an older sweep.csv (8 columns), a broken line: refused, with the line
+        assert!(rows_from_csv("a,b\n1,2\n")
+            .unwrap_err()
+            .contains("not a sweep.csv"));
+        let old = "seed,max_initial_offset,disturbance_scale,mass_scale,settle_time,max_ec_after,saturated_share,diverged\n";
+        assert!(rows_from_csv(old).is_err());
+        let broken = text.replacen("0.875", "heavy", 1);
+        assert!(
+            rows_from_csv(&broken).unwrap_err().starts_with("line 2"),
+            "{broken}"
+        );
     }
 
     #[test]
