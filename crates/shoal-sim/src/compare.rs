@@ -201,24 +201,40 @@ pub fn compare(
         .collect())
 }
 
-/// The results as CSV text (one row per variant).
+/// The results as CSV text: one row per variant, with the run's error if it failed (quoted:
+/// the messages hold commas).
 pub fn to_csv(results: &[VariantResult]) -> String {
-    let mut out = String::from(
-        "variant,diverged,settle_time,max_ec_after,iae,saturated_share,effort,max_ee_after,description\n",
-    );
-    for r in results {
-        out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},\"{}\"\n",
-            r.variant,
-            r.diverged,
-            r.settle_time.map_or(String::new(), |s| s.to_string()),
-            r.max_ec_after,
-            r.iae,
-            r.saturated_share,
-            r.effort,
-            r.max_ee_after,
-            r.description.replace('"', "'")
-        ));
+    /// One row of compare.csv: a variant's metrics, why it failed if it did, what it is.
+    #[derive(serde::Serialize)]
+    struct Row<'a> {
+        variant: &'a str,
+        diverged: bool,
+        settle_time: Option<f64>,
+        max_ec_after: f64,
+        iae: f64,
+        saturated_share: f64,
+        effort: f64,
+        max_ee_after: f64,
+        error: Option<&'a str>,
+        description: &'a str,
     }
-    out
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in results {
+        // into memory, plain fields: cannot fail
+        w.serialize(Row {
+            variant: &r.variant,
+            diverged: r.diverged,
+            settle_time: r.settle_time,
+            max_ec_after: r.max_ec_after,
+            iae: r.iae,
+            saturated_share: r.saturated_share,
+            effort: r.effort,
+            max_ee_after: r.max_ee_after,
+            error: r.error.as_deref(),
+            description: &r.description,
+        })
+        .expect("a compare row serialises to CSV");
+    }
+    let bytes = w.into_inner().expect("flushing into memory");
+    String::from_utf8(bytes).expect("CSV of UTF-8 fields is UTF-8")
 }

@@ -144,4 +144,13 @@ fn compare_is_deterministic_and_reports_divergence() {
     // without the tracking differentiator the backward difference of a chattering α blows up
     assert!(a[2].diverged, "{:?}", a[2]);
     assert!(a[2].error.as_deref().unwrap().contains(" failed at t = "));
+    // compare.csv keeps the error, quoted (it holds commas), and a reader gets it back
+    let text = shoal_sim::compare::to_csv(&a);
+    let mut rows = csv::Reader::from_reader(text.as_bytes());
+    let header = rows.headers().unwrap().clone();
+    let error_col = header.iter().position(|h| h == "error").unwrap();
+    let records: Vec<csv::StringRecord> = rows.records().map(|r| r.unwrap()).collect();
+    assert_eq!(records.len(), 3);
+    assert_eq!(&records[2][error_col], a[2].error.as_deref().unwrap());
+    assert_eq!(&records[0][error_col], "");
 }
