@@ -128,9 +128,114 @@ impl FormulaAxis {
 pub const DISTURBANCE_VARS: [&str; 6] = ["t", "u", "v", "w", "q", "r"];
 
 /// τ_d given as one formula per body channel in t, u, v, w, q, r.
+///
+/// Each channel is also split at its top-level `+` and `−` into the terms of t alone and the
+/// others, so that a simulator evaluates the time terms once per step for every vehicle sharing
+/// the model ([`DisturbanceModel::time_part`], computed ahead with the leaders), not once per
+/// vehicle: `0.5*sgn(u) + 1.8*cos(t/60) + 2.1*sin(t/70)` has the time part
+/// `1.8*cos(t/60) + 2.1*sin(t/70)`. The split sums the same terms in another order (time part
+/// first), so it agrees with the whole formula to rounding; it is used only when it does so at
+/// sample points (checked when the model is built), and otherwise every vehicle evaluates the
+/// whole formula.
+///
+/// [`DisturbanceModel::time_part`]: shoal_core::disturbance::DisturbanceModel::time_part
 #[derive(Clone, Debug)]
 pub struct FormulaDisturbance {
     channels: [Formula; 5],
+    /// The channels split into time terms and the rest, when that is faithful.
+    split: Option<[SplitChannel; 5]>,
+}
+
+/// One channel as ±term ± term …, its terms of t alone apart.
+#[derive(Clone, Debug, Default)]
+struct SplitChannel {
+    /// (negated, term) of the terms that use no variable but t.
+    time_terms: Vec<(bool, Formula)>,
+    /// The other terms.
+    rest_terms: Vec<(bool, Formula)>,
+}
+
+/// Σ ±term from 0, in order.
+fn signed_sum(terms: &[(bool, Formula)], values: &[f64]) -> f64 {
+    terms.iter().fold(0.0, |sum, (negated, term)| {
+        let v = term.eval(values);
+        if *negated {
+            sum - v
+        } else {
+            sum + v
+        }
+    })
+}
+
+/// `text` cut at its top-level binary `+` and `−` (outside parentheses, not a unary sign, not
+/// the sign of a number's exponent such as `1e-3`): (negated, term text) in order. `None` if
+/// a piece is empty (the parser then reports the formula as it is).
+fn top_level_terms(text: &str) -> Option<Vec<(bool, &str)>> {
+    let mut terms = Vec::new();
+    let mut depth = 0i32;
+    let mut start = 0;
+    let mut negated = false;
+    // the last non-blank character before the current one, and where its token started
+    let mut prev: Option<char> = None;
+    let mut token_start: Option<usize> = None;
+    for (i, c) in text.char_indices() {
+        match c {
+            '(' => depth += 1,
+            ')' => depth -= 1,
+            '+' | '-' if depth == 0 => {
+                let after_operand = prev.is_some_and(|p| {
+                    p == ')' || p == '.' || p.is_alphanumeric() || p == '_' || !p.is_ascii()
+                });
+                let exponent = matches!(prev, Some('e' | 'E'))
+                    && token_start
+                        .is_some_and(|ts| text[ts..].starts_with(|d: char| d.is_ascii_digit()));
+                if after_operand && !exponent {
+                    let piece = text[start..i].trim();
+                    if piece.is_empty() {
+                        return None;
+                    }
+                    terms.push((negated, piece));
+                    negated = c == '-';
+                    start = i + c.len_utf8();
+                    prev = Some(c);
+                    token_start = None;
+                    continue;
+                }
+            }
+            _ => {}
+        }
+        if !c.is_whitespace() {
+            let word = c.is_alphanumeric() || c == '_' || c == '.' || !c.is_ascii();
+            let prev_word =
+                prev.is_some_and(|p| p.is_alphanumeric() || p == '_' || p == '.' || !p.is_ascii());
+            if !(word && prev_word) {
+                token_start = word.then_some(i);
+            }
+            prev = Some(c);
+        }
+    }
+    let piece = text[start..].trim();
+    if piece.is_empty() {
+        return None;
+    }
+    terms.push((negated, piece));
+    Some(terms)
+}
+
+impl SplitChannel {
+    /// The split of `text`, if each piece parses on its own.
+    fn new(text: &str) -> Option<Self> {
+        let mut split = SplitChannel::default();
+        for (negated, piece) in top_level_terms(text)? {
+            let term = Formula::parse(piece, &DISTURBANCE_VARS).ok()?;
+            if term.expr.var_names().iter().all(|v| v == "t") {
+                split.time_terms.push((negated, term));
+            } else {
+                split.rest_terms.push((negated, term));
+            }
+        }
+        Some(split)
+    }
 }
 
 impl FormulaDisturbance {
@@ -143,7 +248,46 @@ impl FormulaDisturbance {
         let channels: [Formula; 5] = out
             .try_into()
             .map_err(|_| (0, "five channels".to_string()))?;
-        Ok(FormulaDisturbance { channels })
+        let mut model = FormulaDisturbance {
+            channels,
+            split: None,
+        };
+        model.split = model.faithful_split();
+        Ok(model)
+    }
+
+    /// Whether the time parts are split off (and so computed once per step per model).
+    pub fn has_time_part(&self) -> bool {
+        self.split.is_some()
+    }
+
+    /// The split of every channel, if each one splits and agrees with its whole formula to
+    /// rounding (relative 1e-12) at sample points.
+    fn faithful_split(&self) -> Option<[SplitChannel; 5]> {
+        let split: [SplitChannel; 5] = self
+            .channels
+            .iter()
+            .map(|c| SplitChannel::new(c.text()))
+            .collect::<Option<Vec<_>>>()?
+            .try_into()
+            .ok()?;
+        let points = [
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [1.7, 0.3, -0.2, 0.1, -0.05, 0.02],
+            [123.4, -1.1, 0.7, -0.4, 0.3, -0.6],
+            [987.6, 2.0, -2.0, 1.5, -0.9, 0.8],
+        ];
+        for values in &points {
+            for (whole, s) in self.channels.iter().zip(&split) {
+                let a = whole.eval(values);
+                let b = signed_sum(&s.time_terms, values) + signed_sum(&s.rest_terms, values);
+                let agree = (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * (1.0 + a.abs());
+                if !agree {
+                    return None;
+                }
+            }
+        }
+        Some(split)
     }
 }
 
@@ -151,6 +295,28 @@ impl shoal_core::disturbance::DisturbanceModel for FormulaDisturbance {
     fn force(&self, t: f64, nu: &shoal_core::Vec5) -> shoal_core::Vec5 {
         let vals = [t, nu[0], nu[1], nu[2], nu[3], nu[4]];
         shoal_core::Vec5::from_fn(|i, _| self.channels[i].eval(&vals))
+    }
+
+    fn time_part(&self, t: f64) -> Option<shoal_core::Vec5> {
+        let split = self.split.as_ref()?;
+        // the time terms read only t: the other slots are never looked at
+        let vals = [t, 0.0, 0.0, 0.0, 0.0, 0.0];
+        Some(shoal_core::Vec5::from_fn(|i, _| {
+            signed_sum(&split[i].time_terms, &vals)
+        }))
+    }
+
+    fn force_with_time_part(
+        &self,
+        time_part: &shoal_core::Vec5,
+        t: f64,
+        nu: &shoal_core::Vec5,
+    ) -> shoal_core::Vec5 {
+        let Some(split) = &self.split else {
+            return self.force(t, nu);
+        };
+        let vals = [t, nu[0], nu[1], nu[2], nu[3], nu[4]];
+        shoal_core::Vec5::from_fn(|i, _| time_part[i] + signed_sum(&split[i].rest_terms, &vals))
     }
 }
 
@@ -222,5 +388,77 @@ mod tests {
         let (ch, msg) = FormulaDisturbance::new(["0", "0", "x", "0", "0"]).unwrap_err();
         assert_eq!(ch, 2);
         assert!(msg.contains("\"x\""), "{msg}");
+    }
+
+    #[test]
+    fn top_level_terms_cut_only_binary_signs_outside_parentheses() {
+        fn cut(s: &str) -> Vec<(bool, &str)> {
+            top_level_terms(s).unwrap()
+        }
+        assert_eq!(
+            cut("-0.5*sgn(u) + 1.8*cos(t/60) - 2.1*sin(t/70)"),
+            vec![
+                (false, "-0.5*sgn(u)"),
+                (false, "1.8*cos(t/60)"),
+                (true, "2.1*sin(t/70)")
+            ]
+        );
+        // exponents of numbers, unary signs and parentheses are not cut
+        assert_eq!(
+            cut("1e-3*t - 2.5E+2*u"),
+            vec![(false, "1e-3*t"), (true, "2.5E+2*u")]
+        );
+        assert_eq!(cut("t*-1 + u^-2"), vec![(false, "t*-1"), (false, "u^-2")]);
+        assert_eq!(
+            cut("sin(t-1) - (u+v)"),
+            vec![(false, "sin(t-1)"), (true, "(u+v)")]
+        );
+        // a name ending in e is not a number's exponent
+        assert_eq!(cut("2*E-1"), vec![(false, "2*E"), (true, "1")]);
+        assert_eq!(cut("2π-t"), vec![(false, "2π"), (true, "t")]);
+        assert_eq!(cut("0"), vec![(false, "0")]);
+    }
+
+    #[test]
+    fn formula_time_parts_split_off_agree_with_the_whole_formula() {
+        let f = FormulaDisturbance::new([
+            "0.5*sgn(u) + 1.8*cos(t/60) + 2.1*sin(t/70)",
+            "0.3*sgn(v) - 0.6*cos(t/60) + 0.9*sin(t/70)",
+            "-0.2*w^2 + 1.8*cos(t/60) - 2.4*sin(t/70) + 0.1",
+            "0",
+            "0.4*sgn(r)*cos(t)",
+        ])
+        .unwrap();
+        assert!(f.has_time_part());
+        let tp = f.time_part(100.0).unwrap();
+        // the time part is the terms of t alone; a channel without any has 0
+        let expected_u = 1.8 * (100.0f64 / 60.0).cos() + 2.1 * (100.0f64 / 70.0).sin();
+        assert!((tp[0] - expected_u).abs() < 1e-15, "{tp}");
+        assert_eq!(tp[4], 0.0);
+        for (t, nu) in [
+            (0.0, Vec5::zeros()),
+            (13.0, Vec5::new(0.2, -0.1, 0.0, 0.3, -0.4)),
+            (400.0, Vec5::new(-1.0, 1.0, 2.0, -0.1, 0.5)),
+        ] {
+            let whole = f.force(t, &nu);
+            let split = f.force_with_time_part(&f.time_part(t).unwrap(), t, &nu);
+            assert!((whole - split).abs().max() < 1e-14, "{whole} {split}");
+        }
+    }
+
+    #[test]
+    fn a_split_that_would_change_the_value_is_not_used() {
+        // ((10²⁰ cos t + u) − 10²⁰ cos t) loses u to rounding; summing the time terms first
+        // would not: the two disagree, so every vehicle evaluates the whole formula
+        let big = "100000000000000000000*cos(t)";
+        let text = format!("{big} + u - {big}");
+        let f = FormulaDisturbance::new([&text, "0", "0", "0", "0"]).unwrap();
+        assert!(!f.has_time_part());
+        assert_eq!(f.time_part(1.0), None);
+        let nu = Vec5::new(0.3, 0.0, 0.0, 0.0, 0.0);
+        assert_eq!(
+            f.force_with_time_part(&Vec5::zeros(), 1.0, &nu),
+            f.force(1.0, &nu)
+        );
     }
 }
