@@ -171,6 +171,8 @@ fn signed_sum(terms: &[(bool, Formula)], values: &[f64]) -> f64 {
 /// the sign of a number's exponent such as `1e-3`): (negated, term text) in order. `None` if
 /// a piece is empty (the parser then reports the formula as it is).
 fn top_level_terms(text: &str) -> Option<Vec<(bool, &str)>> {
+    // a character of a number or a name (`π` included)
+    let word = |c: char| c.is_alphanumeric() || c == '_' || c == '.' || !c.is_ascii();
     let mut terms = Vec::new();
     let mut depth = 0i32;
     let mut start = 0;
@@ -183,9 +185,7 @@ fn top_level_terms(text: &str) -> Option<Vec<(bool, &str)>> {
             '(' => depth += 1,
             ')' => depth -= 1,
             '+' | '-' if depth == 0 => {
-                let after_operand = prev.is_some_and(|p| {
-                    p == ')' || p == '.' || p.is_alphanumeric() || p == '_' || !p.is_ascii()
-                });
+                let after_operand = prev.is_some_and(|p| p == ')' || word(p));
                 let exponent = matches!(prev, Some('e' | 'E'))
                     && token_start
                         .is_some_and(|ts| text[ts..].starts_with(|d: char| d.is_ascii_digit()));
@@ -205,11 +205,8 @@ fn top_level_terms(text: &str) -> Option<Vec<(bool, &str)>> {
             _ => {}
         }
         if !c.is_whitespace() {
-            let word = c.is_alphanumeric() || c == '_' || c == '.' || !c.is_ascii();
-            let prev_word =
-                prev.is_some_and(|p| p.is_alphanumeric() || p == '_' || p == '.' || !p.is_ascii());
-            if !(word && prev_word) {
-                token_start = word.then_some(i);
+            if !(word(c) && prev.is_some_and(word)) {
+                token_start = word(c).then_some(i);
             }
             prev = Some(c);
         }
