@@ -191,6 +191,10 @@ struct RunArgs {
     /// tau_cmd, q, qhat, gamma, hull, leaders); needs --no-figures. Metrics are unaffected.
     #[arg(long)]
     columns: Option<String>,
+    /// Run what seed K of the scenario's [sweep] section draws (offsets, disturbance and mass
+    /// factors), with every output: the row K of `shoal sweep`, to plot and inspect.
+    #[arg(long, value_name = "K")]
+    sweep_seed: Option<u64>,
     #[command(flatten)]
     outputs: OutputChoices,
 }
@@ -389,7 +393,18 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     let mut loaded = load(args.file.as_deref())?;
     apply_overrides(&mut loaded.scenario, &args);
     let source = loaded.source.clone();
-    let validated: Validated = loaded.validate()?;
+    let mut validated: Validated = loaded.validate()?;
+    if let Some(seed) = args.sweep_seed {
+        let spec = shoal_sim::sweep::validate_spec(&loaded.scenario)
+            .map_err(|e| BadInput(format!("in scenario {source}: --sweep-seed: {e}")))?;
+        let (v, draws) = shoal_sim::sweep::seed_scenario(&loaded.scenario, &spec, seed)
+            .map_err(|e| BadInput(format!("in scenario {source}: {e}")))?;
+        eprintln!(
+            "shoal: sweep seed {seed}: start offsets up to {:.3} m, disturbance ×{:.4}, true masses ×{:.4}",
+            draws.max_initial_offset, draws.disturbance_scale, draws.mass_scale
+        );
+        validated = v;
+    }
     if args.columns.is_some() && !args.outputs.no_figures {
         return Err(BadInput(
             "--columns leaves out columns the figures need: add --no-figures".into(),

@@ -338,6 +338,90 @@ fn sweep_shards_merge_to_the_unsharded_files() {
 }
 
 #[test]
+fn a_sweep_seed_runs_as_its_row_of_the_sweep_with_every_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = include_str!("../../../scenarios/paper-sweep.toml");
+    let text = shipped
+        .replace("horizon = 100.0", "horizon = 8.0")
+        .replace("runs = 200", "runs = 1")
+        .replace("first_seed = 0", "first_seed = 15");
+    assert_ne!(text, shipped);
+    std::fs::write(dir.path().join("sw.toml"), text).unwrap();
+    let o = shoal(&["sweep", "sw.toml", "-q", "--out", "sw"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.path().join("sw/sweep.csv")).unwrap();
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!((row[0], row[7]), ("15", "false"), "{csv}");
+
+    // seed 15 through `shoal run`: the same metrics, bit for bit, and the outputs of a run
+    let o = shoal(
+        &[
+            "run",
+            "sw.toml",
+            "--sweep-seed",
+            "15",
+            "--no-figures",
+            "-q",
+            "--out",
+            "r15",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("sweep seed 15: start offsets up to"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(dir.path().join("r15/timeseries.csv").exists());
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("r15/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let m = &summary["metrics"];
+    let followers = m["followers"].as_array().unwrap();
+    let max_ec = followers
+        .iter()
+        .map(|f| f["max_ec_after"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    let num = |s: &str| s.parse::<f64>().unwrap();
+    assert_eq!(max_ec.to_bits(), num(row[5]).to_bits(), "max ‖E_c‖ after");
+    assert_eq!(
+        m["saturated_share"].as_f64().unwrap().to_bits(),
+        num(row[6]).to_bits(),
+        "saturated share"
+    );
+
+    // a seed whose follower pitches over fails as its sweep row says: exit 1, named
+    let o = shoal(
+        &[
+            "run",
+            "sw.toml",
+            "--sweep-seed",
+            "11",
+            "--no-figures",
+            "-q",
+            "--out",
+            "r11",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("F1 failed at t = 3.777 s"),
+        "{}",
+        stderr(&o)
+    );
+    // and a scenario without [sweep] has no seeds: an input error
+    let o = shoal(
+        &["run", "--sweep-seed", "0", "-q", "--out", "p"],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("[sweep]"), "{}", stderr(&o));
+}
+
+#[test]
 fn columns_choose_the_csv_groups() {
     let dir = tempfile::tempdir().unwrap();
     let o = shoal(

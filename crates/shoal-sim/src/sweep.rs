@@ -6,7 +6,7 @@
 //! (uniform in `disturbance_scale`) and a factor on the true plants' masses (uniform in
 //! `mass_scale`, model mismatch; the controllers keep their nominal model).
 
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::{Scenario, ScenarioError, Validated};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -171,8 +171,24 @@ fn draw(rng: &mut ChaCha8Rng, r: [f64; 2]) -> f64 {
     }
 }
 
-/// One run of the sweep.
-pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, ScenarioError> {
+/// What one seed of a sweep drew.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeedDraws {
+    /// Largest |offset| drawn over all followers and axes (m).
+    pub max_initial_offset: f64,
+    /// Factor on the disturbance.
+    pub disturbance_scale: f64,
+    /// Factor on the true plants' masses.
+    pub mass_scale: f64,
+}
+
+/// The scenario of run `seed` of a sweep, validated, with its draws: what [`run_one`] runs,
+/// and what `shoal run FILE --sweep-seed K` runs with every output written.
+pub fn seed_scenario(
+    s: &Scenario,
+    spec: &SweepSpec,
+    seed: u64,
+) -> Result<(Validated, SeedDraws), ScenarioError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut scenario = s.clone();
     let mut max_offset: f64 = 0.0;
@@ -201,6 +217,22 @@ pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, Sc
     for (_, truth) in &mut v.models {
         truth.mass *= m_scale;
     }
+    let draws = SeedDraws {
+        max_initial_offset: max_offset,
+        disturbance_scale: d_scale,
+        mass_scale: m_scale,
+    };
+    Ok((v, draws))
+}
+
+/// One run of the sweep.
+pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, ScenarioError> {
+    let (v, draws) = seed_scenario(s, spec, seed)?;
+    let (max_offset, d_scale, m_scale) = (
+        draws.max_initial_offset,
+        draws.disturbance_scale,
+        draws.mass_scale,
+    );
     let result = crate::run(&v, &mut crate::recorder::NullSink, &mut |_, _| {});
     Ok(match result {
         Ok(m) => SweepRow {
