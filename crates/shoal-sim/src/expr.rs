@@ -245,52 +245,47 @@ impl FormulaDisturbance {
         let channels: [Formula; 5] = out
             .try_into()
             .map_err(|_| (0, "five channels".to_string()))?;
-        let mut model = FormulaDisturbance {
-            channels,
-            split: None,
-        };
-        model.split = model.faithful_split();
-        Ok(model)
+        let split = faithful_split(&channels);
+        Ok(FormulaDisturbance { channels, split })
     }
+}
 
-    /// Whether the time parts are split off (and so computed once per step per model).
-    pub fn has_time_part(&self) -> bool {
-        self.split.is_some()
-    }
-
-    /// The split of every channel, if each one splits and agrees with its whole formula to
-    /// rounding (relative 1e-12) at sample points.
-    fn faithful_split(&self) -> Option<[SplitChannel; 5]> {
-        let split: [SplitChannel; 5] = self
-            .channels
-            .iter()
-            .map(|c| SplitChannel::new(c.text()))
-            .collect::<Option<Vec<_>>>()?
-            .try_into()
-            .ok()?;
-        let points = [
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [1.7, 0.3, -0.2, 0.1, -0.05, 0.02],
-            [123.4, -1.1, 0.7, -0.4, 0.3, -0.6],
-            [987.6, 2.0, -2.0, 1.5, -0.9, 0.8],
-        ];
-        for values in &points {
-            for (whole, s) in self.channels.iter().zip(&split) {
-                let a = whole.eval(values);
-                let b = signed_sum(&s.time_terms, values) + signed_sum(&s.rest_terms, values);
-                let agree = (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * (1.0 + a.abs());
-                if !agree {
-                    return None;
-                }
+/// The split of every channel, if each one splits and agrees with its whole formula to
+/// rounding (relative 1e-12) at sample points.
+fn faithful_split(channels: &[Formula; 5]) -> Option<[SplitChannel; 5]> {
+    let split: [SplitChannel; 5] = channels
+        .iter()
+        .map(|c| SplitChannel::new(c.text()))
+        .collect::<Option<Vec<_>>>()?
+        .try_into()
+        .ok()?;
+    let points = [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [1.7, 0.3, -0.2, 0.1, -0.05, 0.02],
+        [123.4, -1.1, 0.7, -0.4, 0.3, -0.6],
+        [987.6, 2.0, -2.0, 1.5, -0.9, 0.8],
+    ];
+    for values in &points {
+        for (whole, s) in channels.iter().zip(&split) {
+            let a = whole.eval(values);
+            let b = signed_sum(&s.time_terms, values) + signed_sum(&s.rest_terms, values);
+            let agree = (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * (1.0 + a.abs());
+            if !agree {
+                return None;
             }
         }
-        Some(split)
     }
+    Some(split)
+}
+
+/// The values of [`DISTURBANCE_VARS`] at (t, ν), in that order.
+fn disturbance_values(t: f64, nu: &shoal_core::Vec5) -> [f64; 6] {
+    [t, nu[0], nu[1], nu[2], nu[3], nu[4]]
 }
 
 impl shoal_core::disturbance::DisturbanceModel for FormulaDisturbance {
     fn force(&self, t: f64, nu: &shoal_core::Vec5) -> shoal_core::Vec5 {
-        let vals = [t, nu[0], nu[1], nu[2], nu[3], nu[4]];
+        let vals = disturbance_values(t, nu);
         shoal_core::Vec5::from_fn(|i, _| self.channels[i].eval(&vals))
     }
 
@@ -312,7 +307,7 @@ impl shoal_core::disturbance::DisturbanceModel for FormulaDisturbance {
         let Some(split) = &self.split else {
             return self.force(t, nu);
         };
-        let vals = [t, nu[0], nu[1], nu[2], nu[3], nu[4]];
+        let vals = disturbance_values(t, nu);
         shoal_core::Vec5::from_fn(|i, _| time_part[i] + signed_sum(&split[i].rest_terms, &vals))
     }
 }
@@ -426,7 +421,7 @@ mod tests {
             "0.4*sgn(r)*cos(t)",
         ])
         .unwrap();
-        assert!(f.has_time_part());
+        assert!(f.time_part(0.0).is_some());
         let tp = f.time_part(100.0).unwrap();
         // the time part is the terms of t alone; a channel without any has 0
         let expected_u = 1.8 * (100.0f64 / 60.0).cos() + 2.1 * (100.0f64 / 70.0).sin();
@@ -450,7 +445,6 @@ mod tests {
         let big = "100000000000000000000*cos(t)";
         let text = format!("{big} + u - {big}");
         let f = FormulaDisturbance::new([&text, "0", "0", "0", "0"]).unwrap();
-        assert!(!f.has_time_part());
         assert_eq!(f.time_part(1.0), None);
         let nu = Vec5::new(0.3, 0.0, 0.0, 0.0, 0.0);
         assert_eq!(

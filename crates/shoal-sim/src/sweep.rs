@@ -228,48 +228,38 @@ pub fn seed_scenario(
 /// One run of the sweep.
 pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, ScenarioError> {
     let (v, draws) = seed_scenario(s, spec, seed)?;
-    let (max_offset, d_scale, m_scale) = (
-        draws.max_initial_offset,
-        draws.disturbance_scale,
-        draws.mass_scale,
-    );
     let result = crate::run(&v, &mut crate::recorder::NullSink, &mut |_, _| {});
-    Ok(match result {
-        Ok(m) => SweepRow {
-            seed,
-            max_initial_offset: max_offset,
-            disturbance_scale: d_scale,
-            mass_scale: m_scale,
-            settle_time: m.fleet_settle_time(),
-            max_ec_after: m.fleet_max(|f| f.max_ec_after),
-            saturated_share: m.saturated_share,
-            diverged: false,
-            failed_vehicle: None,
-            failed_at: None,
-            failure: None,
-        },
-        Err(e) => {
-            let (vehicle, at, kind) = match &e {
-                crate::RunError::Step(step) => {
-                    (Some(step.vehicle.clone()), Some(step.t), step.cause.kind())
-                }
-                crate::RunError::Io(_) => (None, None, "io"),
-            };
-            SweepRow {
-                seed,
-                max_initial_offset: max_offset,
-                disturbance_scale: d_scale,
-                mass_scale: m_scale,
-                settle_time: None,
-                max_ec_after: f64::NAN,
-                saturated_share: f64::NAN,
-                diverged: true,
-                failed_vehicle: vehicle,
-                failed_at: at,
-                failure: Some(kind.to_string()),
-            }
+    let mut row = SweepRow {
+        seed,
+        max_initial_offset: draws.max_initial_offset,
+        disturbance_scale: draws.disturbance_scale,
+        mass_scale: draws.mass_scale,
+        settle_time: None,
+        max_ec_after: f64::NAN,
+        saturated_share: f64::NAN,
+        diverged: false,
+        failed_vehicle: None,
+        failed_at: None,
+        failure: None,
+    };
+    match result {
+        Ok(m) => {
+            row.settle_time = m.fleet_settle_time();
+            row.max_ec_after = m.fleet_max(|f| f.max_ec_after);
+            row.saturated_share = m.saturated_share;
         }
-    })
+        Err(crate::RunError::Step(step)) => {
+            row.diverged = true;
+            row.failure = Some(step.cause.kind().to_string());
+            row.failed_vehicle = Some(step.vehicle);
+            row.failed_at = Some(step.t);
+        }
+        Err(crate::RunError::Io(_)) => {
+            row.diverged = true;
+            row.failure = Some("io".to_string());
+        }
+    }
+    Ok(row)
 }
 
 /// Runs this shard's seeds in parallel; rows sorted by seed. `progress(done, total)` is called
