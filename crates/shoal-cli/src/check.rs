@@ -7,16 +7,23 @@ use std::process::ExitCode;
 pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
     let loaded = load(args.file.as_deref())?;
     let v = loaded.validate()?;
-    let s = &v.scenario;
+    let s = &loaded.scenario;
     println!("scenario {:?}: {}", s.name, s.description);
-    let sim = &s.simulation;
+    let sim = &v.simulation;
     println!(
         "simulation: dt = {} s, horizon = {} s ({} steps), integrator {:?}, recording every {} s",
-        sim.dt, sim.horizon, v.steps, sim.integrator, sim.record_every
+        sim.dt, sim.horizon, sim.steps, sim.integrator, sim.record_every
     );
+    let c = &v.controller;
     println!(
-        "controller: alpha_feedforward {:?}, e2_reference {:?}, auxiliary {:?}",
-        v.options.alpha_feedforward, v.options.e2_reference, v.options.auxiliary
+        "controller: alpha_feedforward {:?}, e2_reference {:?}, auxiliary {:?}, observer {:?}, \
+         alpha_derivative {:?}, reference {:?}",
+        c.alpha_feedforward,
+        c.e2_reference,
+        c.auxiliary,
+        c.observer,
+        c.alpha_derivative,
+        c.reference
     );
     let topo = &v.topology;
     println!(
@@ -25,8 +32,8 @@ pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
         topo.leaders(),
         topo.leader_names().join(", ")
     );
-    for (k, f) in s.followers.iter().enumerate() {
-        let (nominal, truth) = &v.models[k];
+    for (f, m) in s.followers.iter().zip(&v.followers) {
+        let (nominal, truth) = (&m.nominal, &m.truth);
         let model = match &f.true_vehicle {
             Some(t) => format!("nominal {} / true {}", f.vehicle, t),
             None => format!("vehicle {}", f.vehicle),
@@ -74,7 +81,7 @@ pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
         let mark = if c.holds { "ok" } else { "VIOLATED" };
         println!("  [{mark}] {}: {}", c.source, c.text);
     }
-    let d1 = v.gains.delta1;
+    let d1 = v.controller.delta1;
     println!(
         "note: the estimator's sign chattering sets an error floor of about δ1·dt = {:.4} per \
          channel (√5·δ1·dt = {:.4} over five) at dt = {} s",

@@ -26,8 +26,7 @@ pub fn cmd_compare(args: CompareArgs) -> Result<ExitCode> {
 }
 
 fn run(args: CompareArgs, loaded: crate::Loaded) -> Result<ExitCode> {
-    // validate the scenario itself first, so errors carry line and column
-    loaded.validate()?;
+    let model = loaded.validate()?;
     let variants: Vec<Variant> = match &args.variants {
         None => VARIANTS.to_vec(),
         Some(list) => list
@@ -46,18 +45,16 @@ fn run(args: CompareArgs, loaded: crate::Loaded) -> Result<ExitCode> {
             })
             .collect::<Result<_, _>>()?,
     };
-    let s = &loaded.scenario;
-    let after = s.claims.containment_time();
-    let tol = s.claims.settle_tolerance;
+    let after = model.claims.containment_after;
+    let tol = model.claims.settle_tolerance;
     eprintln!(
         "shoal compare: {} — {} variants, {} s each",
-        s.name,
+        model.name,
         variants.len(),
-        s.simulation.horizon
+        model.simulation.horizon
     );
     let started = Instant::now();
-    let results =
-        compare(s, &variants).with_context(|| format!("in scenario {}", loaded.source))?;
+    let results = compare(&model, &variants);
     let wall = started.elapsed().as_secs_f64();
 
     println!(
@@ -71,22 +68,23 @@ fn run(args: CompareArgs, loaded: crate::Loaded) -> Result<ExitCode> {
         "maxEe"
     );
     for r in &results {
+        let o = &r.outcome;
         println!(
             "{:<12} {:>12} {:>14} {:>10} {:>10} {:>12} {:>12}  {}",
             r.variant,
-            r.settle_time
+            o.settle_time
                 .map_or("never".to_string(), |t| format!("{t:.2} s")),
-            fmt(r.max_ec_after, 5),
-            fmt(r.iae, 2),
-            if r.saturated_share.is_nan() {
+            fmt(o.max_ec_after, 5),
+            fmt(o.iae, 2),
+            if o.saturated_share.is_nan() {
                 "—".to_string()
             } else {
-                format!("{:.2} %", 100.0 * r.saturated_share)
+                format!("{:.2} %", 100.0 * o.saturated_share)
             },
-            fmt(r.effort, 0),
-            fmt(r.max_ee_after, 4),
-            match &r.error {
-                Some(e) => format!("yes: {e}"),
+            fmt(o.effort, 0),
+            fmt(o.max_ee_after, 4),
+            match &o.failure {
+                Some(f) => format!("yes: {}", f.message),
                 None => "no".into(),
             }
         );
@@ -96,13 +94,13 @@ fn run(args: CompareArgs, loaded: crate::Loaded) -> Result<ExitCode> {
     std::fs::create_dir_all(out)
         .map_err(|e| BadInput(format!("cannot write {}: {e}", out.display())))?;
     let csv_path = out.join("compare.csv");
-    write_atomic(&csv_path, to_csv(&results))?;
+    write_atomic(&csv_path, to_csv(&results)?)?;
     let traces: Vec<shoal_plot::compare::Trace> = results
         .iter()
         .map(|r| (r.variant.as_str(), r.trace.as_slice()))
         .collect();
     if !args.no_figures {
-        shoal_plot::compare::render_compare(out, &s.name, &traces, (1.5 * after).max(20.0))
+        shoal_plot::compare::render_compare(out, &model.name, &traces, (1.5 * after).max(20.0))
             .context("rendering compare.png / compare.svg")?;
         let report = out.join("report.html");
         if report.exists() {
@@ -133,16 +131,19 @@ fn insert_report_section(
         "<th>all ‖E_c‖ &lt; {tol} from</th><th>max ‖E_c‖, t ≥ {after} s</th><th>IAE</th><th>saturated share (%)</th><th>∫‖τ‖dt</th><th>diverged</th></tr>\n"
     ));
     for r in results {
+        let o = &r.outcome;
         sec.push_str(&format!(
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             escape(&r.variant),
             escape(&r.description),
-            r.settle_time.map_or("never".into(), |t| format!("{t:.2} s")),
-            fmt(r.max_ec_after, 5),
-            fmt(r.iae, 2),
-            fmt(100.0 * r.saturated_share, 2),
-            fmt(r.effort, 0),
-            r.error.as_deref().map_or("no".to_string(), escape)
+            o.settle_time.map_or("never".into(), |t| format!("{t:.2} s")),
+            fmt(o.max_ec_after, 5),
+            fmt(o.iae, 2),
+            fmt(100.0 * o.saturated_share, 2),
+            fmt(o.effort, 0),
+            o.failure
+                .as_ref()
+                .map_or("no".to_string(), |f| escape(&f.message))
         ));
     }
     sec.push_str("</table>\n");

@@ -3,9 +3,9 @@
 
 use crate::{finish_outputs, load, output, BadInput, OutputChoices};
 use anyhow::{Context, Result};
-use shoal_net::node::{ClockMode, NetPlan, Topology, COLLECTOR, LEADERS, ROUTER};
-use shoal_sim::recorder::CsvSink;
-use shoal_sim::Validated;
+use shoal_net::loopback::Layout;
+use shoal_net::{ClockMode, LinkReport, NetPlan, COLLECTOR, LEADERS, ROUTER};
+use shoal_sim::{CsvSink, Model};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
@@ -90,7 +90,7 @@ fn read_plan(path: &Path) -> Result<NetPlan> {
         .map_err(|e| BadInput(format!("in network plan {}: {e}", path.display())).into())
 }
 
-fn session(plan: &NetPlan, name: &str, v: &Validated) -> Result<shoal_net::zenoh::Session> {
+fn session(plan: &NetPlan, name: &str, v: &Model) -> Result<shoal_net::Session> {
     let opts = plan
         .options(name, &v.follower_names())
         .map_err(|e| BadInput(e.to_string()))?;
@@ -119,14 +119,14 @@ const LINK_COLUMNS: [&str; 16] = [
 ];
 
 /// A link's latency p50 and p99 in whole µs (empty when nothing was measured).
-fn latency_cells(l: &shoal_net::node::LinkReport) -> (String, String) {
+fn latency_cells(l: &LinkReport) -> (String, String) {
     match &l.latency {
         Some(x) => (format!("{:.0}", x.p50_us), format!("{:.0}", x.p99_us)),
         None => (String::new(), String::new()),
     }
 }
 
-fn link_row(l: &shoal_net::node::LinkReport) -> Vec<String> {
+fn link_row(l: &LinkReport) -> Vec<String> {
     let s = l.stats;
     let mut row = vec![l.to.clone(), l.from.clone()];
     row.extend(
@@ -151,7 +151,7 @@ fn link_row(l: &shoal_net::node::LinkReport) -> Vec<String> {
     row
 }
 
-fn links_csv(links: &[shoal_net::node::LinkReport]) -> String {
+fn links_csv(links: &[LinkReport]) -> String {
     let mut out = LINK_COLUMNS.join(",") + "\n";
     for l in links {
         out.push_str(&(link_row(l).join(",") + "\n"));
@@ -161,7 +161,7 @@ fn links_csv(links: &[shoal_net::node::LinkReport]) -> String {
 
 /// A compact table on stderr: bad = malformed + wrong version + oversized + wrong sender,
 /// reordered = out of order + duplicate.
-fn print_links(links: &[shoal_net::node::LinkReport]) {
+fn print_links(links: &[LinkReport]) {
     let head = [
         "to",
         "from",
@@ -215,8 +215,11 @@ pub fn cmd_agent(args: AgentArgs) -> Result<ExitCode> {
     }
     let plan = read_plan(&args.net)?;
     let s = session(&plan, &args.vehicle, &v)?;
-    let report = shoal_net::agent::run_agent(&v, &args.vehicle, &s, &plan)
-        .with_context(|| format!("agent {}", args.vehicle))?;
+    let vehicle = args.vehicle.clone();
+    let report = shoal_net::run_agent(&v, &args.vehicle, &s, &plan, &mut |event| {
+        eprintln!("shoal agent {vehicle}: {event}")
+    })
+    .with_context(|| format!("agent {}", args.vehicle))?;
     eprintln!("shoal agent {}: {} steps", args.vehicle, report.steps);
     print_links(&report.links);
     Ok(ExitCode::SUCCESS)
@@ -226,7 +229,7 @@ pub fn cmd_leaders(args: LeadersArgs) -> Result<ExitCode> {
     let v = load(args.file.as_deref())?.validate()?;
     let plan = read_plan(&args.net)?;
     let s = session(&plan, LEADERS, &v)?;
-    let links = shoal_net::leader_node::run_leaders(&v, &s, &plan).context("the leaders")?;
+    let links = shoal_net::run_leaders(&v, &s, &plan).context("the leaders")?;
     print_links(&links);
     Ok(ExitCode::SUCCESS)
 }
@@ -287,7 +290,6 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     let staging = output::Staging::new(&args.out).map_err(|e| BadInput(format!("{e:#}")))?;
     let followers = v.follower_names();
     let fleet_name: String = v
-        .scenario
         .name
         .chars()
         .map(|c| {
@@ -305,7 +307,7 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         .tempdir()
         .context("creating the fleet's private directory")?;
     let scenario_path = secrets.path().join("scenario.toml");
-    std::fs::write(&scenario_path, toml::to_string(&v.scenario)?)
+    std::fs::write(&scenario_path, toml::to_string(&loaded.scenario)?)
         .context("writing the fleet's scenario")?;
     let mut names = vec![COLLECTOR.to_string(), LEADERS.to_string()];
     names.extend(followers.iter().cloned());
@@ -326,14 +328,14 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         },
         // processes start within a second or two; t = 0 is set a little after that
         ClockArg::RealTime => ClockMode::RealTime {
-            start_unix: shoal_net::node::unix_now() + 3.0 + 0.1 * followers.len() as f64,
+            start_unix: shoal_net::unix_now() + 3.0 + 0.1 * followers.len() as f64,
             max_age: args.max_age,
         },
     };
-    let topology = if args.access_control {
-        Topology::Router
+    let layout = if args.access_control {
+        Layout::Router
     } else {
-        Topology::Mesh
+        Layout::Mesh
     };
     let plan = NetPlan::loopback(
         &fleet_name,
@@ -341,16 +343,16 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         Some(&passwords),
         Some(dictionary_file),
         clock,
-        topology,
+        layout,
         args.access_control,
     )
     .context("finding free loopback ports")?;
     let plan_path = secrets.path().join("net.toml");
-    std::fs::write(&plan_path, plan.to_toml()).context("writing the network plan")?;
+    std::fs::write(&plan_path, plan.to_toml()?).context("writing the network plan")?;
 
     eprintln!(
         "shoal fleet: {} — {} agent processes + leaders, {} over Zenoh ({}), {} s at dt = {} s",
-        v.scenario.name,
+        v.name,
         followers.len(),
         match args.clock {
             ClockArg::LockStep => "lock-step",
@@ -361,8 +363,8 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         } else {
             "peer-to-peer mesh on loopback"
         },
-        v.scenario.simulation.horizon,
-        v.scenario.simulation.dt,
+        v.simulation.horizon,
+        v.simulation.dt,
     );
     let _router = args
         .access_control
@@ -393,7 +395,7 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     }
 
     let bar = crate::progress_bar(
-        v.steps,
+        v.simulation.steps,
         args.outputs.quiet,
         "{bar:40} {percent:>3}% step {pos}/{len}  [{elapsed} < {eta}]",
     );
@@ -402,10 +404,9 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     let file = std::fs::File::create(&csv_path)
         .with_context(|| format!("creating {}", csv_path.display()))?;
     let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 20, file));
-    let result =
-        shoal_net::collector::run_collector(&v, &collector, &plan, &mut sink, &mut |n, _| {
-            bar.set_position(n)
-        });
+    let result = shoal_net::run_collector(&v, &collector, &plan, &mut sink, &mut |n, _| {
+        bar.set_position(n)
+    });
     bar.finish_and_clear();
     drop(sink);
     let (metrics, report) = match result {
@@ -435,11 +436,12 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         "clock": match args.clock { ClockArg::LockStep => "lock_step", ClockArg::RealTime => "real_time" },
         "access_control": args.access_control,
         "processes": followers.len() + 1,
-        "steps_per_second": (v.steps + 1) as f64 / wall,
+        "steps_per_second": (v.simulation.steps + 1) as f64 / wall,
         "report": report,
     });
     finish_outputs(
         staging,
+        &loaded.scenario,
         &v,
         &metrics,
         wall,

@@ -18,7 +18,7 @@ pub fn render_into(
 ) -> Result<()> {
     let data = RunData::from_csv(csv).context("reading the time series back for the figures")?;
     let figures = render_all(&data, cfg, dir).context("rendering the figures")?;
-    report::write_report(dir, summary, &scenario.to_toml(), &figures, &[])
+    report::write_report(dir, summary, &scenario.to_toml()?, &figures, &[])
         .context("writing report.html")?;
     Ok(())
 }

@@ -54,7 +54,7 @@ pub fn cmd_sweep(args: SweepArgs) -> Result<ExitCode> {
     let loaded = load(Some(&file))?;
     loaded.validate()?;
     let shard = match &args.shard {
-        Some(s) => Shard::parse(s).map_err(BadInput)?,
+        Some(s) => Shard::parse(s).map_err(|e| BadInput(e.to_string()))?,
         None => Shard::ALL,
     };
     let spec = shoal_sim::sweep::validate_spec(&loaded.scenario)
@@ -91,7 +91,7 @@ pub fn cmd_sweep(args: SweepArgs) -> Result<ExitCode> {
     let summary = summarise(&loaded.scenario.name, &spec, shard, &rows);
     std::fs::create_dir_all(&args.out)
         .map_err(|e| BadInput(format!("cannot write {}: {e}", args.out.display())))?;
-    write_atomic(&args.out.join("sweep.csv"), rows_to_csv(&rows))?;
+    write_atomic(&args.out.join("sweep.csv"), rows_to_csv(&rows)?)?;
     write_atomic(
         &args.out.join("sweep_summary.json"),
         &serde_json::to_string_pretty(&summary)?,
@@ -124,7 +124,7 @@ fn cmd_merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<ExitCode> {
     let (summary, rows) = merge(&parts).map_err(|e| BadInput(e.to_string()))?;
     std::fs::create_dir_all(out)
         .map_err(|e| BadInput(format!("cannot write {}: {e}", out.display())))?;
-    write_atomic(&out.join("sweep.csv"), rows_to_csv(&rows))?;
+    write_atomic(&out.join("sweep.csv"), rows_to_csv(&rows)?)?;
     write_atomic(
         &out.join("sweep_summary.json"),
         &serde_json::to_string_pretty(&summary)?,

@@ -82,6 +82,99 @@ fn run_writes_timeseries_and_summary() {
 }
 
 #[test]
+fn claims_beyond_the_horizon_are_not_evaluated_and_never_pass() {
+    // 20 s of the paper: the containment claims (t ≥ 40 s) have no sample
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "run",
+        "-q",
+        "--no-figures",
+        "--horizon",
+        "20",
+        "--out",
+        "h20",
+    ];
+    let o = shoal(&args, dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let line = |needle: &str| {
+        stdout
+            .lines()
+            .find(|l| l.starts_with(needle))
+            .unwrap_or_else(|| panic!("no row {needle:?} in\n{stdout}"))
+            .to_string()
+    };
+    let ec_f1 = line("max ‖E_c‖ F1, t ≥ 40 s");
+    assert!(ec_f1.contains("not evaluated"), "{ec_f1}");
+    assert!(ec_f1.contains("the run ends at 20 s"), "{ec_f1}");
+    assert!(!ec_f1.contains("pass"), "{ec_f1}");
+    assert!(line("max distance to the leaders' hull").contains("not evaluated"));
+    assert!(line("saturated input samples, t ≥ 40 s").contains("not evaluated"));
+    // the estimation claim (t ≥ 6 s) is measured
+    assert!(line("max ‖E_e‖ F1, t ≥ 6 s").ends_with("pass"));
+    // the window 20–20 s has no length: nothing measured
+    let window = line("saturated share 20–20 s");
+    assert!(
+        window.contains('—') && !window.contains("0.0 %"),
+        "{window}"
+    );
+    assert!(header_of(&stdout).contains("expected"), "{stdout}");
+    assert!(!stdout.contains("paper says"), "{stdout}");
+    // 12 of the 19 claims are measured and pass; the count says so
+    let err = stderr(&o);
+    assert!(
+        err.contains("12 of 19 claims pass (7 not evaluated"),
+        "{err}"
+    );
+    // summary.json: status not_evaluated, no pass, a reason; the empty maxima are null
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("h20/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let claims = summary["claims"].as_array().unwrap();
+    let row = claims
+        .iter()
+        .find(|c| c["quantity"] == "max ‖E_c‖ F1, t ≥ 40 s")
+        .unwrap();
+    assert_eq!(row["status"], "not_evaluated");
+    assert!(row["pass"].is_null());
+    assert!(row["note"].as_str().unwrap().contains("20 s"));
+    assert_eq!(
+        claims
+            .iter()
+            .filter(|c| c["status"] == "not_evaluated")
+            .count(),
+        7
+    );
+    assert!(summary["metrics"]["followers"][0]["max_ec_after"].is_null());
+    assert_eq!(summary["metrics"]["samples"]["containment"], 0);
+    // --check-claims: a claim not evaluated is not a pass
+    let o = shoal(&[&args[..], &["--check-claims"]].concat(), dir.path());
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    // with the whole horizon nothing is left unevaluated (a 45 s run reaches every window)
+    let o = shoal(
+        &[
+            "run",
+            "-q",
+            "--no-figures",
+            "--horizon",
+            "45",
+            "--out",
+            "h45",
+            "--check-claims",
+        ],
+        dir.path(),
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(!out.contains("not evaluated"), "{out}");
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+fn header_of(stdout: &str) -> String {
+    stdout.lines().next().unwrap_or_default().to_string()
+}
+
+#[test]
 fn bad_scenario_exits_2_naming_the_field() {
     let dir = tempfile::tempdir().unwrap();
     let text = shoal_sim::PAPER_TOML.replace("delta2 = 5.0", "delta2 = -5.0");
@@ -344,7 +437,9 @@ fn a_sweep_seed_runs_as_its_row_of_the_sweep_with_every_output() {
     let text = shipped
         .replace("horizon = 100.0", "horizon = 8.0")
         .replace("runs = 200", "runs = 1")
-        .replace("first_seed = 0", "first_seed = 15");
+        .replace("first_seed = 0", "first_seed = 15")
+        // a window inside the 8 s: over an empty one the maximum is not evaluated (null)
+        .replace("max_ec_after = 40.0", "max_ec_after = 6.0");
     assert_ne!(text, shipped);
     std::fs::write(dir.path().join("sw.toml"), text).unwrap();
     let o = shoal(&["sweep", "sw.toml", "-q", "--out", "sw"], dir.path());

@@ -22,6 +22,38 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 #[test]
+fn a_fleet_says_which_claims_it_could_not_evaluate_and_check_claims_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = shoal(
+        &[
+            "fleet",
+            "--horizon",
+            "20",
+            "--no-figures",
+            "-q",
+            "--out",
+            "f20",
+            "--check-claims",
+        ],
+        dir.path(),
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{stderr}");
+    let row = stdout
+        .lines()
+        .find(|l| l.starts_with("max ‖E_c‖ F3, t ≥ 40 s"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(row.contains("not evaluated"), "{row}");
+    assert!(
+        stderr.contains("12 of 19 claims pass (7 not evaluated"),
+        "{stderr}"
+    );
+    // the outputs are written all the same
+    assert!(dir.path().join("f20/summary.json").is_file());
+}
+
+#[test]
 fn lockstep_fleet_of_processes_equals_shoal_run_over_60_s() {
     let dir = tempfile::tempdir().unwrap();
     let args = ["--horizon", "60", "--no-figures", "-q"];

@@ -1,24 +1,22 @@
-//! One follower's controller: the blocks of the paper's Fig. 2 composed in order,
-//! estimator (9) → virtual control (21) → tracking differentiator (24) → disturbance
-//! observer (26) → control law (34) → saturation → auxiliary system (35).
+//! One follower's controller: the blocks of the paper's Fig. 2 wired in order, estimator (9) →
+//! virtual control (21) → tracking differentiator (24) → disturbance observer (26) → control
+//! law (34) → saturation (3) → auxiliary system (35).
 //!
-//! It sees only what a real AUV sees: its own [`Measurement`], the messages of its
-//! in-neighbours (in the order of the in-edge list it was built with) and `dt`. Every block is
-//! evaluated from the same step's state and messages, then all are advanced by explicit Euler
-//! (SPEC §3): this is exactly the Euler discretisation of the continuous-time closed loop.
+//! It sees only what a real AUV sees: its own [`Measurement`], the messages of its in-neighbours
+//! (in the order of the in-edge list it was built with) and `dt`. Every block is evaluated from
+//! the same step's state and messages, then all are advanced by explicit Euler: exactly the
+//! Euler discretisation of the continuous-time closed loop.
 
-use crate::auxiliary::AuxiliarySystem;
-use crate::control::{control_law_earth, saturate, saturated_channels};
-use crate::differentiator::TrackingDifferentiator;
+use crate::blocks::anti_windup::AuxiliarySystem;
+use crate::blocks::control_law::{ControlLaw, LawInputs};
+use crate::blocks::disturbance_observer::DisturbanceObserver;
+use crate::blocks::estimator::{Estimate, Estimator, EstimatorRates};
+use crate::blocks::tracking_differentiator::Differentiator;
+use crate::blocks::virtual_control::{VirtualCommand, VirtualControl};
 use crate::error::ensure_finite;
-use crate::estimator::{Estimate, Estimator, EstimatorRates};
-use crate::gains::{
-    AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, ControllerOptions, E2Reference, Gains,
-    ObserverVariant, Reference,
-};
 use crate::kinematics::Attitude;
 use crate::leader::LeaderState;
-use crate::observer::DisturbanceObserver;
+use crate::params::{ControllerParams, Reference};
 use crate::vehicle::VehicleParams;
 use crate::{CoreError, Vec5};
 
@@ -58,10 +56,8 @@ pub struct StepOutput {
 /// The constant configuration of one follower's controller.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerConfig {
-    /// Gains (Table 3).
-    pub gains: Gains,
-    /// Variant options (SPEC §5).
-    pub options: ControllerOptions,
+    /// Gains (Table 3) and variant options.
+    pub params: ControllerParams,
     /// The *nominal* model the controller believes in (for B = J M⁻¹).
     pub nominal: VehicleParams,
     /// Weights a_kj of the in-neighbour leaders, in inbox order.
@@ -70,41 +66,41 @@ pub struct ControllerConfig {
     pub follower_weights: Vec<f64>,
 }
 
-/// The controller of follower k: configuration plus the states of every block.
+/// The controller of follower k: the blocks with their gains and states, and who it hears.
 #[derive(Debug, Clone)]
 pub struct Controller {
-    config: ControllerConfig,
-    /// diag(C)^{1/2}, cached.
-    sqrt_c: Vec5,
+    estimator: Estimator,
+    virtual_control: VirtualControl,
+    differentiator: Differentiator,
+    observer: DisturbanceObserver,
+    control_law: ControlLaw,
+    auxiliary: AuxiliarySystem,
+    reference: Reference,
+    nominal: VehicleParams,
     /// 1 / diag(M_nominal), cached: B x = J (x ∘ inv_mass).
     inv_mass: Vec5,
-    estimator: Estimator,
-    differentiator: TrackingDifferentiator,
-    observer: DisturbanceObserver,
-    auxiliary: AuxiliarySystem,
-    /// α of the previous step (backward-difference variant).
-    alpha_prev: Option<Vec5>,
+    leader_weights: Vec<f64>,
+    follower_weights: Vec<f64>,
 }
 
 impl Controller {
     /// A controller with the paper's initial conditions: x̂1 = x̂2 = 0, ω1 = ω3 = 0, γ = 0;
     /// the differentiator starts on α(0) at the first step.
     pub fn new(config: ControllerConfig) -> Self {
+        let p = &config.params;
         Controller {
-            sqrt_c: config.gains.c.map(f64::sqrt),
+            estimator: Estimator::new(p.delta1, p.delta2),
+            virtual_control: VirtualControl::new(p.h1, p.alpha_feedforward, p.e2_reference),
+            differentiator: Differentiator::new(p.eps_d, p.alpha_derivative),
+            observer: DisturbanceObserver::new(p.beta1, p.beta2, p.c, p.observer),
+            control_law: ControlLaw::new(p.h2, p.h3, p.tau_max),
+            auxiliary: AuxiliarySystem::new(p.h4, p.b, p.auxiliary),
+            reference: p.reference,
             inv_mass: config.nominal.inverse_mass(),
-            config,
-            estimator: Estimator::default(),
-            differentiator: TrackingDifferentiator::new(),
-            observer: DisturbanceObserver::default(),
-            auxiliary: AuxiliarySystem::default(),
-            alpha_prev: None,
+            nominal: config.nominal,
+            leader_weights: config.leader_weights,
+            follower_weights: config.follower_weights,
         }
-    }
-
-    /// The configuration.
-    pub fn config(&self) -> &ControllerConfig {
-        &self.config
     }
 
     /// The message this follower broadcasts at the start of a step.
@@ -118,7 +114,7 @@ impl Controller {
         self.estimator.estimate = estimate;
     }
 
-    /// Read access to the observer state (ω1, ω3).
+    /// Read access to the observer (ω1, ω3).
     pub fn observer(&self) -> &DisturbanceObserver {
         &self.observer
     }
@@ -131,6 +127,27 @@ impl Controller {
     /// One control step: computes τ from this step's measurement and messages, then advances
     /// every block by `dt`. `leaders[j]` and `followers[i]` are the messages of the in-neighbours
     /// in the order of `config.leader_weights` / `config.follower_weights`.
+    ///
+    /// ```
+    /// use shoal_core::controller::{Controller, ControllerConfig, Measurement};
+    /// use shoal_core::leader::LeaderState;
+    /// use shoal_core::params::ControllerParams;
+    /// use shoal_core::vehicle::Preset;
+    /// use shoal_core::Vec5;
+    ///
+    /// // a follower hearing one leader (weight 1) and no other follower
+    /// let mut ctl = Controller::new(ControllerConfig {
+    ///     params: ControllerParams::paper(),
+    ///     nominal: Preset::PaperFit.params(),
+    ///     leader_weights: vec![1.0],
+    ///     follower_weights: vec![],
+    /// });
+    /// let leader = LeaderState { phi: Vec5::new(10.0, 0.0, 0.0, 0.0, 0.0), phi_dot: Vec5::zeros() };
+    /// let out = ctl.step(&Measurement::default(), &[leader], &[], 1e-3)?;
+    /// // saturated at the start: 10 m away, every channel within ±τ_max = 300
+    /// assert!(out.tau_applied.iter().all(|t| t.abs() <= 300.0));
+    /// # Ok::<(), shoal_core::CoreError>(())
+    /// ```
     pub fn step(
         &mut self,
         meas: &Measurement,
@@ -179,20 +196,18 @@ impl Controller {
         dt: f64,
         out: &mut StepOutput,
     ) -> Result<(), CoreError> {
-        let cfg = &self.config;
-        let g = &cfg.gains;
-        if leaders.len() != cfg.leader_weights.len() {
+        if leaders.len() != self.leader_weights.len() {
             return Err(CoreError::InboxMismatch {
                 kind: "leader",
                 got: leaders.len(),
-                expected: cfg.leader_weights.len(),
+                expected: self.leader_weights.len(),
             });
         }
-        if followers.len() != cfg.follower_weights.len() {
+        if followers.len() != self.follower_weights.len() {
             return Err(CoreError::InboxMismatch {
                 kind: "follower",
                 got: followers.len(),
-                expected: cfg.follower_weights.len(),
+                expected: self.follower_weights.len(),
             });
         }
         ensure_finite("eta_earth", &meas.eta_earth)?;
@@ -202,12 +217,10 @@ impl Controller {
         let x2 = att.apply(&meas.nu_body);
 
         // (9) distributed estimator, or the exact reference of the centralised baseline
-        let rates = match (cfg.options.reference, reference) {
+        let rates = match (self.reference, reference) {
             (Reference::Distributed, _) => self.estimator.rates(
-                g.delta1,
-                g.delta2,
-                cfg.leader_weights.iter().copied().zip(leaders),
-                cfg.follower_weights.iter().copied().zip(followers),
+                self.leader_weights.iter().copied().zip(leaders),
+                self.follower_weights.iter().copied().zip(followers),
             ),
             (Reference::Centralised, Some((eta_d, eta_d_dot))) => {
                 self.estimator.estimate = Estimate {
@@ -222,75 +235,41 @@ impl Controller {
             (Reference::Centralised, None) => return Err(CoreError::MissingReference),
         };
         let est = self.estimator.estimate;
-
-        // (19)–(22) virtual control
-        let e1 = x1 - est.xhat1;
-        let feedforward = match cfg.options.alpha_feedforward {
-            AlphaFeedforward::Raw => rates.xhat1_dot,
-            AlphaFeedforward::Xhat2 => est.xhat2,
+        // (19)–(22) virtual control, (24) its derivative
+        let VirtualCommand { e1, alpha } = self.virtual_control.command(&x1, &est, &rates);
+        let alpha_rates = self.differentiator.rates(&alpha, dt);
+        let e2 = self
+            .virtual_control
+            .velocity_error(&x2, &alpha, &alpha_rates.alpha_d);
+        // (34) control law with (26)'s ω3 and (35)'s γ, and (3) saturation
+        let omega3 = self.observer.output();
+        let gamma = self.auxiliary.output();
+        let law = LawInputs {
+            e1,
+            e2,
+            omega3,
+            alpha_dot: alpha_rates.alpha_dot,
+            gamma,
         };
-        let alpha = -g.h1.component_mul(&e1) + feedforward;
-
-        // (24) tracking differentiator (initialised on α(0)), or a backward difference
-        self.differentiator.initialise(&alpha);
-        let alpha_t = match cfg.options.alpha_derivative {
-            AlphaDerivative::TrackingDifferentiator => self.differentiator.alpha_t,
-            AlphaDerivative::BackwardDifference => match self.alpha_prev {
-                Some(prev) => (alpha - prev) / dt,
-                None => Vec5::zeros(),
-            },
-        };
-        if cfg.options.alpha_derivative == AlphaDerivative::BackwardDifference {
-            self.alpha_prev = Some(alpha);
-        }
-        let e2 = match cfg.options.e2_reference {
-            E2Reference::Alpha => x2 - alpha,
-            E2Reference::AlphaD => x2 - self.differentiator.alpha_d,
-        };
-
-        // (34) control law and saturation
-        let omega3 = match cfg.options.observer {
-            ObserverVariant::SuperTwisting => self.observer.omega3,
-            ObserverVariant::Off => Vec5::zeros(),
-        };
-        let gamma = match cfg.options.auxiliary {
-            AuxiliaryVariant::Paper | AuxiliaryVariant::Bounded => self.auxiliary.gamma,
-            AuxiliaryVariant::Off => Vec5::zeros(),
-        };
-        let bracket = control_law_earth(&g.h2, &g.h3, &e1, &e2, &omega3, &alpha_t, &gamma);
-        let tau_cmd = cfg.nominal.b_inverse_apply(&att, &bracket);
+        let tau_cmd = self.control_law.command_body(&self.nominal, &att, &law);
         ensure_finite("tau_cmd", &tau_cmd)?;
-        let tau_applied = saturate(&tau_cmd, &g.tau_max);
+        let tau_applied = self.control_law.saturate(&tau_cmd);
         let delta_tau = tau_applied - tau_cmd;
         let inv_mass = &self.inv_mass;
         let b_tau = att.apply(&tau_applied.component_mul(inv_mass));
 
         // advance every block from this step's values
         self.estimator.advance(&rates, dt);
-        self.differentiator.advance(g.eps_d, &alpha, dt);
-        if cfg.options.observer == ObserverVariant::SuperTwisting {
-            self.observer
-                .advance(g.beta1, g.beta2, &g.c, &self.sqrt_c, &x2, &b_tau, dt);
-        }
-        // (35) auxiliary system
+        self.differentiator.advance(&alpha, dt);
+        self.observer.advance(&x2, &b_tau, dt);
         let e2_b_dtau = || e2.dot(&att.apply(&delta_tau.component_mul(inv_mass)));
-        match cfg.options.auxiliary {
-            AuxiliaryVariant::Paper => {
-                let gamma_dot = self.auxiliary.rate_paper(&g.h4, g.b, &delta_tau, e2_b_dtau);
-                self.auxiliary.advance(&gamma_dot, dt);
-            }
-            AuxiliaryVariant::Bounded => {
-                self.auxiliary
-                    .step_bounded(&g.h4, g.b, &delta_tau, e2_b_dtau, dt);
-            }
-            AuxiliaryVariant::Off => {}
-        }
+        self.auxiliary.advance(&delta_tau, e2_b_dtau, dt);
         ensure_finite("gamma", &self.auxiliary.gamma)?;
 
         // field by field: a struct literal is built on the stack and then copied
         out.tau_cmd = tau_cmd;
         out.tau_applied = tau_applied;
-        out.saturated = saturated_channels(&tau_cmd, &g.tau_max);
+        out.saturated = self.control_law.saturated_channels(&tau_cmd);
         out.estimate = est;
         out.qhat = omega3;
         out.gamma = gamma;
@@ -308,8 +287,7 @@ mod tests {
 
     fn config(leaders: usize, followers: usize) -> ControllerConfig {
         ControllerConfig {
-            gains: Gains::paper(),
-            options: ControllerOptions::default(),
+            params: ControllerParams::paper(),
             nominal: Preset::PaperFit.params(),
             leader_weights: vec![1.0; leaders],
             follower_weights: vec![1.0; followers],

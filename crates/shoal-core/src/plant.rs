@@ -9,8 +9,10 @@ use crate::{CoreError, Vec5};
 use serde::{Deserialize, Serialize};
 
 /// How the plant is integrated over one step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[cfg_attr(feature = "clap", value(rename_all = "snake_case"))]
 pub enum Integrator {
     /// Explicit Euler, the scheme the paper's results were produced with (SPEC §3).
     #[default]

@@ -386,7 +386,11 @@ impl Topology {
             vec![e(F(2)), e(L(2))],
             vec![e(F(3)), e(L(3))],
         ];
-        Topology::new(followers, leaders, edges).expect("the Fig. 3 graph satisfies Assumption 1")
+        match Topology::new(followers, leaders, edges) {
+            Ok(t) => t,
+            // constant data, checked by the tests below
+            Err(e) => unreachable!("the Fig. 3 graph is invalid: {e}"),
+        }
     }
 }
 

@@ -3,12 +3,12 @@
 //! that it integrates there); a step never throws γ across the ball; it leaves the ball only on
 //! saturated steps; and it stays finite. (docs/anti-windup.md)
 
-use shoal_core::auxiliary::AuxiliarySystem;
+use shoal_core::blocks::anti_windup::AuxiliarySystem;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement};
 use shoal_core::disturbance::Disturbance;
-use shoal_core::gains::{AuxiliaryVariant, ControllerOptions, Gains};
 use shoal_core::kinematics::Attitude;
 use shoal_core::leader::LeaderState;
+use shoal_core::params::{AuxiliaryVariant, ControllerParams};
 use shoal_core::plant::{Integrator, Plant};
 use shoal_core::vehicle::Preset;
 use shoal_core::Vec5;
@@ -16,19 +16,16 @@ use shoal_core::Vec5;
 #[test]
 fn bounded_auxiliary_system_keeps_the_proof_inequality_along_a_saturated_run() {
     let b = 0.5;
-    let gains = Gains {
+    let gains = ControllerParams {
         b,
         tau_max: Vec5::repeat(60.0),
-        ..Gains::paper()
+        auxiliary: AuxiliaryVariant::Bounded,
+        ..ControllerParams::paper()
     };
     let lambda_h4 = gains.h4.min();
     let nominal = Preset::PaperFit.params();
     let mut ctl = Controller::new(ControllerConfig {
-        gains: gains.clone(),
-        options: ControllerOptions {
-            auxiliary: AuxiliaryVariant::Bounded,
-            ..Default::default()
-        },
+        params: gains.clone(),
         nominal,
         leader_weights: vec![1.0],
         follower_weights: vec![],
@@ -85,8 +82,9 @@ fn bounded_auxiliary_system_keeps_the_proof_inequality_along_a_saturated_run() {
         let e2_b_dtau = out.e2.dot(&nominal.b_apply(&att, &delta_tau));
         prev_outside = (gamma.norm() >= b * (1.0 - 1e-9)).then_some((gamma, delta_tau.norm()));
         if gamma.norm() >= b {
-            let aux = AuxiliarySystem { gamma };
-            let rate = aux.rate_outside(&gains.h4, &delta_tau, e2_b_dtau);
+            let mut aux = AuxiliarySystem::new(gains.h4, gains.b, AuxiliaryVariant::Bounded);
+            aux.gamma = gamma;
+            let rate = aux.rate_outside(&delta_tau, e2_b_dtau);
             let rhs = -(lambda_h4 - 0.5) * gamma.norm_squared() - e2_b_dtau.abs();
             let lhs = gamma.dot(&rate);
             assert!(

@@ -10,21 +10,19 @@
 //! estimate, whose difference term is zero) — the estimator then runs on the remaining
 //! neighbours, or dead-reckons on its own x̂2.
 
+use crate::barrier::start_barrier;
+use crate::error::NodeError;
 use crate::keys::{self, Topic};
 use crate::link::{Ages, Link, Received};
-use crate::node::{
-    new_incarnation, start_barrier, unix_now, ClockMode, Inbox, LinkReport, NetPlan, NodeError,
-    Outbox,
-};
+use crate::mailbox::{new_incarnation, unix_now, wait_for, Arrival, Inbox, Outbox};
+use crate::plan::{ClockMode, NetPlan};
 use crate::session::SessionError;
+use crate::stats::LinkReport;
 use crate::wire::{EstimateMsg, Payload, ReportMsg, TelemetryMsg};
-use shoal_core::estimator::Estimate;
-use shoal_core::gains::Reference;
-use shoal_core::leader::LeaderState;
+use shoal_core::params::Reference;
 use shoal_core::topology::Node;
-use shoal_sim::fleet::StepError;
-use shoal_sim::vehicle::{VehicleSim, VehicleStep};
-use shoal_sim::Validated;
+use shoal_core::{Estimate, LeaderState};
+use shoal_sim::{Model, StepError, VehicleSim, VehicleStep};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -58,6 +56,37 @@ enum Msg {
     Estimate(Estimate),
 }
 
+/// What an agent noticed while it ran, for its operator (the library prints nothing: the
+/// caller decides where events go).
+#[derive(Debug, Clone, PartialEq)]
+pub enum AgentEvent {
+    /// Real time: an in-neighbour's newest message has become too old to use; its edge drops
+    /// out of the estimator's sums until it speaks again.
+    NeighbourSilent {
+        /// The in-neighbour.
+        neighbour: String,
+        /// Time stamp of its newest message (s; 0 if none was ever heard).
+        last_heard: f64,
+        /// The agent's step time (s).
+        now: f64,
+    },
+}
+
+impl std::fmt::Display for AgentEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AgentEvent::NeighbourSilent {
+                neighbour,
+                last_heard,
+                now,
+            } => write!(
+                f,
+                "{neighbour} silent, no usable message since t = {last_heard:.2} s (now {now:.2} s)"
+            ),
+        }
+    }
+}
+
 /// Fault drills.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct AgentOptions {
@@ -66,25 +95,28 @@ pub struct AgentOptions {
     pub stop_after: Option<u64>,
 }
 
-/// Runs follower `vehicle` of `v` on `session` under `plan` until the horizon.
+/// Runs follower `vehicle` of `v` on `session` under `plan` until the horizon; `on_event`
+/// hears what the agent noticed on the way.
 pub fn run_agent(
-    v: &Validated,
+    v: &Model,
     vehicle: &str,
     session: &zenoh::Session,
     plan: &NetPlan,
+    on_event: &mut dyn FnMut(AgentEvent),
 ) -> Result<AgentReport, NodeError> {
-    run_agent_with(v, vehicle, session, plan, AgentOptions::default())
+    run_agent_with(v, vehicle, session, plan, AgentOptions::default(), on_event)
 }
 
 /// [`run_agent`] with fault drills.
 pub fn run_agent_with(
-    v: &Validated,
+    v: &Model,
     vehicle: &str,
     session: &zenoh::Session,
     plan: &NetPlan,
     drill: AgentOptions,
+    on_event: &mut dyn FnMut(AgentEvent),
 ) -> Result<AgentReport, NodeError> {
-    if v.options.reference == Reference::Centralised {
+    if v.controller.reference == Reference::Centralised {
         return Err(NodeError::Plan(
             "the centralised baseline gives every follower η_d, which needs every leader: \
              it runs in `shoal run` only"
@@ -92,10 +124,7 @@ pub fn run_agent_with(
         ));
     }
     let k = v
-        .scenario
-        .followers
-        .iter()
-        .position(|f| f.name == vehicle)
+        .follower_index(vehicle)
         .ok_or_else(|| NodeError::Plan(format!("no follower {vehicle:?} in the scenario")))?;
     let fleet = plan.fleet.as_str();
     let followers: Vec<String> = v.follower_names();
@@ -119,10 +148,10 @@ pub fn run_agent_with(
     let mut estimate_out = Outbox::new(session, fleet, Topic::Estimate, vehicle, incarnation)?;
     let mut telemetry_out = Outbox::new(session, fleet, Topic::Telemetry, vehicle, incarnation)?;
     let mut report_out = Outbox::new(session, fleet, Topic::Report, vehicle, incarnation)?;
-    let everyone = crate::node::participants(&followers);
+    let everyone = crate::plan::participants(&followers);
     let _ready = start_barrier(session, fleet, vehicle, &everyone, Duration::from_secs(60))?;
 
-    let sim = &v.scenario.simulation;
+    let sim = &v.simulation;
     let (dt, integrator) = (sim.dt, sim.integrator);
     let mut leader_states = vec![LeaderState::default(); v.topology.leaders()];
     let mut estimates = vec![Estimate::default(); v.topology.followers()];
@@ -159,7 +188,7 @@ pub fn run_agent_with(
     }
     let mut steps = 0;
     let mut step = VehicleStep::default();
-    for n in first..=v.steps {
+    for n in first..=sim.steps {
         let t = n as f64 * dt;
         let own = me.estimate();
         match plan.clock {
@@ -201,11 +230,11 @@ pub fn run_agent_with(
                         }
                     }
                     if l.was_fresh && fresh.is_none() {
-                        eprintln!(
-                            "shoal agent {vehicle}: {} silent, no usable message since t = {:.2} s (now {t:.2} s)",
-                            l.link.sender(),
-                            l.queue.back().map_or(0.0, |m| m.1)
-                        );
+                        on_event(AgentEvent::NeighbourSilent {
+                            neighbour: l.link.sender().to_string(),
+                            last_heard: l.queue.back().map_or(0.0, |m| m.1),
+                            now: t,
+                        });
                     }
                     l.was_fresh = fresh.is_some();
                 }
@@ -248,7 +277,7 @@ pub fn run_agent_with(
         })
         .collect();
     report_out.send(Payload::Report(ReportMsg {
-        t: v.steps as f64 * dt,
+        t: sim.steps as f64 * dt,
         links: reports.clone(),
     }))?;
     Ok(AgentReport {
@@ -309,7 +338,7 @@ fn warm_start(
     links: &mut [InLink],
     start_unix: f64,
     ages: Ages,
-    v: &Validated,
+    v: &Model,
     k: usize,
 ) {
     let deadline = Instant::now() + Duration::from_secs(1);
@@ -362,40 +391,40 @@ fn wait_for_step(
     me: &str,
     timeout: f64,
 ) -> Result<(), NodeError> {
-    let started = Instant::now();
-    loop {
+    let take = |links: &mut &mut [InLink], a: Arrival| {
+        if let Some(l) = links.get_mut(a.source) {
+            l.take(&a.bytes, 0.0, a.at_unix, Ages::default(), true);
+        }
+    };
+    let has_step = |l: &InLink| l.queue.front().is_some_and(|m| m.0 == n);
+    let done = |links: &mut &mut [InLink]| {
         let mut all = true;
         for l in links.iter_mut() {
             while l.queue.front().is_some_and(|m| m.0 < n) {
                 l.queue.pop_front();
             }
-            all &= l.queue.front().is_some_and(|m| m.0 == n);
+            all &= has_step(l);
         }
-        if all {
-            return Ok(());
-        }
-        let left = Duration::from_secs_f64(timeout).saturating_sub(started.elapsed());
-        match inbox.rx.recv_timeout(left) {
-            Ok(a) => {
-                if let Some(l) = links.get_mut(a.source) {
-                    l.take(&a.bytes, 0.0, a.at_unix, Ages::default(), true);
-                }
-            }
-            Err(_) => {
-                let silent = links
-                    .iter()
-                    .filter(|l| !l.queue.front().is_some_and(|m| m.0 == n))
-                    .map(|l| l.link.sender().to_string())
-                    .collect();
-                return Err(NodeError::Timeout {
-                    me: me.to_string(),
-                    step: n,
-                    waited: started.elapsed().as_secs_f64(),
-                    silent,
-                });
-            }
-        }
-    }
+        all
+    };
+    let mut state = links;
+    wait_for(
+        inbox,
+        Duration::from_secs_f64(timeout),
+        &mut state,
+        take,
+        done,
+    )
+    .map_err(|waited| NodeError::Timeout {
+        me: me.to_string(),
+        step: n,
+        waited: waited.as_secs_f64(),
+        silent: state
+            .iter()
+            .filter(|l| !has_step(l))
+            .map(|l| l.link.sender().to_string())
+            .collect(),
+    })
 }
 
 /// Sleeps until the given Unix time (returns at once if it has passed).

@@ -4,20 +4,19 @@
 //! each complete step to the same [`Analysis`] as `shoal run`: same metrics, same
 //! `timeseries.csv`, same summary. It also gathers every process's end-of-run link report.
 
+use crate::barrier::start_barrier;
+use crate::error::NodeError;
 use crate::keys::{self, Topic};
-use crate::link::{Ages, Link, LinkStats, Received};
-use crate::node::{
-    start_barrier, unix_now, ClockMode, Inbox, LinkReport, NetPlan, NodeError, COLLECTOR, LEADERS,
-};
+use crate::link::{Ages, Link, Received};
+use crate::mailbox::{unix_now, Arrival, Inbox};
+use crate::plan::{ClockMode, NetPlan, COLLECTOR, LEADERS};
 use crate::session::SessionError;
+use crate::stats::{LinkReport, LinkStats};
 use crate::wire::Payload;
 use shoal_core::leader::{Leader, LeaderState};
-use shoal_sim::fleet::{FollowerSample, StepError};
-use shoal_sim::metrics::RunMetrics;
-use shoal_sim::recorder::Sink;
 use shoal_sim::run::Analysis;
-use shoal_sim::vehicle::{desired_position, VehicleStep};
-use shoal_sim::Validated;
+use shoal_sim::vehicle::desired_position;
+use shoal_sim::{FollowerSample, Model, RunMetrics, Sink, StepError, VehicleStep};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -40,7 +39,7 @@ pub struct CollectorReport {
 
 /// Collects the run of `v`, feeding `sink`; `progress(step, steps)` as `shoal run`.
 pub fn run_collector(
-    v: &Validated,
+    v: &Model,
     session: &zenoh::Session,
     plan: &NetPlan,
     sink: &mut dyn Sink,
@@ -69,7 +68,7 @@ pub fn run_collector(
         .collect();
     let mut report = CollectorReport::default();
     let mut reported = vec![false; reporters.len()];
-    let everyone = crate::node::participants(&followers);
+    let everyone = crate::plan::participants(&followers);
     let _ready = start_barrier(
         session,
         fleet,
@@ -78,21 +77,22 @@ pub fn run_collector(
         Duration::from_secs(60),
     )?;
 
-    let dt = v.scenario.simulation.dt;
+    let dt = v.simulation.dt;
+    let steps = v.simulation.steps;
     let m = v.topology.leaders();
-    let w: Vec<f64> = (0..n_f)
-        .flat_map(|k| (0..m).map(move |j| (k, j)))
-        .map(|(k, j)| v.weights[(k, j)])
+    let w = v.weights_row_major();
+    let mut leaders: Vec<Leader> = v
+        .leaders
+        .iter()
+        .map(|l| Leader::new(l.path.clone()))
         .collect();
-    let mut leaders: Vec<Leader> = v.paths.iter().map(|p| Leader::new(p.clone())).collect();
     let mut leader_states = vec![LeaderState::default(); m];
     let mut last: Vec<VehicleStep> = v
-        .scenario
         .followers
         .iter()
         .map(|f| VehicleStep {
-            eta_earth: shoal_core::Vec5::from(f.eta0),
-            nu_body: shoal_core::Vec5::from(f.nu0),
+            eta_earth: f.eta0,
+            nu_body: f.nu0,
             ..Default::default()
         })
         .collect();
@@ -100,7 +100,7 @@ pub fn run_collector(
     let mut samples = vec![FollowerSample::default(); n_f];
     let mut pending: BTreeMap<u64, Vec<Option<VehicleStep>>> = BTreeMap::new();
     let mut analysis = Analysis::new(v, sink)?;
-    let every = (v.steps / 200).max(1);
+    let every = (steps / 200).max(1);
     let (timeout, start_unix) = match plan.clock {
         ClockMode::LockStep { timeout } => (timeout, None),
         ClockMode::RealTime { start_unix, .. } => (f64::INFINITY, Some(start_unix)),
@@ -108,7 +108,7 @@ pub fn run_collector(
 
     let mut next = 0u64;
     let mut last_progress = Instant::now();
-    let mut take = |a: crate::node::Arrival,
+    let mut take = |a: Arrival,
                     pending: &mut BTreeMap<u64, Vec<Option<VehicleStep>>>,
                     report: &mut CollectorReport,
                     reported: &mut [bool]| {
@@ -128,7 +128,7 @@ pub fn run_collector(
             }
         }
     };
-    while next <= v.steps {
+    while next <= steps {
         // analyse every step that is complete (or, in real time, overdue)
         loop {
             let t = next as f64 * dt;
@@ -136,7 +136,7 @@ pub fn run_collector(
             let complete = pending
                 .get(&next)
                 .is_some_and(|slot| slot.iter().all(Option::is_some));
-            if next > v.steps || !(complete || overdue) {
+            if next > steps || !(complete || overdue) {
                 break;
             }
             let slot = pending.remove(&next).unwrap_or_else(|| vec![None; n_f]);
@@ -159,7 +159,7 @@ pub fn run_collector(
             }
             analysis.step(next, t, &samples, &leader_states)?;
             if next % every == 0 {
-                progress(next, v.steps);
+                progress(next, steps);
             }
             next += 1;
             last_progress = Instant::now();
@@ -168,7 +168,7 @@ pub fn run_collector(
                 pending.pop_first();
             }
         }
-        if next > v.steps {
+        if next > steps {
             break;
         }
         let waited = last_progress.elapsed().as_secs_f64();
@@ -198,7 +198,7 @@ pub fn run_collector(
             take(a, &mut pending, &mut report, &mut reported);
         }
     }
-    progress(v.steps, v.steps);
+    progress(steps, steps);
     report.telemetry = followers
         .iter()
         .cloned()

@@ -4,25 +4,25 @@
 //! at t_n on the wall clock.
 
 use crate::agent::sleep_until;
+use crate::barrier::start_barrier;
+use crate::error::NodeError;
 use crate::keys::{self, Topic};
 use crate::link::{Ages, Link, Received};
-use crate::node::{
-    new_incarnation, start_barrier, ClockMode, Inbox, LinkReport, NetPlan, NodeError, Outbox,
-    LEADERS,
-};
+use crate::mailbox::{new_incarnation, wait_for, Arrival, Inbox, Outbox};
+use crate::plan::{ClockMode, NetPlan, LEADERS};
 use crate::session::SessionError;
+use crate::stats::LinkReport;
 use crate::wire::{LeaderMsg, Payload, ReportMsg};
 use shoal_core::leader::Leader;
-use shoal_sim::fleet::StepError;
-use shoal_sim::Validated;
-use std::time::{Duration, Instant};
+use shoal_sim::{Model, StepError};
+use std::time::Duration;
 
 /// How many steps the leaders may run ahead of the slowest follower in lock-step.
 pub const WINDOW: u64 = 8;
 
 /// Runs the leaders of `v` until the horizon; returns the links it listened to (lock-step).
 pub fn run_leaders(
-    v: &Validated,
+    v: &Model,
     session: &zenoh::Session,
     plan: &NetPlan,
 ) -> Result<Vec<LinkReport>, NodeError> {
@@ -51,41 +51,41 @@ pub fn run_leaders(
         .map(|f| Link::new(f, Topic::Estimate))
         .collect();
     let mut heard: Vec<Option<u64>> = vec![None; followers.len()];
-    let everyone = crate::node::participants(&followers);
+    let everyone = crate::plan::participants(&followers);
     let _ready = start_barrier(session, fleet, LEADERS, &everyone, Duration::from_secs(60))?;
 
-    let mut leaders: Vec<Leader> = v.paths.iter().map(|p| Leader::new(p.clone())).collect();
-    let dt = v.scenario.simulation.dt;
-    for n in 0..=v.steps {
+    let mut leaders: Vec<Leader> = v
+        .leaders
+        .iter()
+        .map(|l| Leader::new(l.path.clone()))
+        .collect();
+    let dt = v.simulation.dt;
+    let steps = v.simulation.steps;
+    for n in 0..=steps {
         let t = n as f64 * dt;
         match plan.clock {
             ClockMode::LockStep { timeout } => {
-                let started = Instant::now();
                 let need = n.saturating_sub(WINDOW);
-                loop {
-                    while let Ok(a) = inbox.rx.try_recv() {
-                        hear(&mut links, &mut heard, a);
-                    }
-                    if n < WINDOW || heard.iter().all(|h| h.is_some_and(|s| s >= need)) {
-                        break;
-                    }
-                    if started.elapsed().as_secs_f64() > timeout {
-                        let silent = followers
+                let caught_up = |h: &Option<u64>| h.is_some_and(|s| s >= need);
+                let mut state = (&mut links, &mut heard);
+                let take = |(links, heard): &mut (&mut Vec<Link>, &mut Vec<Option<u64>>),
+                            a: Arrival| hear(links, heard, a);
+                let done = |(_, heard): &mut (&mut Vec<Link>, &mut Vec<Option<u64>>)| {
+                    n < WINDOW || heard.iter().all(caught_up)
+                };
+                let timeout = Duration::from_secs_f64(timeout);
+                if let Err(waited) = wait_for(&inbox, timeout, &mut state, take, done) {
+                    return Err(NodeError::Timeout {
+                        me: LEADERS.into(),
+                        step: n,
+                        waited: waited.as_secs_f64(),
+                        silent: followers
                             .iter()
                             .zip(&heard)
-                            .filter(|(_, h)| !h.is_some_and(|s| s >= need))
+                            .filter(|(_, h)| !caught_up(h))
                             .map(|(f, _)| f.clone())
-                            .collect();
-                        return Err(NodeError::Timeout {
-                            me: LEADERS.into(),
-                            step: n,
-                            waited: started.elapsed().as_secs_f64(),
-                            silent,
-                        });
-                    }
-                    if let Ok(a) = inbox.rx.recv_timeout(Duration::from_millis(50)) {
-                        hear(&mut links, &mut heard, a);
-                    }
+                            .collect(),
+                    });
                 }
             }
             ClockMode::RealTime { start_unix, .. } => sleep_until(start_unix + t),
@@ -112,14 +112,14 @@ pub fn run_leaders(
         })
         .collect();
     report_out.send(Payload::Report(ReportMsg {
-        t: v.steps as f64 * dt,
+        t: steps as f64 * dt,
         links: reports.clone(),
     }))?;
     Ok(reports)
 }
 
 /// Lock-step: notes the step of a follower's estimate.
-fn hear(links: &mut [Link], heard: &mut [Option<u64>], a: crate::node::Arrival) {
+fn hear(links: &mut [Link], heard: &mut [Option<u64>], a: Arrival) {
     if let (Some(l), Some(h)) = (links.get_mut(a.source), heard.get_mut(a.source)) {
         if let Received::Accepted(Payload::Estimate(m)) =
             l.receive_at(&a.bytes, 0.0, Ages::default(), Some(a.at_unix))

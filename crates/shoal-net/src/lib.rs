@@ -1,19 +1,37 @@
-//! # shoal-net — the fleet over a network (groundwork for issue 7)
+//! # shoal-net — the fleet over a network
 //!
-//! What every transport needs, independent of Zenoh: the versioned, compact wire format of the
-//! messages vehicles exchange ([`wire`]), the key expressions they are published under
-//! ([`keys`]) and per-link bookkeeping that drops and counts malformed, oversized, wrong-version,
-//! out-of-order and stale messages without ever failing ([`link`]). The Zenoh sessions, the agent
-//! processes and the lock-step/real-time clocks build on these.
+//! One process per vehicle over Zenoh: the versioned wire schema of the messages vehicles
+//! exchange ([`wire`]), the key expressions they are published under ([`keys`]), per-link
+//! bookkeeping that drops and counts malformed, oversized, wrong-version, out-of-order and stale
+//! messages without ever failing, the network plan every process reads, the Zenoh sessions,
+//! and the three kinds of process: an agent per follower ([`run_agent`]), the leaders
+//! ([`run_leaders`]) and the collector of `shoal fleet` ([`run_collector`]), in lock-step or in
+//! real time (docs/network.md).
 
-pub mod agent;
-pub mod collector;
+#![warn(clippy::unwrap_used, clippy::expect_used)]
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
+mod agent;
+mod barrier;
+mod collector;
+mod convert;
+mod error;
 pub mod keys;
-pub mod leader_node;
+mod leader_node;
 pub mod link;
-pub mod node;
+pub mod loopback;
+mod mailbox;
+pub mod plan;
 pub mod session;
+pub mod stats;
 pub mod wire;
 
-/// The Zenoh crate this one is built on (its `Session` type appears in the API).
-pub use zenoh;
+pub use agent::{run_agent, run_agent_with, AgentEvent, AgentOptions, AgentReport};
+pub use collector::{run_collector, CollectorReport, GRACE};
+pub use error::NodeError;
+pub use leader_node::{run_leaders, WINDOW};
+pub use mailbox::{new_incarnation, unix_now};
+pub use plan::{ClockMode, NetPlan, Participant, PlanError, COLLECTOR, LEADERS, ROUTER};
+pub use stats::{Latency, LinkReport, LinkStats};
+/// The Zenoh session type every process of a fleet opens ([`session::NetOptions::open`]).
+pub use zenoh::Session;

@@ -8,35 +8,8 @@
 //! fail: a bad message is a number in the statistics.
 
 use crate::keys::Topic;
+use crate::stats::{Latency, LinkStats};
 use crate::wire::{DecodeError, Envelope, Payload};
-use serde::{Deserialize, Serialize};
-
-/// Counters of one link.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct LinkStats {
-    /// Messages accepted.
-    pub accepted: u64,
-    /// Not a valid encoding (or non-finite numbers).
-    pub malformed: u64,
-    /// Another schema version.
-    pub wrong_version: u64,
-    /// Over the size limit.
-    pub oversized: u64,
-    /// Claimed another sender than the link's.
-    pub wrong_sender: u64,
-    /// The last accepted sequence number again.
-    pub duplicate: u64,
-    /// Sequence number below the last accepted one (reordered).
-    pub out_of_order: u64,
-    /// Older than the allowed age when it arrived.
-    pub stale: u64,
-    /// Sequence numbers skipped between accepted messages.
-    pub lost: u64,
-    /// Accepted, but older than the late limit (one period) when they arrived.
-    pub late: u64,
-    /// Times the sender started again (a new incarnation).
-    pub restarts: u64,
-}
 
 /// How old a message may be, on the receiver's clock, when it arrives.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -45,37 +18,6 @@ pub struct Ages {
     pub late_after: Option<f64>,
     /// Older than this (s): stale, dropped.
     pub max_age: Option<f64>,
-}
-
-/// One-way latency statistics of a link (µs).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Latency {
-    /// Messages measured.
-    pub count: u64,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
-
-impl Latency {
-    /// From samples (µs); `None` when there are none.
-    pub fn of(samples: &[f32]) -> Option<Self> {
-        if samples.is_empty() {
-            return None;
-        }
-        let mut s = samples.to_vec();
-        s.sort_by(f32::total_cmp);
-        let at = |q: f64| f64::from(s[((s.len() - 1) as f64 * q).round() as usize]);
-        Some(Latency {
-            count: s.len() as u64,
-            p50_us: at(0.5),
-            p99_us: at(0.99),
-            max_us: at(1.0),
-        })
-    }
 }
 
 /// The receiving end of one in-neighbour.
@@ -228,6 +170,7 @@ mod tests {
             }),
         }
         .encode()
+        .unwrap()
     }
 
     fn msg(sender: &str, seq: u64, t: f64) -> Vec<u8> {
@@ -273,10 +216,16 @@ mod tests {
             phi: [0.0; 5],
             phi_dot: [0.0; 5],
         });
-        assert_eq!(link.receive(&leader.encode(), 0.1, NONE), Received::Dropped);
+        assert_eq!(
+            link.receive(&leader.encode().unwrap(), 0.1, NONE),
+            Received::Dropped
+        );
         let mut newer = Envelope::decode(&msg("F2", 9, 0.2)).unwrap();
         newer.version = SCHEMA_VERSION + 1;
-        assert_eq!(link.receive(&newer.encode(), 0.2, NONE), Received::Dropped);
+        assert_eq!(
+            link.receive(&newer.encode().unwrap(), 0.2, NONE),
+            Received::Dropped
+        );
         // stale: stamped 0.2 s, arriving at 1.0 s with a 0.5 s age limit
         let ages = Ages {
             late_after: Some(0.01),

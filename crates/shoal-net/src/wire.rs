@@ -3,11 +3,14 @@
 //! encoded with postcard (compact, varint, serde). Decoding never panics: any input is either a
 //! message or a typed [`DecodeError`].
 
+//!
+//! The schema is this file alone: it depends on no runtime type of the project (conversions to
+//! the simulator's types live in the crate's `convert` module), so that changing the runtime
+//! cannot change the protocol by accident. docs/network.md documents it for other
+//! implementations.
+
+use crate::stats::LinkReport;
 use serde::{Deserialize, Serialize};
-use shoal_core::estimator::Estimate;
-use shoal_core::leader::LeaderState;
-use shoal_core::Vec5;
-use shoal_sim::vehicle::VehicleStep;
 
 /// The schema version this build writes and accepts.
 pub const SCHEMA_VERSION: u16 = 2;
@@ -70,42 +73,6 @@ pub struct TelemetryMsg {
 }
 
 impl TelemetryMsg {
-    /// From a vehicle's step.
-    pub fn new(step: u64, t: f64, s: &VehicleStep) -> Self {
-        TelemetryMsg {
-            step,
-            t,
-            eta_earth: s.eta_earth.into(),
-            nu_body: s.nu_body.into(),
-            xhat1: s.xhat1.into(),
-            tau_applied: s.tau_applied.into(),
-            tau_cmd: s.tau_cmd.into(),
-            saturated: s
-                .saturated
-                .iter()
-                .enumerate()
-                .fold(0u8, |b, (i, &on)| b | (u8::from(on) << i)),
-            q_true: s.q_true.into(),
-            qhat: s.qhat.into(),
-            gamma_norm: s.gamma_norm,
-        }
-    }
-
-    /// Back to the simulator's type.
-    pub fn vehicle_step(&self) -> VehicleStep {
-        VehicleStep {
-            eta_earth: Vec5::from(self.eta_earth),
-            nu_body: Vec5::from(self.nu_body),
-            xhat1: Vec5::from(self.xhat1),
-            tau_applied: Vec5::from(self.tau_applied),
-            tau_cmd: Vec5::from(self.tau_cmd),
-            saturated: std::array::from_fn(|i| self.saturated & (1 << i) != 0),
-            q_true: Vec5::from(self.q_true),
-            qhat: Vec5::from(self.qhat),
-            gamma_norm: self.gamma_norm,
-        }
-    }
-
     fn finite(&self) -> bool {
         [
             &self.eta_earth,
@@ -129,7 +96,7 @@ pub struct ReportMsg {
     /// Time of the last step (s).
     pub t: f64,
     /// One entry per incoming link.
-    pub links: Vec<crate::node::LinkReport>,
+    pub links: Vec<LinkReport>,
 }
 
 /// What a message carries.
@@ -164,6 +131,11 @@ pub struct Envelope {
     pub payload: Payload,
 }
 
+/// Why a message could not be encoded.
+#[derive(Debug, thiserror::Error)]
+#[error("encoding a message: {0}")]
+pub struct EncodeError(#[from] postcard::Error);
+
 /// Why bytes were not a message.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DecodeError {
@@ -183,8 +155,8 @@ pub enum DecodeError {
 
 impl Envelope {
     /// Encodes.
-    pub fn encode(&self) -> Vec<u8> {
-        postcard::to_stdvec(self).unwrap_or_default()
+    pub fn encode(&self) -> Result<Vec<u8>, EncodeError> {
+        Ok(postcard::to_stdvec(self)?)
     }
 
     /// Decodes, checking size, version and finiteness.
@@ -215,46 +187,6 @@ impl Envelope {
     }
 }
 
-impl LeaderMsg {
-    /// From a leader's state.
-    pub fn new(step: u64, t: f64, s: &LeaderState) -> Self {
-        LeaderMsg {
-            step,
-            t,
-            phi: s.phi.into(),
-            phi_dot: s.phi_dot.into(),
-        }
-    }
-
-    /// Back to the core type.
-    pub fn state(&self) -> LeaderState {
-        LeaderState {
-            phi: Vec5::from(self.phi),
-            phi_dot: Vec5::from(self.phi_dot),
-        }
-    }
-}
-
-impl EstimateMsg {
-    /// From an estimate.
-    pub fn new(step: u64, t: f64, e: &Estimate) -> Self {
-        EstimateMsg {
-            step,
-            t,
-            xhat1: e.xhat1.into(),
-            xhat2: e.xhat2.into(),
-        }
-    }
-
-    /// Back to the core type.
-    pub fn estimate(&self) -> Estimate {
-        Estimate {
-            xhat1: Vec5::from(self.xhat1),
-            xhat2: Vec5::from(self.xhat2),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -278,33 +210,15 @@ mod tests {
     #[test]
     fn round_trip_is_exact_and_compact() {
         let e = estimate_env(7);
-        let bytes = e.encode();
+        let bytes = e.encode().unwrap();
         assert_eq!(Envelope::decode(&bytes).unwrap(), e);
         // 10 f64 + t = 88 bytes of numbers, plus a few bytes of header
         assert!(bytes.len() < 110, "{} bytes", bytes.len());
-        let core = Estimate {
-            xhat1: Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0),
-            xhat2: Vec5::repeat(-1.0),
-        };
-        assert_eq!(EstimateMsg::new(1, 0.0, &core).estimate(), core);
-    }
-
-    #[test]
-    fn telemetry_round_trips_a_vehicle_step() {
-        let s = VehicleStep {
-            eta_earth: Vec5::new(1.0, 2.0, 3.0, 0.1, -0.2),
-            saturated: [true, false, false, true, false],
-            gamma_norm: 0.25,
-            ..Default::default()
-        };
-        let m = TelemetryMsg::new(5, 0.005, &s);
-        assert_eq!(m.saturated, 0b01001);
-        assert_eq!(m.vehicle_step(), s);
     }
 
     #[test]
     fn bad_bytes_are_typed_errors_never_panics() {
-        let bytes = estimate_env(1).encode();
+        let bytes = estimate_env(1).encode().unwrap();
         // every truncation
         for n in 0..bytes.len() {
             assert!(
@@ -316,7 +230,7 @@ mod tests {
         let mut e = estimate_env(1);
         e.version = SCHEMA_VERSION + 1;
         assert_eq!(
-            Envelope::decode(&e.encode()),
+            Envelope::decode(&e.encode().unwrap()),
             Err(DecodeError::WrongVersion(SCHEMA_VERSION + 1))
         );
         // oversized
@@ -330,7 +244,10 @@ mod tests {
         if let Payload::Estimate(m) = &mut e.payload {
             m.xhat2[3] = f64::NAN;
         }
-        assert_eq!(Envelope::decode(&e.encode()), Err(DecodeError::NonFinite));
+        assert_eq!(
+            Envelope::decode(&e.encode().unwrap()),
+            Err(DecodeError::NonFinite)
+        );
         // pseudo-random garbage
         let mut x = 0x9e3779b97f4a7c15u64;
         for len in 0..300 {

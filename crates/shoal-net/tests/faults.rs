@@ -4,28 +4,22 @@
 mod common;
 
 use common::{direct_csv, names, plan, run_fleet, Net};
-use shoal_net::agent::AgentOptions;
 use shoal_net::keys::{key, Topic};
-use shoal_net::node::{new_incarnation, ClockMode, NetPlan, NodeError};
 use shoal_net::wire::{Envelope, EstimateMsg, Payload, SCHEMA_VERSION};
-use shoal_sim::{Scenario, Validated};
+use shoal_net::{new_incarnation, AgentOptions, ClockMode, NetPlan, NodeError};
+use shoal_sim::{Model, Scenario};
 use std::time::Duration;
 use zenoh::Wait;
 
-fn paper(horizon: f64) -> Validated {
+fn paper(horizon: f64) -> Model {
     let mut s = Scenario::paper();
     s.simulation.horizon = horizon;
     s.validate().unwrap()
 }
 
 /// F3's out-neighbours in the paper's graph.
-fn hears(v: &Validated, from: &str) -> Vec<String> {
-    let i = v
-        .scenario
-        .followers
-        .iter()
-        .position(|f| f.name == from)
-        .unwrap();
+fn hears(v: &Model, from: &str) -> Vec<String> {
+    let i = v.follower_index(from).unwrap();
     (0..v.topology.followers())
         .filter(|&k| {
             v.topology
@@ -33,7 +27,7 @@ fn hears(v: &Validated, from: &str) -> Vec<String> {
                 .iter()
                 .any(|e| e.from == shoal_core::topology::Node::Follower(i))
         })
-        .map(|k| v.scenario.followers[k].name.clone())
+        .map(|k| v.followers[k].name.clone())
         .collect()
 }
 
@@ -62,7 +56,7 @@ fn rogue(plan: &NetPlan, user: &str, followers: &[String], seconds: f64) {
                     xhat2: [50.0; 5],
                 }),
             };
-            let _ = publisher.put(env.encode()).wait();
+            let _ = publisher.put(env.encode().unwrap()).wait();
         }
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -105,7 +99,7 @@ fn a_rogue_publisher_is_kept_out_by_access_control() {
             .iter()
             .find(|l| &l.to == w && l.from == "F3")
             .unwrap();
-        assert_eq!(l.stats.accepted, v.steps + 1, "{l:?}");
+        assert_eq!(l.stats.accepted, v.simulation.steps + 1, "{l:?}");
         assert_eq!(
             l.stats.restarts + l.stats.out_of_order + l.stats.lost,
             0,
@@ -182,7 +176,7 @@ fn malformed_messages_are_dropped_and_counted() {
             .iter()
             .find(|l| &l.to == w && l.from == "F3")
             .unwrap();
-        assert_eq!(l.stats.accepted, v.steps + 1, "{l:?}");
+        assert_eq!(l.stats.accepted, v.simulation.steps + 1, "{l:?}");
         dropped += l.stats.malformed + l.stats.wrong_version + l.stats.oversized;
     }
     assert!(dropped > 0, "no junk was seen: {:?}", report.links);

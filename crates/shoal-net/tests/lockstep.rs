@@ -2,12 +2,8 @@
 
 mod common;
 
-use shoal_net::agent::run_agent;
-use shoal_net::collector::run_collector;
-use shoal_net::leader_node::run_leaders;
-use shoal_net::node::{ClockMode, COLLECTOR, LEADERS};
-use shoal_sim::recorder::CsvSink;
-use shoal_sim::Scenario;
+use shoal_net::{run_agent, run_collector, run_leaders, ClockMode, COLLECTOR, LEADERS};
+use shoal_sim::{CsvSink, Scenario};
 
 #[test]
 fn lockstep_over_zenoh_equals_shoal_run() {
@@ -40,7 +36,7 @@ fn lockstep_over_zenoh_equals_shoal_run() {
             .map(|f| {
                 let s = session(f);
                 let (v, plan) = (&v, &plan);
-                scope.spawn(move || run_agent(v, f, &s, plan))
+                scope.spawn(move || run_agent(v, f, &s, plan, &mut |_| {}))
             })
             .collect();
         let mut sink = CsvSink::new(Vec::new());

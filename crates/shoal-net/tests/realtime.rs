@@ -3,17 +3,15 @@
 mod common;
 
 use common::{names, plan, run_fleet, Net};
-use shoal_net::agent::AgentOptions;
-use shoal_net::node::{unix_now, ClockMode};
-use shoal_sim::recorder::NullSink;
-use shoal_sim::{Scenario, Validated};
+use shoal_net::{unix_now, AgentOptions, ClockMode, NetPlan};
+use shoal_sim::{Model, NullSink, Scenario};
 
 /// Real-time tests run one at a time: two fleets ticking at once on a 2-core machine would
 /// measure each other's scheduling, not the protocol.
 static WALL_CLOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// The paper scenario at dt = 10 ms, judged over its last 10 s.
-fn paper_100hz(horizon: f64) -> Validated {
+fn paper_100hz(horizon: f64) -> Model {
     let mut s = Scenario::paper();
     s.simulation.dt = 0.01;
     s.simulation.horizon = horizon;
@@ -23,7 +21,7 @@ fn paper_100hz(horizon: f64) -> Validated {
 }
 
 /// The floor of ‖E_c‖ that dt = 10 ms implies: the in-process run's max over the last 10 s.
-fn floor(v: &Validated) -> f64 {
+fn floor(v: &Model) -> f64 {
     let m = shoal_sim::run(v, &mut NullSink, &mut |_, _| {}).unwrap();
     m.fleet_max(|f| f.max_ec_after)
 }
@@ -134,7 +132,7 @@ fn a_restarted_agent_rejoins_and_a_silent_one_is_reported() {
         },
     };
     let restarted = std::sync::Mutex::new(None);
-    let side = |plan: &shoal_net::node::NetPlan| {
+    let side = |plan: &NetPlan| {
         let ClockMode::RealTime { start_unix, .. } = plan.clock else {
             unreachable!()
         };
@@ -142,7 +140,7 @@ fn a_restarted_agent_rejoins_and_a_silent_one_is_reported() {
         std::thread::sleep(std::time::Duration::from_secs_f64(wait.max(0.0)));
         // the restarted process rejoins with the same plan (its own listen port again)
         let session = plan.options("F3", &names(&v)).unwrap().open().unwrap();
-        let r = shoal_net::agent::run_agent(&v, "F3", &session, plan);
+        let r = shoal_net::run_agent(&v, "F3", &session, plan, &mut |_| {});
         *restarted.lock().unwrap() = Some(r);
     };
     let out = run_fleet(&v, &p, &drill, &side);

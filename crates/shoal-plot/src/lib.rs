@@ -78,7 +78,7 @@ impl PlotConfig {
     /// observer channel, or the first follower's x channel.
     pub fn from_scenario(s: &Scenario) -> Self {
         let cl = &s.claims;
-        let tau = s.controller.tau_max.to_vec5();
+        let tau = s.controller.tau_max;
         let (observer_follower, observer_channel, observer_claim) = match &cl.observer {
             Some(o) => (
                 o.follower.clone(),

@@ -97,7 +97,8 @@ fn render_and_check(s: &Scenario, followers: &[&str], leaders: &[&str]) {
     assert_eq!(&gif[..6], b"GIF89a");
     assert!(gif.len() < 2_000_000, "fleet.gif is {} bytes", gif.len());
 
-    let html = report::write_report(dir.path(), &summary, &s.to_toml(), &figs, &[]).unwrap();
+    let html =
+        report::write_report(dir.path(), &summary, &s.to_toml().unwrap(), &figs, &[]).unwrap();
     let html = std::fs::read_to_string(html).unwrap();
     for f in &figs {
         assert!(html.contains(&format!("<figure id=\"{}\">", f.spec.name)));

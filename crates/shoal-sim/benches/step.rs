@@ -1,14 +1,17 @@
-//! Benchmarks of the hot paths (issue 5). Run: `cargo bench -p shoal-sim --bench step`.
+//! Benchmarks of the hot paths. Run: `cargo bench -p shoal-sim --bench step`.
 //! Throughput numbers are reported per follower-step where that is the unit.
+
+// criterion_group!/criterion_main! generate undocumented functions
+#![allow(missing_docs)]
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use shoal_core::controller::{Controller, ControllerConfig, Measurement, StepOutput};
 use shoal_core::disturbance::Disturbance;
-use shoal_core::estimator::Estimate;
-use shoal_core::gains::{ControllerOptions, Gains};
 use shoal_core::leader::{leader_state, Path, SinePath};
+use shoal_core::params::ControllerParams;
 use shoal_core::plant::{Integrator, Plant};
 use shoal_core::vehicle::Preset;
+use shoal_core::Estimate;
 use shoal_core::Vec5;
 use shoal_sim::fleet::Fleet;
 use shoal_sim::gen::{random_fleet, FleetSpec};
@@ -18,8 +21,7 @@ use std::time::Duration;
 
 fn controller() -> Controller {
     Controller::new(ControllerConfig {
-        gains: Gains::paper(),
-        options: ControllerOptions::default(),
+        params: ControllerParams::paper(),
         nominal: Preset::PaperFit.params(),
         leader_weights: vec![1.0, 1.0],
         follower_weights: vec![1.0],
@@ -123,7 +125,7 @@ fn end_to_end(c: &mut Criterion) {
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(15));
     let v = Scenario::paper().validate().unwrap();
-    g.throughput(Throughput::Elements(5 * (v.steps + 1)));
+    g.throughput(Throughput::Elements(5 * (v.simulation.steps + 1)));
     g.bench_function("no_recording", |b| {
         b.iter(|| run(&v, &mut NullSink, &mut |_, _| {}).unwrap())
     });

@@ -6,7 +6,7 @@
 //! validation; listed for completeness). Gains are diagonal, so λmin is the smallest entry and
 //! ‖H3‖ the largest.
 
-use crate::scenario::Validated;
+use crate::model::Model;
 use shoal_core::leader::{leader_state, LeaderState};
 
 /// One condition and whether it holds.
@@ -36,8 +36,8 @@ pub struct MuBound {
 /// μ = max ‖φ̈_j(t)‖. φ̇ is exact (analytic path derivatives); φ̈ is its central difference with
 /// h = 1e-4 s on a grid of at most 200 001 points per leader (the maximum between grid points
 /// may be missed by at most the variation of ‖φ̈‖ over one interval).
-pub fn mu_bound(v: &Validated) -> MuBound {
-    let horizon = v.scenario.simulation.horizon;
+pub fn mu_bound(v: &Model) -> MuBound {
+    let horizon = v.simulation.horizon;
     let n = ((horizon / 0.01).ceil() as usize).clamp(1, 200_000);
     let h = 1e-4;
     let mut best = MuBound {
@@ -49,7 +49,8 @@ pub fn mu_bound(v: &Validated) -> MuBound {
     let rate = |p: &dyn shoal_core::leader::Path, t: f64| -> Option<LeaderState> {
         leader_state(&p.sample(t), t, None).ok()
     };
-    for (j, path) in v.paths.iter().enumerate() {
+    for (j, leader) in v.leaders.iter().enumerate() {
+        let path = &leader.path;
         for i in 0..=n {
             let t = horizon * i as f64 / n as f64;
             let (Some(a), Some(b)) = (rate(path.as_ref(), t + h), rate(path.as_ref(), t - h))
@@ -68,8 +69,8 @@ pub fn mu_bound(v: &Validated) -> MuBound {
 }
 
 /// Every condition, in the order of the paper.
-pub fn conditions(v: &Validated, mu: &MuBound) -> Vec<Condition> {
-    let g = &v.gains;
+pub fn conditions(v: &Model, mu: &MuBound) -> Vec<Condition> {
+    let g = &v.controller;
     let min = |x: &shoal_core::Vec5| x.min();
     let max = |x: &shoal_core::Vec5| x.max();
     let h3n = max(&g.h3);
@@ -129,7 +130,7 @@ mod tests {
     fn paper_meets_every_condition_and_mu_is_the_y_acceleration() {
         let v = Scenario::paper().validate().unwrap();
         let mu = mu_bound(&v);
-        // ÿ = −280 (π/560)² sin(πt/560) peaks at 280 (π/560)² ≈ 0.00881 (SPEC §3), at t = 280 s
+        // ÿ = −280 (π/560)² sin(πt/560) peaks at 280 (π/560)² ≈ 0.00881, at t = 280 s
         let y_peak = 280.0 * (std::f64::consts::PI / 560.0).powi(2);
         assert!((mu.mu - y_peak).abs() < 2e-4, "μ = {}", mu.mu);
         let conds = conditions(&v, &mu);
@@ -140,8 +141,8 @@ mod tests {
     #[test]
     fn violated_conditions_are_reported() {
         let mut s = Scenario::paper();
-        s.controller.h2 = crate::scenario::Diag::Scalar(1.2);
-        s.controller.h4 = crate::scenario::Diag::Scalar(0.6);
+        s.controller.h2 = shoal_core::Vec5::repeat(1.2);
+        s.controller.h4 = shoal_core::Vec5::repeat(0.6);
         s.controller.delta2 = 0.001;
         let v = s.validate().unwrap();
         let conds = conditions(&v, &mu_bound(&v));

@@ -1,13 +1,14 @@
 //! `shoal compare`: the same scenario under several controller variants, to measure what each
-//! block of the scheme is worth (issue 6).
+//! block of the scheme is worth.
 
 use crate::fleet::FollowerSample;
+use crate::model::Model;
+use crate::outcome::{csv_text, RunOutcome};
 use crate::recorder::{Recorded, Sink};
-use crate::scenario::{ControllerSpec, Scenario, ScenarioError};
 use rayon::prelude::*;
-use serde::Serialize;
-use shoal_core::gains::{
-    AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, ObserverVariant, Reference,
+use shoal_core::params::{
+    AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, ControllerParams, ObserverVariant,
+    Reference,
 };
 use std::io;
 
@@ -18,7 +19,7 @@ pub struct Variant {
     pub name: &'static str,
     /// What it changes.
     pub description: &'static str,
-    apply: fn(&mut ControllerSpec),
+    apply: fn(&mut ControllerParams),
 }
 
 impl std::fmt::Debug for Variant {
@@ -28,7 +29,7 @@ impl std::fmt::Debug for Variant {
 }
 
 /// "full": every block, with the bounded auxiliary system. The ablations start from it.
-fn full(c: &mut ControllerSpec) {
+fn full(c: &mut ControllerParams) {
     c.auxiliary = AuxiliaryVariant::Bounded;
 }
 
@@ -75,7 +76,7 @@ pub const VARIANTS: [Variant; 8] = [
     },
     Variant {
         name: "paper-alpha",
-        description: "α = −H1e1 + x̂̇1 as printed (SPEC §5.1)",
+        description: "α = −H1e1 + x̂̇1 as printed",
         apply: |c| {
             full(c);
             c.alpha_feedforward = AlphaFeedforward::Raw;
@@ -94,39 +95,24 @@ pub fn variant(name: &str) -> Option<Variant> {
 }
 
 impl Variant {
-    /// The scenario with this variant applied (all other settings untouched).
-    pub fn apply_to(&self, s: &Scenario) -> Scenario {
-        let mut s = s.clone();
-        (self.apply)(&mut s.controller);
-        s
+    /// The model with this variant's controller (all other settings untouched).
+    pub fn apply_to(&self, v: &Model) -> Model {
+        let mut v = v.clone();
+        (self.apply)(&mut v.controller);
+        v
     }
 }
 
 /// One variant's result.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone)]
 pub struct VariantResult {
     /// Variant name.
     pub variant: String,
     /// Its description.
     pub description: String,
-    /// Whether the run stopped (non-finite state, singular pitch, …).
-    pub diverged: bool,
-    /// Why, if it diverged.
-    pub error: Option<String>,
-    /// Time from which every ‖E_c‖ stays below the settle tolerance (None: never).
-    pub settle_time: Option<f64>,
-    /// max over followers of max ‖E_c‖ for t ≥ containment_after.
-    pub max_ec_after: f64,
-    /// Σ over followers of ∫‖E_c‖ dt.
-    pub iae: f64,
-    /// Saturated share of all input channel-samples.
-    pub saturated_share: f64,
-    /// Σ over followers of ∫‖τ‖ dt.
-    pub effort: f64,
-    /// max ‖E_e‖ after estimation_after over followers.
-    pub max_ee_after: f64,
+    /// What the run came to.
+    pub outcome: RunOutcome,
     /// (t, max_k ‖E_c,k‖, mean_k ‖τ_k‖) at the recording rate, for overlay figures.
-    #[serde(skip)]
     pub trace: Vec<(f64, f64, f64)>,
 }
 
@@ -153,57 +139,41 @@ impl Sink for TraceSink {
     }
 }
 
-/// Runs `scenario` under each variant, in parallel (one run per thread; results are the same
+/// Runs the model under each variant, in parallel (one run per thread; results are the same
 /// whatever the thread count).
-pub fn compare(
-    scenario: &Scenario,
-    variants: &[Variant],
-) -> Result<Vec<VariantResult>, ScenarioError> {
-    // validate every variant first: a bad scenario is an input error, not a diverged row
-    let validated = variants
-        .iter()
-        .map(|v| v.apply_to(scenario).validate().map(|x| (*v, x)))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(validated
-        .into_par_iter()
-        .map(|(variant, v)| {
+pub fn compare(model: &Model, variants: &[Variant]) -> Vec<VariantResult> {
+    variants
+        .par_iter()
+        .map(|variant| {
             let mut sink = TraceSink::default();
-            let result = crate::run(&v, &mut sink, &mut |_, _| {});
-            match result {
-                Ok(m) => VariantResult {
-                    variant: variant.name.into(),
-                    description: variant.description.into(),
-                    diverged: false,
-                    error: None,
-                    settle_time: m.fleet_settle_time(),
-                    max_ec_after: m.fleet_max(|f| f.max_ec_after),
-                    iae: m.fleet_sum(|f| f.iae_ec),
-                    saturated_share: m.saturated_share,
-                    effort: m.fleet_sum(|f| f.effort),
-                    max_ee_after: m.fleet_max(|f| f.max_ee_after),
-                    trace: sink.trace,
-                },
-                Err(e) => VariantResult {
-                    variant: variant.name.into(),
-                    description: variant.description.into(),
-                    diverged: true,
-                    error: Some(e.to_string()),
-                    settle_time: None,
-                    max_ec_after: f64::NAN,
-                    iae: f64::NAN,
-                    saturated_share: f64::NAN,
-                    effort: f64::NAN,
-                    max_ee_after: f64::NAN,
-                    trace: sink.trace,
-                },
+            let result = crate::run(&variant.apply_to(model), &mut sink, &mut |_, _| {});
+            VariantResult {
+                variant: variant.name.into(),
+                description: variant.description.into(),
+                outcome: RunOutcome::of(&result),
+                trace: sink.trace,
             }
         })
-        .collect())
+        .collect()
 }
+
+/// The columns of compare.csv.
+const CSV_COLUMNS: [&str; 10] = [
+    "variant",
+    "diverged",
+    "settle_time",
+    "max_ec_after",
+    "iae",
+    "saturated_share",
+    "effort",
+    "max_ee_after",
+    "error",
+    "description",
+];
 
 /// The results as CSV text: one row per variant, with the run's error if it failed (quoted:
 /// the messages hold commas).
-pub fn to_csv(results: &[VariantResult]) -> String {
+pub fn to_csv(results: &[VariantResult]) -> Result<String, csv::Error> {
     /// One row of compare.csv: a variant's metrics, why it failed if it did, what it is.
     #[derive(serde::Serialize)]
     struct Row<'a> {
@@ -218,23 +188,23 @@ pub fn to_csv(results: &[VariantResult]) -> String {
         error: Option<&'a str>,
         description: &'a str,
     }
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in results {
-        // into memory, plain fields: cannot fail
-        w.serialize(Row {
-            variant: &r.variant,
-            diverged: r.diverged,
-            settle_time: r.settle_time,
-            max_ec_after: r.max_ec_after,
-            iae: r.iae,
-            saturated_share: r.saturated_share,
-            effort: r.effort,
-            max_ee_after: r.max_ee_after,
-            error: r.error.as_deref(),
-            description: &r.description,
+    let rows: Vec<Row> = results
+        .iter()
+        .map(|r| {
+            let o = &r.outcome;
+            Row {
+                variant: &r.variant,
+                diverged: o.failed(),
+                settle_time: o.settle_time,
+                max_ec_after: o.max_ec_after,
+                iae: o.iae,
+                saturated_share: o.saturated_share,
+                effort: o.effort,
+                max_ee_after: o.max_ee_after,
+                error: o.failure.as_ref().map(|f| f.message.as_str()),
+                description: &r.description,
+            }
         })
-        .expect("a compare row serialises to CSV");
-    }
-    let bytes = w.into_inner().expect("flushing into memory");
-    String::from_utf8(bytes).expect("CSV of UTF-8 fields is UTF-8")
+        .collect();
+    csv_text(&rows, &CSV_COLUMNS)
 }

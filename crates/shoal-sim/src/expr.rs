@@ -25,6 +25,37 @@ impl MakeOperators<f64> for ShoalOps {
 
 type Ex = FlatEx<f64, ShoalOps>;
 
+/// Why a formula was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FormulaError {
+    /// The text is not a formula (exmex's message).
+    #[error("cannot parse {text:?}: {message}")]
+    Parse {
+        /// The formula.
+        text: String,
+        /// What the parser said.
+        message: String,
+    },
+    /// A variable that is not allowed here.
+    #[error("unknown variable {variable:?} in {text:?}; allowed: {}", allowed.join(", "))]
+    UnknownVariable {
+        /// The variable.
+        variable: String,
+        /// The formula.
+        text: String,
+        /// The variables allowed.
+        allowed: Vec<String>,
+    },
+    /// The symbolic derivative failed (exmex's message).
+    #[error("cannot differentiate {text:?}: {message}")]
+    Derivative {
+        /// The formula.
+        text: String,
+        /// What exmex said.
+        message: String,
+    },
+}
+
 /// A parsed formula over a fixed list of allowed variables.
 #[derive(Clone, Debug)]
 pub struct Formula {
@@ -36,21 +67,25 @@ pub struct Formula {
 
 impl Formula {
     /// Parses `text`; every variable must be one of `allowed`. The error says what is wrong.
-    pub fn parse(text: &str, allowed: &[&str]) -> Result<Self, String> {
-        let expr = Ex::parse(text).map_err(|e| format!("cannot parse {text:?}: {e}"))?;
+    pub fn parse(text: &str, allowed: &[&str]) -> Result<Self, FormulaError> {
+        let expr = Ex::parse(text).map_err(|e| FormulaError::Parse {
+            text: text.to_string(),
+            message: e.to_string(),
+        })?;
         Self::from_expr(text.to_string(), expr, allowed)
     }
 
-    fn from_expr(text: String, expr: Ex, allowed: &[&str]) -> Result<Self, String> {
+    fn from_expr(text: String, expr: Ex, allowed: &[&str]) -> Result<Self, FormulaError> {
         let mut slots = Vec::new();
         for v in expr.var_names() {
             match allowed.iter().position(|a| a == v) {
                 Some(i) => slots.push(i),
                 None => {
-                    return Err(format!(
-                        "unknown variable {v:?} in {text:?}; allowed: {}",
-                        allowed.join(", ")
-                    ))
+                    return Err(FormulaError::UnknownVariable {
+                        variable: v.to_string(),
+                        text,
+                        allowed: allowed.iter().map(|a| a.to_string()).collect(),
+                    })
                 }
             }
         }
@@ -73,19 +108,18 @@ impl Formula {
     }
 
     /// d/d`var`, symbolically; the derivative of a formula without `var` is 0.
-    pub fn derivative(&self, var: &str, allowed: &[&str]) -> Result<Formula, String> {
+    pub fn derivative(&self, var: &str, allowed: &[&str]) -> Result<Formula, FormulaError> {
+        let failed = |e: exmex::ExError| FormulaError::Derivative {
+            text: self.text.clone(),
+            message: e.to_string(),
+        };
         match self.expr.var_names().iter().position(|v| v == var) {
             None => Formula::parse("0", allowed),
             Some(idx) => {
-                let d = self
-                    .expr
-                    .clone()
-                    .partial(idx)
-                    .map_err(|e| format!("cannot differentiate {:?}: {e}", self.text))?;
+                let d = self.expr.clone().partial(idx).map_err(failed)?;
                 let text = d.unparse().to_string();
                 // re-parse so that the variable list is the derivative's own
-                let d = Ex::parse(&text)
-                    .map_err(|e| format!("cannot differentiate {:?}: {e}", self.text))?;
+                let d = Ex::parse(&text).map_err(failed)?;
                 Formula::from_expr(text, d, allowed)
             }
         }
@@ -103,7 +137,7 @@ pub struct FormulaAxis {
 
 impl FormulaAxis {
     /// Parses and differentiates `text`, a formula of `t`.
-    pub fn new(text: &str) -> Result<Self, String> {
+    pub fn new(text: &str) -> Result<Self, FormulaError> {
         let allowed = ["t"];
         let p = Formula::parse(text, &allowed)?;
         let v = p.derivative("t", &allowed)?;
@@ -237,14 +271,9 @@ impl SplitChannel {
 
 impl FormulaDisturbance {
     /// From five formulas (τ_d,u … τ_d,r). Errors carry the channel index.
-    pub fn new(channels: [&str; 5]) -> Result<Self, (usize, String)> {
-        let mut out: Vec<Formula> = Vec::with_capacity(5);
-        for (i, c) in channels.iter().enumerate() {
-            out.push(Formula::parse(c, &DISTURBANCE_VARS).map_err(|e| (i, e))?);
-        }
-        let channels: [Formula; 5] = out
-            .try_into()
-            .map_err(|_| (0, "five channels".to_string()))?;
+    pub fn new(channels: [&str; 5]) -> Result<Self, (usize, FormulaError)> {
+        let parse = |i: usize| Formula::parse(channels[i], &DISTURBANCE_VARS).map_err(|e| (i, e));
+        let channels = [parse(0)?, parse(1)?, parse(2)?, parse(3)?, parse(4)?];
         let split = faithful_split(&channels);
         Ok(FormulaDisturbance { channels, split })
     }
@@ -353,10 +382,11 @@ mod tests {
     fn constants_and_unknown_variables() {
         assert_eq!(FormulaAxis::new("3").unwrap().eval(2.0), (3.0, 0.0, 0.0));
         assert_eq!(FormulaAxis::new("t^2").unwrap().eval(2.0), (4.0, 4.0, 2.0));
-        let msg = FormulaAxis::new("sin(s)").unwrap_err();
+        let msg = FormulaAxis::new("sin(s)").unwrap_err().to_string();
         assert!(msg.contains("unknown variable \"s\""), "{msg}");
-        let msg = FormulaAxis::new("(t").unwrap_err();
-        assert!(msg.contains("cannot parse"), "{msg}");
+        let err = FormulaAxis::new("(t").unwrap_err();
+        assert!(matches!(err, FormulaError::Parse { .. }), "{err}");
+        assert!(err.to_string().contains("cannot parse"), "{err}");
     }
 
     #[test]
@@ -377,9 +407,12 @@ mod tests {
         ] {
             assert!((f.force(t, &nu) - paper.force(t, &nu)).abs().max() < 1e-15);
         }
-        let (ch, msg) = FormulaDisturbance::new(["0", "0", "x", "0", "0"]).unwrap_err();
+        let (ch, err) = FormulaDisturbance::new(["0", "0", "x", "0", "0"]).unwrap_err();
         assert_eq!(ch, 2);
-        assert!(msg.contains("\"x\""), "{msg}");
+        assert!(
+            matches!(&err, FormulaError::UnknownVariable { variable, .. } if variable == "x"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -1,18 +1,19 @@
 //! Fleet assembly and the synchronous step of the in-process simulator.
 //!
 //! Each step (t_n = n·dt): every leader publishes φ, φ̇; every follower publishes its estimate;
-//! then every follower's [`Controller`] steps on *its own* measurement and *its in-neighbours'*
+//! then every follower's [`Controller`](shoal_core::Controller) steps on *its own* measurement and *its in-neighbours'*
 //! messages of that same step (Jacobi-style), and every plant is integrated over dt. That is the
-//! explicit-Euler discretisation of the paper's closed loop (ARCHITECTURE.md). The simulator alone
+//! explicit-Euler discretisation of the paper's closed loop (ARCHITECTURE.md at the repository's
+//! root shows the data flow). The simulator alone
 //! knows W and η_d = (W ⊗ I5) φ_L, and uses them only to measure E_c and E_e.
 
 use crate::leaders::{LeaderFeed, TimeInputs};
-use crate::scenario::Validated;
+use crate::model::Model;
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
 use shoal_core::disturbance::DisturbanceModel;
-use shoal_core::estimator::Estimate;
 use shoal_core::leader::{Leader, LeaderState};
 use shoal_core::plant::Integrator;
+use shoal_core::Estimate;
 use shoal_core::{CoreError, Vec5};
 use std::sync::Arc;
 
@@ -93,15 +94,11 @@ pub struct Fleet {
 }
 
 impl Fleet {
-    /// Builds the fleet of a validated scenario with the paper's initial conditions.
-    pub fn new(v: &Validated) -> Self {
+    /// Builds the fleet of a scenario's model with the paper's initial conditions.
+    pub fn new(v: &Model) -> Self {
         let topo = &v.topology;
-        let w_matrix = &v.weights;
-        let w: Vec<f64> = (0..w_matrix.nrows())
-            .flat_map(|k| (0..w_matrix.ncols()).map(move |j| (k, j)))
-            .map(|(k, j)| w_matrix[(k, j)])
-            .collect();
-        let followers = (0..v.scenario.followers.len())
+        let w = v.weights_row_major();
+        let followers = (0..v.followers.len())
             .map(|k| Follower {
                 vehicle: VehicleSim::new(v, k),
                 dist_group: 0, // set below
@@ -125,19 +122,23 @@ impl Fleet {
             };
         }
         let n = followers.len();
-        let m = v.paths.len();
+        let m = v.leaders.len();
         Fleet {
             leader_names: topo.leader_names().to_vec(),
             time_parts: vec![None; dist_groups.len()],
             leaders: LeaderFeed::Inline(TimeInputs {
-                leaders: v.paths.iter().map(|p| Leader::new(p.clone())).collect(),
+                leaders: v
+                    .leaders
+                    .iter()
+                    .map(|l| Leader::new(l.path.clone()))
+                    .collect(),
                 disturbances: dist_groups,
             }),
             followers,
             w,
-            integrator: v.scenario.simulation.integrator,
-            dt: v.scenario.simulation.dt,
-            centralised: v.options.reference == shoal_core::gains::Reference::Centralised,
+            integrator: v.simulation.integrator,
+            dt: v.simulation.dt,
+            centralised: v.controller.reference == shoal_core::params::Reference::Centralised,
             parallel: true,
             step_index: 0,
             leader_states: vec![LeaderState::default(); m],

@@ -10,6 +10,7 @@
 
 /// Puts the calling thread under `SCHED_BATCH` (best effort: nothing happens where this is not
 /// supported or not allowed; the results do not depend on it, only the wall time).
+#[allow(unsafe_code)]
 pub(crate) fn yield_to_the_stepping_thread() {
     #[cfg(target_os = "linux")]
     // SAFETY: plain system calls on the calling thread's own id; `param` outlives the call
@@ -21,6 +22,7 @@ pub(crate) fn yield_to_the_stepping_thread() {
 }
 
 #[cfg(all(test, target_os = "linux"))]
+#[allow(unsafe_code)]
 mod tests {
     use super::*;
 

@@ -1,8 +1,24 @@
 //! # shoal-sim — scenarios, fleet assembly, the in-process run loop and the recorder
 //!
-//! [`scenario::Scenario`] is the typed form of a scenario file; [`scenario::Scenario::validate`]
-//! turns it into a [`scenario::Validated`] one, [`run::run`] simulates it, streaming recorded
-//! steps to a [`recorder::Sink`] and returning [`metrics::RunMetrics`].
+//! A [`Scenario`] is the typed form of a scenario file; [`Scenario::validate`] resolves it into
+//! a [`Model`] (or names the field at fault), and [`run()`] simulates a model, streaming
+//! recorded steps to a [`Sink`] and returning the [`RunMetrics`].
+//!
+//! ```no_run
+//! use shoal_sim::{claims_table, run, CsvSink, Scenario};
+//!
+//! let model = Scenario::paper().validate()?;
+//! let file = std::fs::File::create("timeseries.csv")?;
+//! let mut sink = CsvSink::new(std::io::BufWriter::new(file));
+//! let metrics = run(&model, &mut sink, &mut |_step, _steps| {})?;
+//! for row in claims_table(&model, &metrics) {
+//!     println!("{}: {} ({:?})", row.quantity, row.measured, row.status);
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+#![warn(clippy::unwrap_used, clippy::expect_used)]
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod check;
 pub mod compare;
@@ -12,13 +28,19 @@ pub mod gen;
 mod handoff;
 mod helper_thread;
 mod leaders;
-pub mod locate;
 pub mod metrics;
+pub mod model;
+pub mod outcome;
 pub mod recorder;
 pub mod run;
 pub mod scenario;
 pub mod sweep;
 pub mod vehicle;
 
+pub use fleet::{Fleet, FollowerSample, StepError};
+pub use metrics::{claims_table, ClaimRow, ClaimStatus, ClaimTally, RunMetrics};
+pub use model::Model;
+pub use recorder::{CsvSink, NullSink, Sink};
 pub use run::{run, RunError};
-pub use scenario::{Scenario, ScenarioError, Validated, PAPER_TOML};
+pub use scenario::{Scenario, ScenarioError, PAPER_TOML};
+pub use vehicle::{VehicleSim, VehicleStep};

@@ -1,8 +1,12 @@
 //! Streaming metrics of a run, updated at *every* step (not only recorded ones), and the claims
-//! table that compares them with what a scenario expects (for the paper: SPEC §6).
+//! table that compares them with what a scenario expects (for the paper: its claims and the
+//! authors' logs).
+//!
+//! A maximum over a window with no sample in it is NaN (`null` in summary.json), never 0: a
+//! claim over an empty window is "not evaluated", with the reason, and never passes.
 
 use crate::fleet::FollowerSample;
-use crate::scenario::{channel_index, Validated};
+use crate::model::Model;
 use serde::Serialize;
 use shoal_core::Vec5;
 
@@ -13,9 +17,9 @@ pub struct FollowerMetrics {
     pub name: String,
     /// ‖E_c(0)‖.
     pub ec0: f64,
-    /// max ‖E_c‖ over t ≥ `containment_after`.
+    /// max ‖E_c‖ over t ≥ `containment_after` (NaN if the run ended before).
     pub max_ec_after: f64,
-    /// max ‖E_e‖ over t ≥ `estimation_after`.
+    /// max ‖E_e‖ over t ≥ `estimation_after` (NaN if the run ended before).
     pub max_ee_after: f64,
     /// Time from which ‖E_c‖ < settle_tolerance until the end; `None` if it ends above.
     pub settle_time: Option<f64>,
@@ -27,7 +31,7 @@ pub struct FollowerMetrics {
     pub effort: f64,
     /// max |τ_i| over the run and all channels.
     pub max_abs_tau: f64,
-    /// max |τ_i| over t ≥ `containment_after`.
+    /// max |τ_i| over t ≥ `containment_after` (NaN if the run ended before).
     pub max_abs_tau_after: f64,
     /// Saturated channel-samples over t ≥ `saturation_free_after`.
     pub saturated_after: u64,
@@ -35,7 +39,8 @@ pub struct FollowerMetrics {
     pub within_bounds: bool,
     /// Distance to the leaders' convex hull at the last recorded step (m).
     pub final_hull_distance: f64,
-    /// max distance to the hull over recorded steps with t ≥ `containment_after` (m).
+    /// max distance to the hull over recorded steps with t ≥ `containment_after` (m; NaN if no
+    /// recorded step is that late).
     pub max_hull_distance_after: f64,
 }
 
@@ -50,8 +55,24 @@ pub struct SaturationWindow {
     pub saturated: u64,
     /// All channel-samples.
     pub total: u64,
-    /// saturated / total.
+    /// saturated / total (NaN for a window without samples).
     pub share: f64,
+}
+
+/// How many steps fell into each window of the claims: a claim over a window without a step is
+/// not evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct WindowSamples {
+    /// Steps with t ≥ `containment_after`.
+    pub containment: u64,
+    /// Recorded steps with t ≥ `containment_after` (the hull distance is measured on them).
+    pub containment_recorded: u64,
+    /// Steps with t ≥ `estimation_after`.
+    pub estimation: u64,
+    /// Steps with t ≥ `saturation_free_after`.
+    pub saturation_free: u64,
+    /// Steps with t ≥ the observer claim's time.
+    pub observer: u64,
 }
 
 /// All metrics of a run.
@@ -71,8 +92,11 @@ pub struct RunMetrics {
     pub saturation: Vec<SaturationWindow>,
     /// Saturated share of all input channel-samples of the run.
     pub saturated_share: f64,
-    /// max |ω3 − Q| in the observer claim's channel and follower over t ≥ after.
+    /// max |ω3 − Q| in the observer claim's channel and follower over t ≥ after (`None` without
+    /// an observer claim or before its time).
     pub observer_max_error: Option<f64>,
+    /// Steps in each window the claims look at.
+    pub samples: WindowSamples,
     /// Simulated time at the last step.
     pub t_end: f64,
     /// Steps taken (including t = 0).
@@ -89,9 +113,16 @@ impl RunMetrics {
             .try_fold(0.0f64, |a, s| s.map(|s| a.max(s)))
     }
 
-    /// The largest per-follower value of `field`.
+    /// The largest per-follower value of `field`; NaN if any follower's is NaN (a window
+    /// without samples).
     pub fn fleet_max(&self, field: impl Fn(&FollowerMetrics) -> f64) -> f64 {
-        self.followers.iter().map(field).fold(0.0, f64::max)
+        self.followers.iter().map(field).fold(0.0, |a, b| {
+            if a.is_nan() || b.is_nan() {
+                f64::NAN
+            } else {
+                a.max(b)
+            }
+        })
     }
 
     /// The sum over followers of `field`.
@@ -121,19 +152,12 @@ fn norm(v: &Vec5) -> f64 {
 }
 
 impl MetricsAccumulator {
-    /// For a validated scenario. Times default to 40 s (containment, saturation) and 6 s
-    /// (estimation), the paper's, when the scenario's `[claims]` does not set them.
-    pub fn new(v: &Validated) -> Self {
-        let cl = &v.scenario.claims;
+    /// For a scenario's model (its claims give the windows).
+    pub fn new(v: &Model) -> Self {
+        let cl = &v.claims;
         let names = v.topology.follower_names();
-        let observer = cl.observer.as_ref().map(|o| {
-            (
-                names.iter().position(|n| n == &o.follower).unwrap_or(0),
-                channel_index(&o.channel).unwrap_or(0),
-                o.after,
-            )
-        });
-        let horizon = v.scenario.simulation.horizon;
+        let observer = cl.observer.map(|o| (o.follower, o.channel, o.after));
+        let horizon = v.simulation.horizon;
         let starts = cl.saturation_windows.clone();
         let saturation = starts
             .iter()
@@ -143,42 +167,43 @@ impl MetricsAccumulator {
                 to: starts.get(i + 1).copied().unwrap_or(horizon),
                 saturated: 0,
                 total: 0,
-                share: 0.0,
+                share: f64::NAN,
             })
             .collect();
         MetricsAccumulator {
             m: RunMetrics {
-                containment_after: cl.containment_time(),
-                estimation_after: cl.estimation_time(),
-                saturation_free_after: cl.saturation_free_time(),
+                containment_after: cl.containment_after,
+                estimation_after: cl.estimation_after,
+                saturation_free_after: cl.saturation_free_after,
                 settle_tolerance: cl.settle_tolerance,
                 followers: names
                     .iter()
                     .map(|n| FollowerMetrics {
                         name: n.clone(),
                         ec0: f64::NAN,
-                        max_ec_after: 0.0,
-                        max_ee_after: 0.0,
+                        max_ec_after: f64::NAN,
+                        max_ee_after: f64::NAN,
                         settle_time: None,
                         final_ec: f64::NAN,
                         iae_ec: 0.0,
                         effort: 0.0,
                         max_abs_tau: 0.0,
-                        max_abs_tau_after: 0.0,
+                        max_abs_tau_after: f64::NAN,
                         saturated_after: 0,
                         within_bounds: true,
                         final_hull_distance: f64::NAN,
-                        max_hull_distance_after: 0.0,
+                        max_hull_distance_after: f64::NAN,
                     })
                     .collect(),
                 saturation,
                 saturated_share: 0.0,
-                observer_max_error: observer.map(|_| 0.0),
+                observer_max_error: None,
+                samples: WindowSamples::default(),
                 t_end: 0.0,
                 steps: 0,
             },
-            dt: v.scenario.simulation.dt,
-            tau_max: v.gains.tau_max,
+            dt: v.simulation.dt,
+            tau_max: v.controller.tau_max,
             window_starts: starts,
             observer,
             last_above: vec![None; names.len()],
@@ -200,6 +225,9 @@ impl MetricsAccumulator {
         let containment = t >= m.containment_after;
         let estimation = t >= m.estimation_after;
         let saturation_counted = t >= m.saturation_free_after;
+        m.samples.containment += u64::from(containment);
+        m.samples.estimation += u64::from(estimation);
+        m.samples.saturation_free += u64::from(saturation_counted);
         let mut n_sat_all = 0u64;
         for ((s, fm), last_above) in samples
             .iter()
@@ -256,6 +284,7 @@ impl MetricsAccumulator {
         }
         if let Some((k, ch, after)) = self.observer {
             if t >= after {
+                m.samples.observer += 1;
                 let err = (samples[k].vehicle.qhat[ch] - samples[k].vehicle.q_true[ch]).abs();
                 let e = m.observer_max_error.get_or_insert(0.0);
                 *e = e.max(err);
@@ -279,7 +308,8 @@ impl MetricsAccumulator {
         HullStats {
             containment_after: self.m.containment_after,
             last: vec![f64::NAN; n],
-            max_after: vec![0.0; n],
+            max_after: vec![f64::NAN; n],
+            recorded_after: 0,
         }
     }
 
@@ -287,13 +317,14 @@ impl MetricsAccumulator {
     pub fn finish(mut self, hull: &HullStats) -> RunMetrics {
         for (k, fm) in self.m.followers.iter_mut().enumerate() {
             fm.final_hull_distance = hull.last.get(k).copied().unwrap_or(f64::NAN);
-            fm.max_hull_distance_after = hull.max_after.get(k).copied().unwrap_or(0.0);
+            fm.max_hull_distance_after = hull.max_after.get(k).copied().unwrap_or(f64::NAN);
             fm.settle_time = match self.last_above[k] {
                 None => Some(0.0),
                 Some(t) if t >= self.m.t_end => None,
                 Some(t) => Some(((t + self.dt) * 1e9).round() / 1e9),
             };
         }
+        self.m.samples.containment_recorded = hull.recorded_after;
         let (sat, total) = self.saturated_all;
         self.m.saturated_share = if total > 0 {
             sat as f64 / total as f64
@@ -304,7 +335,7 @@ impl MetricsAccumulator {
             w.share = if w.total > 0 {
                 w.saturated as f64 / w.total as f64
             } else {
-                0.0
+                f64::NAN
             };
         }
         self.m
@@ -319,12 +350,15 @@ pub struct HullStats {
     containment_after: f64,
     last: Vec<f64>,
     max_after: Vec<f64>,
+    /// Recorded steps with t ≥ `containment_after`.
+    recorded_after: u64,
 }
 
 impl HullStats {
     /// Folds in one recorded step's distances (one per follower, in scenario order).
     pub fn update(&mut self, t: f64, distances: &[f64]) {
         let after = t >= self.containment_after;
+        self.recorded_after += u64::from(after);
         for ((last, max), &d) in self.last.iter_mut().zip(&mut self.max_after).zip(distances) {
             *last = d;
             if after {
@@ -334,104 +368,239 @@ impl HullStats {
     }
 }
 
+/// The verdict of one row of the claims table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClaimStatus {
+    /// The run met the claim.
+    Pass,
+    /// The run did not.
+    Fail,
+    /// The claim could not be measured: its window holds no sample (the run ended before it,
+    /// or no recorded step falls into it). Never a pass.
+    NotEvaluated,
+    /// An information row, measured but not judged.
+    Info,
+}
+
 /// One row of the claims table.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ClaimRow {
     /// What is measured.
     pub quantity: String,
-    /// What the scenario (for the paper: the paper or the authors' logs) says.
+    /// What the scenario expects (for the paper: the paper or the authors' logs).
     pub expected: String,
-    /// What this run measured.
+    /// What this run measured ("—" when not evaluated).
     pub measured: String,
-    /// Pass/fail; `None` for information rows.
+    /// Pass or fail of a judged claim; `None` for information rows and for claims that were
+    /// not evaluated.
     pub pass: Option<bool>,
+    /// The verdict.
+    pub status: ClaimStatus,
+    /// Why a row was not evaluated.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
-/// The claims table of a finished run.
-pub fn claims_table(v: &Validated, m: &RunMetrics) -> Vec<ClaimRow> {
-    let cl = &v.scenario.claims;
-    let mut rows = Vec::new();
-    let mut row = |quantity: String, expected: String, measured: String, pass: Option<bool>| {
-        rows.push(ClaimRow {
+impl ClaimRow {
+    fn judged(quantity: String, expected: String, measured: String, pass: bool) -> Self {
+        ClaimRow {
             quantity,
             expected,
             measured,
-            pass,
-        })
-    };
-    for fm in &m.followers {
-        if let Some(&e) = cl.ec0.get(&fm.name) {
-            row(
+            pass: Some(pass),
+            status: if pass {
+                ClaimStatus::Pass
+            } else {
+                ClaimStatus::Fail
+            },
+            note: None,
+        }
+    }
+
+    fn info(quantity: String, expected: String, measured: String) -> Self {
+        ClaimRow {
+            quantity,
+            expected,
+            measured,
+            pass: None,
+            status: ClaimStatus::Info,
+            note: None,
+        }
+    }
+
+    /// An information row whose window holds no sample: nothing measured, and why.
+    fn unmeasured(quantity: String, expected: String, why: String) -> Self {
+        Self::without_sample(quantity, expected, why, ClaimStatus::Info)
+    }
+
+    /// A claim whose window holds no sample: not evaluated, and why.
+    fn not_evaluated(quantity: String, expected: String, why: String) -> Self {
+        Self::without_sample(quantity, expected, why, ClaimStatus::NotEvaluated)
+    }
+
+    fn without_sample(
+        quantity: String,
+        expected: String,
+        why: String,
+        status: ClaimStatus,
+    ) -> Self {
+        ClaimRow {
+            quantity,
+            expected,
+            measured: "—".into(),
+            pass: None,
+            status,
+            note: Some(why),
+        }
+    }
+}
+
+/// Counts of a claims table: judged claims that passed, failed, and were not evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ClaimTally {
+    /// Claims met.
+    pub passed: usize,
+    /// Claims not met.
+    pub failed: usize,
+    /// Claims whose window held no sample.
+    pub not_evaluated: usize,
+}
+
+impl ClaimTally {
+    /// Counts the rows (information rows are not claims).
+    pub fn of(rows: &[ClaimRow]) -> Self {
+        let count = |s| rows.iter().filter(|r| r.status == s).count();
+        ClaimTally {
+            passed: count(ClaimStatus::Pass),
+            failed: count(ClaimStatus::Fail),
+            not_evaluated: count(ClaimStatus::NotEvaluated),
+        }
+    }
+
+    /// Claims judged or not.
+    pub fn claims(&self) -> usize {
+        self.passed + self.failed + self.not_evaluated
+    }
+
+    /// Every claim evaluated and met.
+    pub fn all_passed(&self) -> bool {
+        self.failed == 0 && self.not_evaluated == 0
+    }
+}
+
+/// The claims table of a finished run.
+pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
+    let cl = &v.claims;
+    let mut rows = Vec::new();
+    let ends = format!("the run ends at {} s", m.t_end);
+    for (fm, expected) in m.followers.iter().zip(&cl.ec0) {
+        if let Some(e) = *expected {
+            rows.push(ClaimRow::judged(
                 format!("‖E_c(0)‖ {}", fm.name),
                 format!("{e} ± {:e}", cl.ec0_tolerance),
                 format!("{:.6}", fm.ec0),
-                Some((fm.ec0 - e).abs() <= cl.ec0_tolerance),
-            );
+                (fm.ec0 - e).abs() <= cl.ec0_tolerance,
+            ));
         }
     }
+    let after = m.containment_after;
     if let Some(bound) = cl.containment_bound {
         for fm in &m.followers {
-            row(
-                format!("max ‖E_c‖ {}, t ≥ {} s", fm.name, m.containment_after),
-                format!("< {bound}"),
-                format!("{:.5}", fm.max_ec_after),
-                Some(fm.max_ec_after < bound),
-            );
+            let quantity = format!("max ‖E_c‖ {}, t ≥ {after} s", fm.name);
+            rows.push(if m.samples.containment == 0 {
+                ClaimRow::not_evaluated(
+                    quantity,
+                    format!("< {bound}"),
+                    format!("no step at t ≥ {after} s: {ends}"),
+                )
+            } else {
+                ClaimRow::judged(
+                    quantity,
+                    format!("< {bound}"),
+                    format!("{:.5}", fm.max_ec_after),
+                    fm.max_ec_after < bound,
+                )
+            });
         }
-    }
-    if let Some(bound) = cl.containment_bound {
+        let quantity = format!("max distance to the leaders' hull, t ≥ {after} s");
+        let expected = format!("< {bound} m (inside)");
         let worst = m.followers.iter().max_by(|a, b| {
             a.max_hull_distance_after
                 .total_cmp(&b.max_hull_distance_after)
         });
-        if let Some(w) = worst {
-            row(
-                format!(
-                    "max distance to the leaders' hull, t ≥ {} s",
-                    m.containment_after
-                ),
-                format!("< {bound} m (inside)"),
+        match worst {
+            Some(w) if m.samples.containment_recorded > 0 => rows.push(ClaimRow::judged(
+                quantity,
+                expected,
                 format!("{:.2e} m ({})", w.max_hull_distance_after, w.name),
-                Some(w.max_hull_distance_after < bound),
-            );
+                w.max_hull_distance_after < bound,
+            )),
+            _ => rows.push(ClaimRow::not_evaluated(
+                quantity,
+                expected,
+                format!("no recorded step at t ≥ {after} s: {ends}"),
+            )),
         }
     }
     if let Some(bound) = cl.estimation_bound {
+        let after = m.estimation_after;
         for fm in &m.followers {
-            row(
-                format!("max ‖E_e‖ {}, t ≥ {} s", fm.name, m.estimation_after),
-                format!("≤ {bound}"),
-                format!("{:.5}", fm.max_ee_after),
-                Some(fm.max_ee_after <= bound),
-            );
+            let quantity = format!("max ‖E_e‖ {}, t ≥ {after} s", fm.name);
+            rows.push(if m.samples.estimation == 0 {
+                ClaimRow::not_evaluated(
+                    quantity,
+                    format!("≤ {bound}"),
+                    format!("no step at t ≥ {after} s: {ends}"),
+                )
+            } else {
+                ClaimRow::judged(
+                    quantity,
+                    format!("≤ {bound}"),
+                    format!("{:.5}", fm.max_ee_after),
+                    fm.max_ee_after <= bound,
+                )
+            });
         }
     }
     let max_tau = m.fleet_max(|f| f.max_abs_tau);
-    row(
+    rows.push(ClaimRow::judged(
         "max |τ|, all followers, whole run".into(),
-        format!("≤ τ_max ({})", fmt_vec(&v.gains.tau_max)),
+        format!("≤ τ_max ({})", fmt_vec(&v.controller.tau_max)),
         format!("{max_tau:.2}"),
-        Some(m.followers.iter().all(|f| f.within_bounds)),
-    );
-    if cl.saturation_free_after.is_some() {
+        m.followers.iter().all(|f| f.within_bounds),
+    ));
+    if cl.saturation_free_claimed {
+        let after = m.saturation_free_after;
+        let quantity = format!("saturated input samples, t ≥ {after} s");
         let n: u64 = m.followers.iter().map(|f| f.saturated_after).sum();
-        row(
-            format!("saturated input samples, t ≥ {} s", m.saturation_free_after),
-            "0".into(),
-            n.to_string(),
-            Some(n == 0),
-        );
+        rows.push(if m.samples.saturation_free == 0 {
+            ClaimRow::not_evaluated(
+                quantity,
+                "0".into(),
+                format!("no step at t ≥ {after} s: {ends}"),
+            )
+        } else {
+            ClaimRow::judged(quantity, "0".into(), n.to_string(), n == 0)
+        });
     }
-    if let (Some(o), Some(err)) = (&cl.observer, m.observer_max_error) {
-        row(
-            format!(
-                "max |ω3,{} − Q_{}| {}, t ≥ {} s",
-                o.channel, o.channel, o.follower, o.after
-            ),
-            format!("< {}", o.bound),
-            format!("{err:.5}"),
-            Some(err < o.bound),
+    if let Some(o) = &cl.observer {
+        let channel = shoal_core::ETA_CHANNELS[o.channel];
+        let quantity = format!(
+            "max |ω3,{channel} − Q_{channel}| {}, t ≥ {} s",
+            m.followers[o.follower].name, o.after
         );
+        let expected = format!("< {}", o.bound);
+        rows.push(match m.observer_max_error {
+            Some(err) if m.samples.observer > 0 => {
+                ClaimRow::judged(quantity, expected, format!("{err:.5}"), err < o.bound)
+            }
+            _ => ClaimRow::not_evaluated(
+                quantity,
+                expected,
+                format!("no step at t ≥ {} s: {ends}", o.after),
+            ),
+        });
     }
     // information rows
     for (i, w) in m.saturation.iter().enumerate() {
@@ -440,27 +609,40 @@ pub fn claims_table(v: &Validated, m: &RunMetrics) -> Vec<ClaimRow> {
             .as_ref()
             .map(|r| format!("{:.0} % (reference)", r[i] * 100.0))
             .unwrap_or_else(|| "—".into());
-        row(
-            format!("saturated share {}–{} s", w.from, w.to),
-            reference,
-            format!("{:.1} %", w.share * 100.0),
-            None,
-        );
+        let quantity = format!("saturated share {}–{} s", w.from, w.to);
+        rows.push(if w.total == 0 || w.from >= w.to {
+            ClaimRow::unmeasured(
+                quantity,
+                reference,
+                format!(
+                    "the window starts at or after the end of the run, {} s",
+                    m.t_end
+                ),
+            )
+        } else {
+            ClaimRow::info(quantity, reference, format!("{:.1} %", w.share * 100.0))
+        });
     }
-    let max_after = m.fleet_max(|f| f.max_abs_tau_after);
-    row(
-        format!("max |τ|, t ≥ {} s", m.containment_after),
-        "—".into(),
-        format!("{max_after:.1}"),
-        None,
-    );
+    let quantity = format!("max |τ|, t ≥ {after} s");
+    rows.push(if m.samples.containment == 0 {
+        ClaimRow::unmeasured(
+            quantity,
+            "—".into(),
+            format!("no step at t ≥ {after} s: {ends}"),
+        )
+    } else {
+        ClaimRow::info(
+            quantity,
+            "—".into(),
+            format!("{:.1}", m.fleet_max(|f| f.max_abs_tau_after)),
+        )
+    });
     let settle = m.fleet_settle_time();
-    row(
+    rows.push(ClaimRow::info(
         format!("all ‖E_c‖ < {} from", m.settle_tolerance),
         "—".into(),
         settle.map_or("never".into(), |s| format!("{s:.2} s")),
-        None,
-    );
+    ));
     rows
 }
 

@@ -108,7 +108,7 @@ impl ColumnGroup {
     }
 
     /// Parses a comma-separated list (`eta,errors,tau`).
-    pub fn parse_list(list: &str) -> Result<Vec<ColumnGroup>, String> {
+    pub fn parse_list(list: &str) -> Result<Vec<ColumnGroup>, UnknownColumnGroup> {
         list.split(',')
             .map(|n| {
                 let n = n.trim();
@@ -116,16 +116,16 @@ impl ColumnGroup {
                     .iter()
                     .copied()
                     .find(|g| g.name() == n)
-                    .ok_or_else(|| {
-                        format!(
-                            "unknown column group {n:?}; known: {}",
-                            ColumnGroup::ALL.map(|g| g.name()).join(", ")
-                        )
-                    })
+                    .ok_or_else(|| UnknownColumnGroup(n.to_string()))
             })
             .collect()
     }
 }
+
+/// A name that is not a [`ColumnGroup`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown column group {0:?}; known: {known}", known = ColumnGroup::ALL.map(|g| g.name()).join(", "))]
+pub struct UnknownColumnGroup(pub String);
 
 /// The column names for these followers and leaders (every group).
 pub fn columns(followers: &[String], leaders: &[String]) -> Vec<String> {

@@ -5,7 +5,7 @@ use crate::handoff::{self, Filler};
 use crate::metrics::{HullStats, MetricsAccumulator, RunMetrics};
 use crate::recorder::{Recorded, Sink};
 
-use crate::scenario::Validated;
+use crate::model::Model;
 use shoal_core::hull::distance_to_hull;
 use shoal_core::leader::LeaderState;
 use std::thread::{Scope, ScopedJoinHandle};
@@ -120,7 +120,7 @@ impl Worker<'_> {
 
 /// Calls `sink.begin` and sets up the metrics and the row writer of a run of `v`.
 fn start<'s, S: Sink + ?Sized>(
-    v: &Validated,
+    v: &Model,
     sink: &'s mut S,
 ) -> std::io::Result<(MetricsAccumulator, RowWriter<'s, S>)> {
     sink.begin(&v.follower_names(), v.topology.leader_names())?;
@@ -150,19 +150,19 @@ fn rows_in_flight(n: usize, m: usize) -> usize {
 impl<'s> Analysis<'s> {
     /// Starts the analysis of a run of `v` (calls `sink.begin`); everything runs on the
     /// calling thread.
-    pub fn new(v: &Validated, sink: &'s mut dyn Sink) -> std::io::Result<Self> {
+    pub fn new(v: &Model, sink: &'s mut dyn Sink) -> std::io::Result<Self> {
         let (metrics, writer) = start(v, sink)?;
         Ok(Analysis {
             rows: Rows::Inline(writer),
             metrics,
-            stride: v.record_stride,
+            stride: v.simulation.record_stride,
         })
     }
 
     /// [`Self::new`] with the recorded steps (hull distances, the sink's rows and writes)
     /// handled by a worker thread of `scope`.
     pub fn with_worker<'e>(
-        v: &Validated,
+        v: &Model,
         sink: &'s mut (dyn Sink + Send + 'e),
         scope: &'s Scope<'s, 'e>,
     ) -> std::io::Result<Self> {
@@ -200,7 +200,7 @@ impl<'s> Analysis<'s> {
                 handle: Some(handle),
             }),
             metrics,
-            stride: v.record_stride,
+            stride: v.simulation.record_stride,
         })
     }
 
@@ -272,7 +272,7 @@ impl<'s> Analysis<'s> {
 /// calls `progress(step, steps)` about 200 times. A fleet that leaves a core idle
 /// ([`Fleet::has_idle_core`]) hands its recorded steps to a worker thread on it.
 pub fn run(
-    v: &Validated,
+    v: &Model,
     sink: &mut (dyn Sink + Send),
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<RunMetrics, RunError> {
@@ -283,17 +283,18 @@ pub fn run(
         } else {
             Analysis::new(v, sink)?
         };
-        let every = (v.steps / 200).max(1);
-        for n in 0..=v.steps {
+        let steps = v.simulation.steps;
+        let every = (steps / 200).max(1);
+        for n in 0..=steps {
             let t = fleet.time();
             fleet.step_with(analysis.diagnostics(n, t))?;
             analysis.step(n, t, fleet.samples(), fleet.leader_states())?;
             if n % every == 0 {
-                progress(n, v.steps);
+                progress(n, steps);
             }
         }
         let metrics = analysis.finish()?;
-        progress(v.steps, v.steps);
+        progress(steps, steps);
         Ok(metrics)
     })
 }

@@ -6,7 +6,9 @@
 //! (uniform in `disturbance_scale`) and a factor on the true plants' masses (uniform in
 //! `mass_scale`, model mismatch; the controllers keep their nominal model).
 
-use crate::scenario::{Scenario, ScenarioError, Validated};
+use crate::model::Model;
+use crate::outcome::{csv_text, RunOutcome};
+use crate::scenario::{Scenario, ScenarioError, SweepSpec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -14,33 +16,6 @@ use serde::{Deserialize, Serialize};
 use shoal_core::disturbance::ScaledDisturbance;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
-
-/// `[sweep]` of a scenario file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepSpec {
-    /// Number of runs (seeds first_seed … first_seed + runs − 1).
-    pub runs: u64,
-    /// First seed.
-    #[serde(default)]
-    pub first_seed: u64,
-    /// Half-width of the uniform offset added to every follower's initial x, y, z (m).
-    #[serde(default)]
-    pub initial_offset: f64,
-    /// Range of the disturbance factor.
-    #[serde(default = "unit_range")]
-    pub disturbance_scale: [f64; 2],
-    /// Range of the factor on the true plants' masses.
-    #[serde(default = "unit_range")]
-    pub mass_scale: [f64; 2],
-    /// "max ‖E_c‖ after" is taken over t ≥ this (s); default: the containment claim time or 40.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_ec_after: Option<f64>,
-}
-
-fn unit_range() -> [f64; 2] {
-    [1.0, 1.0]
-}
 
 /// One run of a sweep: its seed, what was drawn and what it measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,20 +59,22 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 1, count: 1 };
 
     /// Parses `I/N` with 1 ≤ I ≤ N.
-    pub fn parse(s: &str) -> Result<Shard, String> {
+    pub fn parse(s: &str) -> Result<Shard, BadShard> {
+        let bad = |why: String| BadShard {
+            text: s.to_string(),
+            why,
+        };
         let (i, n) = s
             .split_once('/')
-            .ok_or_else(|| format!("--shard {s:?}: expected I/N, e.g. 3/8"))?;
-        let (i, n): (u64, u64) = (
-            i.trim()
-                .parse()
-                .map_err(|_| format!("--shard {s:?}: {i:?} is not a number"))?,
-            n.trim()
-                .parse()
-                .map_err(|_| format!("--shard {s:?}: {n:?} is not a number"))?,
-        );
+            .ok_or_else(|| bad("expected I/N, e.g. 3/8".into()))?;
+        let number = |x: &str| {
+            x.trim()
+                .parse::<u64>()
+                .map_err(|_| bad(format!("{x:?} is not a number")))
+        };
+        let (i, n) = (number(i)?, number(n)?);
         if n == 0 || i == 0 || i > n {
-            return Err(format!("--shard {s:?}: need 1 ≤ I ≤ N"));
+            return Err(bad("need 1 ≤ I ≤ N".into()));
         }
         Ok(Shard { index: i, count: n })
     }
@@ -106,6 +83,41 @@ impl Shard {
     pub fn owns(&self, k: u64) -> bool {
         k % self.count == self.index - 1
     }
+}
+
+/// A shard that is not `I/N` with 1 ≤ I ≤ N.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("--shard {text:?}: {why}")]
+pub struct BadShard {
+    /// What was given.
+    pub text: String,
+    /// What is wrong with it.
+    pub why: String,
+}
+
+/// A `sweep.csv` that cannot be read back.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepCsvError {
+    /// Not a sweep.csv of this version (the columns differ).
+    #[error("not a sweep.csv of this version (columns {found:?}, expected {expected:?})")]
+    Columns {
+        /// The header found.
+        found: Vec<String>,
+        /// The header expected.
+        expected: Vec<String>,
+    },
+    /// A line that does not parse.
+    #[error("line {line}: {source}")]
+    Line {
+        /// 1-based line number.
+        line: usize,
+        /// What the CSV reader said.
+        #[source]
+        source: csv::Error,
+    },
+    /// Not CSV at all.
+    #[error("not a sweep.csv ({0})")]
+    Csv(#[from] csv::Error),
 }
 
 /// Errors of a sweep.
@@ -122,43 +134,10 @@ pub enum SweepError {
     Merge(String),
 }
 
-fn check_range(field: &str, r: [f64; 2], positive: bool) -> Result<(), ScenarioError> {
-    let ok = r.iter().all(|v| v.is_finite()) && r[0] <= r[1] && (!positive || r[0] > 0.0);
-    if ok {
-        Ok(())
-    } else {
-        Err(ScenarioError::Invalid {
-            field: format!("sweep.{field}"),
-            problem: format!(
-                "must be [low, high] with low ≤ high{}, got {r:?}",
-                if positive { " and low > 0" } else { "" }
-            ),
-            at: None,
-        })
-    }
-}
-
-/// Validates `[sweep]`.
+/// The scenario's `[sweep]`, checked, with the scenario itself.
 pub fn validate_spec(s: &Scenario) -> Result<SweepSpec, SweepError> {
     let spec = s.sweep.clone().ok_or(SweepError::NoSweep)?;
-    if spec.runs == 0 {
-        return Err(ScenarioError::Invalid {
-            field: "sweep.runs".into(),
-            problem: "must be at least 1".into(),
-            at: None,
-        }
-        .into());
-    }
-    if !(spec.initial_offset.is_finite() && spec.initial_offset >= 0.0) {
-        return Err(ScenarioError::Invalid {
-            field: "sweep.initial_offset".into(),
-            problem: format!("must be a finite number ≥ 0, got {}", spec.initial_offset),
-            at: None,
-        }
-        .into());
-    }
-    check_range("disturbance_scale", spec.disturbance_scale, false)?;
-    check_range("mass_scale", spec.mass_scale, true)?;
+    spec.check()?;
     s.validate()?;
     Ok(spec)
 }
@@ -182,13 +161,14 @@ pub struct SeedDraws {
     pub mass_scale: f64,
 }
 
-/// The scenario of run `seed` of a sweep, validated, with its draws: what [`run_one`] runs,
-/// and what `shoal run FILE --sweep-seed K` runs with every output written.
+/// The scenario of run `seed` of a sweep (its start positions shifted, its containment time
+/// the sweep's), its model with the drawn disturbance and mass factors applied, and the draws:
+/// what [`run_one`] runs, and what `shoal run FILE --sweep-seed K` runs with every output.
 pub fn seed_scenario(
     s: &Scenario,
     spec: &SweepSpec,
     seed: u64,
-) -> Result<(Validated, SeedDraws), ScenarioError> {
+) -> Result<(Scenario, Model, SeedDraws), ScenarioError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut scenario = s.clone();
     let mut max_offset: f64 = 0.0;
@@ -208,58 +188,46 @@ pub fn seed_scenario(
     scenario.claims.containment_after =
         Some(spec.max_ec_after.unwrap_or(s.claims.containment_time()));
     let mut v = scenario.validate()?;
-    for d in &mut v.disturbances {
-        *d = Arc::new(ScaledDisturbance {
+    for f in &mut v.followers {
+        f.disturbance = Arc::new(ScaledDisturbance {
             factor: d_scale,
-            inner: d.clone(),
+            inner: f.disturbance.clone(),
         });
-    }
-    for (_, truth) in &mut v.models {
-        truth.mass *= m_scale;
+        f.truth.mass *= m_scale;
     }
     let draws = SeedDraws {
         max_initial_offset: max_offset,
         disturbance_scale: d_scale,
         mass_scale: m_scale,
     };
-    Ok((v, draws))
+    Ok((scenario, v, draws))
 }
 
 /// One run of the sweep.
 pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, ScenarioError> {
-    let (v, draws) = seed_scenario(s, spec, seed)?;
+    let (_, v, draws) = seed_scenario(s, spec, seed)?;
     let result = crate::run(&v, &mut crate::recorder::NullSink, &mut |_, _| {});
-    let mut row = SweepRow {
-        seed,
-        max_initial_offset: draws.max_initial_offset,
-        disturbance_scale: draws.disturbance_scale,
-        mass_scale: draws.mass_scale,
-        settle_time: None,
-        max_ec_after: f64::NAN,
-        saturated_share: f64::NAN,
-        diverged: false,
-        failed_vehicle: None,
-        failed_at: None,
-        failure: None,
-    };
-    match result {
-        Ok(m) => {
-            row.settle_time = m.fleet_settle_time();
-            row.max_ec_after = m.fleet_max(|f| f.max_ec_after);
-            row.saturated_share = m.saturated_share;
-        }
-        Err(crate::RunError::Step(step)) => {
-            row.diverged = true;
-            row.failure = Some(step.cause.kind().to_string());
-            row.failed_vehicle = Some(step.vehicle);
-            row.failed_at = Some(step.t);
-        }
-        Err(crate::RunError::Io(_)) => {
-            row.diverged = true;
-            row.failure = Some("io".to_string());
+    Ok(SweepRow::new(seed, &draws, &RunOutcome::of(&result)))
+}
+
+impl SweepRow {
+    /// The row of seed `seed`: what it drew and what came of it.
+    pub fn new(seed: u64, draws: &SeedDraws, outcome: &RunOutcome) -> Self {
+        let failure = outcome.failure.as_ref();
+        SweepRow {
+            seed,
+            max_initial_offset: draws.max_initial_offset,
+            disturbance_scale: draws.disturbance_scale,
+            mass_scale: draws.mass_scale,
+            settle_time: outcome.settle_time,
+            max_ec_after: outcome.max_ec_after,
+            saturated_share: outcome.saturated_share,
+            diverged: outcome.failed(),
+            failed_vehicle: failure.and_then(|f| f.vehicle.clone()),
+            failed_at: failure.and_then(|f| f.t),
+            failure: failure.map(|f| f.kind.clone()),
         }
     }
-    Ok(row)
 }
 
 /// Runs this shard's seeds in parallel; rows sorted by seed. `progress(done, total)` is called
@@ -287,20 +255,9 @@ pub fn run_sweep(
     Ok(rows)
 }
 
-/// CSV text of rows, one per run, columns in [`SweepRow`]'s field order (deterministic:
-/// shortest round-trip floats; an absent value is an empty field; a field holding a comma or a
-/// quote, as a vehicle's name may, is quoted).
-pub fn rows_to_csv(rows: &[SweepRow]) -> String {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in rows {
-        // writing into memory cannot fail, nor can serialising these plain fields
-        w.serialize(r).expect("a sweep row serialises to CSV");
-    }
-    if rows.is_empty() {
-        w.write_record(CSV_COLUMNS).expect("a CSV header");
-    }
-    let bytes = w.into_inner().expect("flushing into memory");
-    String::from_utf8(bytes).expect("CSV of UTF-8 fields is UTF-8")
+/// CSV text of rows, one per run, columns in [`SweepRow`]'s field order.
+pub fn rows_to_csv(rows: &[SweepRow]) -> Result<String, csv::Error> {
+    csv_text(rows, &CSV_COLUMNS)
 }
 
 /// The columns of sweep.csv.
@@ -319,22 +276,23 @@ const CSV_COLUMNS: [&str; 11] = [
 ];
 
 /// Parses what [`rows_to_csv`] wrote; an error names the line.
-pub fn rows_from_csv(text: &str) -> Result<Vec<SweepRow>, String> {
+pub fn rows_from_csv(text: &str) -> Result<Vec<SweepRow>, SweepCsvError> {
     let mut r = csv::Reader::from_reader(text.as_bytes());
-    let header = r
-        .headers()
-        .map_err(|e| format!("not a sweep.csv ({e})"))?
-        .clone();
+    let header = r.headers()?.clone();
     if header.iter().ne(CSV_COLUMNS) {
-        return Err(format!(
-            "not a sweep.csv of this version (columns {:?}, expected {:?})",
-            header.iter().collect::<Vec<_>>(),
-            CSV_COLUMNS
-        ));
+        return Err(SweepCsvError::Columns {
+            found: header.iter().map(String::from).collect(),
+            expected: CSV_COLUMNS.iter().map(|c| c.to_string()).collect(),
+        });
     }
     r.deserialize()
         .enumerate()
-        .map(|(i, row)| row.map_err(|e| format!("line {}: {e}", i + 2)))
+        .map(|(i, row)| {
+            row.map_err(|source| SweepCsvError::Line {
+                line: i + 2,
+                source,
+            })
+        })
         .collect()
 }
 
@@ -498,7 +456,7 @@ mod tests {
         let s = small();
         let spec = s.sweep.clone().unwrap();
         let whole = run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap();
-        let whole_csv = rows_to_csv(&whole);
+        let whole_csv = rows_to_csv(&whole).unwrap();
         let whole_summary =
             serde_json::to_string(&summarise(&s.name, &spec, Shard::ALL, &whole)).unwrap();
         let parts: Vec<(SweepSummary, Vec<SweepRow>)> = (1..=3)
@@ -506,12 +464,12 @@ mod tests {
                 let shard = Shard { index: i, count: 3 };
                 let rows = run_sweep(&s, shard, &|_, _| {}).unwrap();
                 // through the files' own format, as `shoal sweep merge` reads them
-                let rows = rows_from_csv(&rows_to_csv(&rows)).unwrap();
+                let rows = rows_from_csv(&rows_to_csv(&rows).unwrap()).unwrap();
                 (summarise(&s.name, &spec, shard, &rows), rows)
             })
             .collect();
         let (summary, rows) = merge(&parts).unwrap();
-        assert_eq!(rows_to_csv(&rows), whole_csv);
+        assert_eq!(rows_to_csv(&rows).unwrap(), whole_csv);
         assert_eq!(serde_json::to_string(&summary).unwrap(), whole_summary);
         // and a missing or repeated shard is refused
         assert!(merge(&parts[..2]).is_err());
@@ -532,7 +490,7 @@ mod tests {
             .unwrap();
         let a = one.install(|| run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap());
         let b = four.install(|| run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap());
-        assert_eq!(rows_to_csv(&a), rows_to_csv(&b));
+        assert_eq!(rows_to_csv(&a).unwrap(), rows_to_csv(&b).unwrap());
         // the draws are within their ranges and differ between seeds
         assert!(a.iter().all(|r| (0.5..3.0).contains(&r.disturbance_scale)));
         assert!(a
@@ -545,8 +503,8 @@ mod tests {
 
     #[test]
     fn a_failed_run_names_its_vehicle_time_and_kind_and_the_summary_counts_them() {
-        // the shipped sweep's seeds 10-15 over 7 s: in five a follower pitches over (SPEC §1's
-        // singularity, which stops the run), seed 15 runs to the end
+        // the shipped sweep's seeds 10-15 over 7 s: in five a follower pitches over (J2's
+        // singularity at θ = 90°, which stops the run), seed 15 runs to the end
         let mut s =
             Scenario::from_toml(include_str!("../../../scenarios/paper-sweep.toml")).unwrap();
         s.simulation.horizon = 7.0;
@@ -575,8 +533,8 @@ mod tests {
         assert_eq!(summary.failed_at.as_ref().unwrap().n, 5);
         // and the file format keeps all of it
         assert_eq!(
-            rows_to_csv(&rows_from_csv(&rows_to_csv(&rows)).unwrap()),
-            rows_to_csv(&rows)
+            rows_to_csv(&rows_from_csv(&rows_to_csv(&rows).unwrap()).unwrap()).unwrap(),
+            rows_to_csv(&rows).unwrap()
         );
     }
 
@@ -606,24 +564,28 @@ mod tests {
             failure: None,
             ..row.clone()
         };
-        let text = rows_to_csv(&[row.clone(), ok.clone()]);
+        let text = rows_to_csv(&[row.clone(), ok.clone()]).unwrap();
         assert!(text.starts_with(&(CSV_COLUMNS.join(",") + "\n")), "{text}");
         let back = rows_from_csv(&text).unwrap();
         assert_eq!(back[1], ok);
         assert_eq!(back[0].failed_vehicle, row.failed_vehicle);
         assert!(back[0].max_ec_after.is_nan());
-        assert_eq!(rows_to_csv(&back), text);
+        assert_eq!(rows_to_csv(&back).unwrap(), text);
         // no rows: still the header
-        assert_eq!(rows_to_csv(&[]), CSV_COLUMNS.join(",") + "\n");
+        assert_eq!(rows_to_csv(&[]).unwrap(), CSV_COLUMNS.join(",") + "\n");
         // another file, an older sweep.csv (8 columns), a broken line: refused, with the line
         assert!(rows_from_csv("a,b\n1,2\n")
             .unwrap_err()
+            .to_string()
             .contains("not a sweep.csv"));
         let old = "seed,max_initial_offset,disturbance_scale,mass_scale,settle_time,max_ec_after,saturated_share,diverged\n";
         assert!(rows_from_csv(old).is_err());
         let broken = text.replacen("0.875", "heavy", 1);
         assert!(
-            rows_from_csv(&broken).unwrap_err().starts_with("line 2"),
+            rows_from_csv(&broken)
+                .unwrap_err()
+                .to_string()
+                .starts_with("line 2"),
             "{broken}"
         );
     }

@@ -5,14 +5,14 @@
 //! same [`VehicleSim::step_into`], which is why a lock-step fleet over a network reproduces
 //! `shoal run` bit for bit.
 
-use crate::scenario::Validated;
+use crate::model::Model;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement, StepOutput};
 use shoal_core::disturbance::DisturbanceModel;
-use shoal_core::estimator::Estimate;
 use shoal_core::leader::LeaderState;
 use shoal_core::plant::{Integrator, Plant};
 use shoal_core::topology::Node;
 use shoal_core::vehicle::composite_disturbance_from_rates;
+use shoal_core::Estimate;
 use shoal_core::{CoreError, Vec5};
 use std::sync::Arc;
 
@@ -58,10 +58,10 @@ pub struct VehicleStep {
 }
 
 impl VehicleSim {
-    /// Follower `k` of a validated scenario, at its initial conditions.
-    pub fn new(v: &Validated, k: usize) -> Self {
-        let spec = &v.scenario.followers[k];
-        let (nominal, truth) = v.models[k];
+    /// Follower `k` of a scenario's model, at its initial conditions.
+    pub fn new(v: &Model, k: usize) -> Self {
+        let spec = &v.followers[k];
+        let (nominal, truth) = (spec.nominal, spec.truth);
         let mut leader_in = Vec::new();
         let mut leader_weights = Vec::new();
         let mut follower_in = Vec::new();
@@ -79,8 +79,7 @@ impl VehicleSim {
             }
         }
         let config = ControllerConfig {
-            gains: v.gains.clone(),
-            options: v.options,
+            params: v.controller.clone(),
             nominal,
             leader_weights,
             follower_weights,
@@ -88,9 +87,9 @@ impl VehicleSim {
         VehicleSim {
             name: spec.name.clone(),
             controller: Controller::new(config),
-            plant: Plant::new(truth, Vec5::from(spec.eta0), Vec5::from(spec.nu0)),
+            plant: Plant::new(truth, spec.eta0, spec.nu0),
             nominal_inverse_mass: nominal.inverse_mass(),
-            disturbance: v.disturbances[k].clone(),
+            disturbance: spec.disturbance.clone(),
             slots_needed: (
                 leader_in.iter().max().map_or(0, |&j| j + 1),
                 follower_in.iter().max().map_or(0, |&i| i + 1),

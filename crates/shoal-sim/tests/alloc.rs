@@ -5,6 +5,9 @@
 //! with a second test the harness's main thread would be printing the first one's result while
 //! the second is counting.)
 
+// a counting global allocator must implement the unsafe `GlobalAlloc`
+#![allow(unsafe_code)]
+
 use shoal_sim::fleet::Fleet;
 use shoal_sim::gen::{random_fleet, FleetSpec};
 use shoal_sim::recorder::CsvSink;
@@ -97,7 +100,7 @@ fn analysed_steps_allocations(fleet: &mut Fleet, analysis: &mut Analysis, steps:
 fn the_analysis_allocates_nothing_inline_or_on_the_recorder_thread() {
     let v = Scenario::paper().validate().unwrap();
     assert!(
-        v.record_stride > 1 && v.record_stride < 200,
+        v.simulation.record_stride > 1 && v.simulation.record_stride < 200,
         "rows are recorded"
     );
     // inline

@@ -169,6 +169,69 @@ fn nan_or_infinite_numbers() {
 }
 
 #[test]
+fn nan_or_infinite_numbers_in_claims() {
+    // every number [claims] reads, with the line and column of the value
+    let column_of = |line: &str, needle: &str| line.find(needle).unwrap() + 1;
+    let ec0 = "ec0 = { F1 = 2.6056, F2 = 5.1739";
+    let msg = error_of(ec0, "ec0 = { F1 = nan, F2 = 5.1739");
+    let at = format!("line {}, column {}", line_of(ec0), column_of(ec0, "2.6056"));
+    assert_mentions(&msg, &["claims.ec0.F1", "finite", &at]);
+    let reference = "saturation_share_reference = [0.45, 0.11, 0.0]";
+    let msg = error_of(reference, "saturation_share_reference = [0.45, inf, 0.0]");
+    let at = format!(
+        "line {}, column {}",
+        line_of(reference),
+        column_of(reference, "0.11")
+    );
+    assert_mentions(
+        &msg,
+        &["claims.saturation_share_reference[1]", "finite", &at],
+    );
+    let observer = "observer = { follower = \"F3\", channel = \"x\", after = 20.0, bound = 0.02 }";
+    for (from, to, field) in [
+        ("after = 20.0", "after = nan", "claims.observer.after"),
+        ("bound = 0.02", "bound = -inf", "claims.observer.bound"),
+    ] {
+        let msg = error_of(observer, &observer.replace(from, to));
+        let at = format!("line {}", line_of(observer));
+        assert_mentions(&msg, &[field, &at]);
+    }
+    for (from, to, field) in [
+        (
+            "containment_bound = 0.01",
+            "containment_bound = inf",
+            "claims.containment_bound",
+        ),
+        (
+            "estimation_after = 6.0",
+            "estimation_after = nan",
+            "claims.estimation_after",
+        ),
+        (
+            "ec0_tolerance = 1e-4",
+            "ec0_tolerance = nan",
+            "claims.ec0_tolerance",
+        ),
+        (
+            "settle_tolerance = 0.02",
+            "settle_tolerance = inf",
+            "claims.settle_tolerance",
+        ),
+        (
+            "saturation_windows = [0.0, 5.0, 20.0]",
+            "saturation_windows = [0.0, nan, 20.0]",
+            "claims.saturation_windows",
+        ),
+    ] {
+        let msg = error_of(from, to);
+        assert_mentions(&msg, &[field, &format!("line {}", line_of(from))]);
+    }
+    // a share outside [0, 1] is no share
+    let msg = error_of(reference, "saturation_share_reference = [0.45, 1.5, 0.0]");
+    assert_mentions(&msg, &["claims.saturation_share_reference[1]", "at most 1"]);
+}
+
+#[test]
 fn initial_pitch_at_or_beyond_90_degrees() {
     let msg = error_of(
         "eta0 = [1.0, 0.5, -8.5, 0.0, 0.0]",

@@ -2,7 +2,7 @@
 //! leaders over the Fig. 3 graph, reaches η_d = (W ⊗ I5) φ_L within the paper's 6 s and stays
 //! within the δ·dt chattering floor.
 
-use shoal_core::estimator::{Estimate, Estimator};
+use shoal_core::blocks::estimator::{Estimate, Estimator};
 use shoal_core::leader::{Leader, LeaderState, SinePath};
 use shoal_core::topology::{Node, Topology};
 use shoal_core::Vec5;
@@ -15,8 +15,8 @@ fn estimator_converges_to_eta_d_within_6_s_on_fig3() {
         .into_iter()
         .map(|p| Leader::new(std::sync::Arc::new(p)))
         .collect();
-    let mut est = vec![Estimator::default(); 5];
     let (dt, delta1, delta2) = (1e-3, 5.0, 5.0);
+    let mut est = vec![Estimator::new(delta1, delta2); 5];
     let mut entered = [None::<f64>; 5];
     let mut max_after_6 = [0.0f64; 5];
     let mut max_rate_err_after_6 = [0.0f64; 5];
@@ -49,7 +49,7 @@ fn estimator_converges_to_eta_d_within_6_s_on_fig3() {
                 Node::Follower(i) => Some((e.weight, &snapshot[i])),
                 _ => None,
             });
-            let rates = est[k].rates(delta1, delta2, ls, fs);
+            let rates = est[k].rates(ls, fs);
             est[k].advance(&rates, dt);
         }
     }

@@ -57,7 +57,7 @@ fn helix_leaders_end_with_followers_inside_the_hull() {
 fn model_mismatch_ends_inside_the_hull() {
     let text = std::fs::read_to_string(scenarios_dir().join("mismatch.toml")).unwrap();
     let v = Scenario::validated_from_toml(&text).unwrap();
-    assert!(v.models.iter().all(|(nominal, truth)| nominal != truth));
+    assert!(v.followers.iter().all(|f| f.nominal != f.truth));
     check_example("mismatch");
 }
 

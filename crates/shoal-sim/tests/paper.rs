@@ -1,6 +1,6 @@
 //! The paper scenario end to end, asserting SPEC §6, and the defects of SPEC §5.1 as tests.
 
-use shoal_core::gains::{AlphaFeedforward, E2Reference};
+use shoal_core::params::{AlphaFeedforward, E2Reference};
 use shoal_core::plant::Integrator;
 use shoal_sim::metrics::{claims_table, RunMetrics};
 use shoal_sim::recorder::{NullSink, Recorded, Sink};

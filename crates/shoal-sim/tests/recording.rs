@@ -6,10 +6,10 @@ use shoal_sim::fleet::Fleet;
 use shoal_sim::metrics::RunMetrics;
 use shoal_sim::recorder::{CsvSink, Recorded, Sink};
 use shoal_sim::run::Analysis;
-use shoal_sim::{Scenario, Validated};
+use shoal_sim::{Model, Scenario};
 use std::io;
 
-fn paper(horizon: f64, record_every: f64) -> Validated {
+fn paper(horizon: f64, record_every: f64) -> Model {
     let mut s = Scenario::paper();
     s.simulation.horizon = horizon;
     s.simulation.record_every = record_every;
@@ -17,7 +17,7 @@ fn paper(horizon: f64, record_every: f64) -> Validated {
 }
 
 /// Steps `v` to its horizon through an analysis on a worker or inline.
-fn analyse(v: &Validated, sink: &mut (dyn Sink + Send), worker: bool) -> io::Result<RunMetrics> {
+fn analyse(v: &Model, sink: &mut (dyn Sink + Send), worker: bool) -> io::Result<RunMetrics> {
     let mut fleet = Fleet::new(v);
     fleet.set_parallel(false);
     std::thread::scope(|scope| {
@@ -26,7 +26,7 @@ fn analyse(v: &Validated, sink: &mut (dyn Sink + Send), worker: bool) -> io::Res
         } else {
             Analysis::new(v, sink)?
         };
-        for n in 0..=v.steps {
+        for n in 0..=v.simulation.steps {
             let t = fleet.time();
             fleet.step().unwrap();
             analysis.step(n, t, fleet.samples(), fleet.leader_states())?;
@@ -47,14 +47,24 @@ fn rows_recorded_on_a_worker_equal_rows_recorded_inline_byte_for_byte() {
         let m_worker = analyse(&v, &mut worker, true).unwrap();
         let (a, b) = (inline.into_inner(), worker.into_inner());
         let rows = a.iter().filter(|&&c| c == b'\n').count();
-        assert_eq!(rows as u64, v.steps / v.record_stride + 2, "header + rows");
+        assert_eq!(
+            rows as u64,
+            v.simulation.steps / v.simulation.record_stride + 2,
+            "header + rows"
+        );
         assert!(a == b, "CSVs differ (record_every = {record_every})");
-        assert_eq!(m_inline, m_worker);
+        assert_eq!(json(&m_inline), json(&m_worker));
         assert!(m_worker
             .followers
             .iter()
             .all(|f| f.final_hull_distance.is_finite()));
     }
+}
+
+/// Metrics as summary.json writes them: equal text is equal metrics, NaN (a window without
+/// samples, `null`) included, which `==` on floats would call different.
+fn json(m: &RunMetrics) -> String {
+    serde_json::to_string(m).unwrap()
 }
 
 /// Fails with "disk full" at its `fail_at`-th row.
@@ -109,11 +119,7 @@ fn a_sink_failing_on_the_worker_stops_the_run_with_its_error() {
 
 /// Steps `v` through an analysis on a worker or inline until the fleet fails; the number of
 /// steps handed to the analysis and the failure.
-fn analyse_until_failure(
-    v: &Validated,
-    sink: &mut (dyn Sink + Send),
-    worker: bool,
-) -> (u64, String) {
+fn analyse_until_failure(v: &Model, sink: &mut (dyn Sink + Send), worker: bool) -> (u64, String) {
     let mut fleet = Fleet::new(v);
     std::thread::scope(|scope| {
         let mut analysis = if worker {
@@ -149,7 +155,7 @@ fn a_run_that_fails_keeps_every_step_before_the_failure_on_a_worker_as_inline() 
     let mut inline = CsvSink::new(Vec::new());
     let (failed_at, _) = analyse_until_failure(&v, &mut inline, false);
     assert!(
-        failed_at >= 2 && failed_at < v.steps,
+        failed_at >= 2 && failed_at < v.simulation.steps,
         "failed at step {failed_at}"
     );
     let inline = inline.into_inner();
@@ -185,7 +191,7 @@ fn run_skips_unrecorded_diagnostics_and_writes_the_same_rows_and_metrics() {
     let mut skipping = CsvSink::new(Vec::new());
     let m_skipping = shoal_sim::run(&v, &mut skipping, &mut |_, _| {}).unwrap();
     assert!(full.into_inner() == skipping.into_inner(), "CSVs differ");
-    assert_eq!(m_full, m_skipping);
+    assert_eq!(json(&m_full), json(&m_skipping));
     assert!(m_full
         .observer_max_error
         .is_some_and(|e| e > 0.0 && e.is_finite()));

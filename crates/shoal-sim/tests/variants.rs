@@ -1,6 +1,6 @@
 //! Each controller variant of `shoal compare` does what its name says.
 
-use shoal_core::gains::{AuxiliaryVariant, ObserverVariant, Reference};
+use shoal_core::params::{AuxiliaryVariant, ObserverVariant, Reference};
 use shoal_sim::compare::{compare, variant};
 use shoal_sim::recorder::{Recorded, Sink};
 use shoal_sim::{run, Scenario};
@@ -133,24 +133,26 @@ fn compare_is_deterministic_and_reports_divergence() {
         variant("no-aux").unwrap(),
         variant("no-td").unwrap(),
     ];
-    let a = compare(&s, &vs).unwrap();
-    let b = compare(&s, &vs).unwrap();
+    let model = s.validate().unwrap();
+    let a = compare(&model, &vs);
+    let b = compare(&model, &vs);
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(x.variant, y.variant);
-        assert_eq!(x.iae.to_bits(), y.iae.to_bits());
+        assert_eq!(x.outcome.iae.to_bits(), y.outcome.iae.to_bits());
         assert_eq!(x.trace, y.trace);
     }
-    assert!(!a[0].diverged && !a[1].diverged);
+    assert!(!a[0].outcome.failed() && !a[1].outcome.failed());
     // without the tracking differentiator the backward difference of a chattering α blows up
-    assert!(a[2].diverged, "{:?}", a[2]);
-    assert!(a[2].error.as_deref().unwrap().contains(" failed at t = "));
+    assert!(a[2].outcome.failed(), "{:?}", a[2]);
+    let message = &a[2].outcome.failure.as_ref().unwrap().message;
+    assert!(message.contains(" failed at t = "));
     // compare.csv keeps the error, quoted (it holds commas), and a reader gets it back
-    let text = shoal_sim::compare::to_csv(&a);
+    let text = shoal_sim::compare::to_csv(&a).unwrap();
     let mut rows = csv::Reader::from_reader(text.as_bytes());
     let header = rows.headers().unwrap().clone();
     let error_col = header.iter().position(|h| h == "error").unwrap();
     let records: Vec<csv::StringRecord> = rows.records().map(|r| r.unwrap()).collect();
     assert_eq!(records.len(), 3);
-    assert_eq!(&records[2][error_col], a[2].error.as_deref().unwrap());
+    assert_eq!(&records[2][error_col], message.as_str());
     assert_eq!(&records[0][error_col], "");
 }

@@ -3,7 +3,7 @@
 //! participant started before it.
 #![allow(dead_code)]
 
-use shoal_net::node::{ClockMode, NetPlan, COLLECTOR, LEADERS, ROUTER};
+use shoal_net::{ClockMode, NetPlan, COLLECTOR, LEADERS, ROUTER};
 use std::path::Path;
 
 /// The participants in start order: collector, leaders, then the followers.
@@ -13,7 +13,7 @@ pub fn order(followers: &[String]) -> Vec<String> {
     all
 }
 
-pub use shoal_net::node::Topology as Net;
+pub use shoal_net::loopback::Layout as Net;
 
 /// A plan for `followers` (plus `extra` names, e.g. a rogue) with passwords `pw-NAME` in a
 /// dictionary under `dir` when `auth`; access control when `acl` (router only).
@@ -49,26 +49,24 @@ pub fn plan(
     .unwrap()
 }
 
-use shoal_net::agent::{run_agent_with, AgentOptions};
-use shoal_net::collector::{run_collector, CollectorReport};
-use shoal_net::leader_node::run_leaders;
-use shoal_net::node::NodeError;
-use shoal_sim::metrics::RunMetrics;
-use shoal_sim::recorder::CsvSink;
-use shoal_sim::Validated;
+use shoal_net::{
+    run_agent_with, run_collector, run_leaders, AgentOptions, AgentReport, CollectorReport,
+    NodeError,
+};
+use shoal_sim::{CsvSink, Model, RunMetrics};
 
 /// What a networked run gave.
 pub struct Outcome {
     pub csv: String,
     pub metrics: Result<RunMetrics, NodeError>,
     pub report: Option<CollectorReport>,
-    pub agents: Vec<(String, Result<shoal_net::agent::AgentReport, NodeError>)>,
+    pub agents: Vec<(String, Result<AgentReport, NodeError>)>,
 }
 
 /// Runs the fleet of `v` under `plan`, every participant on its own session and thread;
 /// `drill(name)` gives each agent's fault drill; `side(sessions)` runs alongside (a rogue).
 pub fn run_fleet(
-    v: &Validated,
+    v: &Model,
     plan: &NetPlan,
     drill: &(dyn Fn(&str) -> AgentOptions + Sync),
     side: &(dyn Fn(&NetPlan) + Sync),
@@ -87,7 +85,7 @@ pub fn run_fleet(
                 let d = drill(f);
                 (
                     f.clone(),
-                    scope.spawn(move || run_agent_with(v, f, &s, plan, d)),
+                    scope.spawn(move || run_agent_with(v, f, &s, plan, d, &mut |_| {})),
                 )
             })
             .collect();
@@ -114,13 +112,13 @@ pub fn run_fleet(
 }
 
 /// `shoal run`'s time series of the same scenario.
-pub fn direct_csv(v: &Validated) -> String {
+pub fn direct_csv(v: &Model) -> String {
     let mut sink = CsvSink::new(Vec::new());
     shoal_sim::run(v, &mut sink, &mut |_, _| {}).unwrap();
     String::from_utf8(sink.into_inner()).unwrap()
 }
 
 /// Followers names.
-pub fn names(v: &Validated) -> Vec<String> {
+pub fn names(v: &Model) -> Vec<String> {
     v.follower_names()
 }

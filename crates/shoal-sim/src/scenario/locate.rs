@@ -36,11 +36,19 @@ pub fn locate(text: &str, field: &str) -> Option<(usize, usize)> {
             None => break,
         }
     }
-    let start = span?.start;
-    let before = &text[..start.min(text.len())];
+    Some(line_column(text, span?.start))
+}
+
+/// Line and column (1-based, columns in characters) of byte offset `at` of `text`.
+pub fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let mut at = at.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let before = &text[..at];
     let line = before.matches('\n').count() + 1;
     let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    Some((line, col))
+    (line, col)
 }
 
 enum Node<'a> {
@@ -93,7 +101,7 @@ mod tests {
 
     #[test]
     fn finds_fields_by_path() {
-        let text = crate::PAPER_TOML;
+        let text = crate::scenario::PAPER_TOML;
         let line_of = |needle: &str| {
             text.lines()
                 .position(|l| l.starts_with(needle))

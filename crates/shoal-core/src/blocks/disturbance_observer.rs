@@ -1,19 +1,28 @@
-//! The super-twisting disturbance observer (eq. 26, SPEC §4); ω3 estimates the composite
-//! disturbance Q of ẋ2 = Q + B τ:
+//! Eq. (26): the super-twisting disturbance observer; ω3 estimates the composite disturbance Q
+//! of ẋ2 = Q + B τ.
 //!
 //! ```text
 //! ω̇1 = ω2 + B τ,    ω2 = −β1 C^{1/2} sig^{1/2}(ω1 − x2) + ω3,    ω̇3 = −β2 C sgn(ω3 − ω2)
 //! ```
 //! ω1(0) = ω3(0) = 0. Since ω3 − ω2 = β1 C^{1/2} sig^{1/2}(ω1 − x2), the switching term is
 //! sgn(ω1 − x2): a standard super-twisting differentiator of x2, converging in finite time when
-//! Q is Lipschitz.
+//! Q is Lipschitz. With [`ObserverVariant::Off`] the block outputs ω3 ≡ 0 and never moves (the
+//! ablation without disturbance compensation).
 
+use crate::params::ObserverVariant;
 use crate::sign::{sgn_vec, sig_half};
 use crate::Vec5;
 
-/// State of the observer (26).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// The observer (26): its gains and its state.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DisturbanceObserver {
+    beta1: f64,
+    beta2: f64,
+    /// diag(C).
+    c: Vec5,
+    /// diag(C)^{1/2}, computed once.
+    sqrt_c: Vec5,
+    variant: ObserverVariant,
     /// ω1, estimate of x2 = η̇.
     pub omega1: Vec5,
     /// ω3, estimate of Q.
@@ -21,29 +30,43 @@ pub struct DisturbanceObserver {
 }
 
 impl DisturbanceObserver {
-    /// ω2 of (26) at the current state and measurement x2; `sqrt_c` is diag(C)^{1/2}.
-    #[inline]
-    pub fn omega2(&self, beta1: f64, sqrt_c: &Vec5, x2: &Vec5) -> Vec5 {
-        -sig_half(&(self.omega1 - x2)).component_mul(sqrt_c) * beta1 + self.omega3
+    /// The observer with gains β1, β2 and diag(C) = `c`, at ω1 = ω3 = 0.
+    pub fn new(beta1: f64, beta2: f64, c: Vec5, variant: ObserverVariant) -> Self {
+        DisturbanceObserver {
+            beta1,
+            beta2,
+            c,
+            sqrt_c: c.map(f64::sqrt),
+            variant,
+            omega1: Vec5::zeros(),
+            omega3: Vec5::zeros(),
+        }
     }
 
-    /// One explicit Euler step of (26). `b_tau` is B τ with the *applied* (saturated) τ;
-    /// `c_diag` is diag(C) and `sqrt_c` its square root (precomputed by the caller: this runs at
-    /// every step).
+    /// The estimate of Q that enters (34) this step: ω3, or 0 when the observer is off.
     #[inline]
-    #[allow(clippy::too_many_arguments)]
-    pub fn advance(
-        &mut self,
-        beta1: f64,
-        beta2: f64,
-        c_diag: &Vec5,
-        sqrt_c: &Vec5,
-        x2: &Vec5,
-        b_tau: &Vec5,
-        dt: f64,
-    ) {
-        let omega2 = self.omega2(beta1, sqrt_c, x2);
-        let omega3_dot = -sgn_vec(&(self.omega3 - omega2)).component_mul(c_diag) * beta2;
+    pub fn output(&self) -> Vec5 {
+        match self.variant {
+            ObserverVariant::SuperTwisting => self.omega3,
+            ObserverVariant::Off => Vec5::zeros(),
+        }
+    }
+
+    /// ω2 of (26) at the current state and measurement x2.
+    #[inline]
+    pub fn omega2(&self, x2_earth: &Vec5) -> Vec5 {
+        -sig_half(&(self.omega1 - x2_earth)).component_mul(&self.sqrt_c) * self.beta1 + self.omega3
+    }
+
+    /// One explicit Euler step of (26) from the measured x2 and `b_tau` = B τ with the
+    /// *applied* (saturated) τ. Does nothing when the observer is off.
+    #[inline]
+    pub fn advance(&mut self, x2_earth: &Vec5, b_tau: &Vec5, dt: f64) {
+        if self.variant == ObserverVariant::Off {
+            return;
+        }
+        let omega2 = self.omega2(x2_earth);
+        let omega3_dot = -sgn_vec(&(self.omega3 - omega2)).component_mul(&self.c) * self.beta2;
         self.omega1 += (omega2 + b_tau) * dt;
         self.omega3 += omega3_dot * dt;
     }
@@ -70,7 +93,7 @@ mod tests {
         };
         let u = |t: f64| Vec5::repeat(0.2 * (0.1 * t).cos());
         let mut x2 = Vec5::new(0.5, -0.3, 0.0, 0.1, 0.2);
-        let mut obs = DisturbanceObserver::default();
+        let mut obs = DisturbanceObserver::new(beta1, beta2, c, ObserverVariant::SuperTwisting);
         let mut first_within: Option<f64> = None;
         let mut max_err_late: f64 = 0.0;
         for n in 0..20_000 {
@@ -83,7 +106,7 @@ mod tests {
                 max_err_late = max_err_late.max(err);
             }
             let b_tau = u(t);
-            obs.advance(beta1, beta2, &c, &c.map(f64::sqrt), &x2, &b_tau, dt);
+            obs.advance(&x2, &b_tau, dt);
             x2 += (q(t) + b_tau) * dt;
         }
         let t_conv = first_within.expect("observer never came within 0.02 of Q");

@@ -1,11 +1,12 @@
-//! The distributed estimator of the desired position (eq. 9, SPEC §4):
+//! Eq. (9): the distributed estimator of the desired position.
 //!
 //! ```text
 //! x̂̇1 =  x̂2 − δ1 sgn( Σ_i a_ki (x̂1 − x̂1,i) + Σ_j a_kj (x̂1 − φ_j) )
 //! x̂̇2 =      − δ2 sgn( Σ_i a_ki (x̂2 − x̂2,i) + Σ_j a_kj (x̂2 − φ̇_j) )
 //! ```
-//! Only in-neighbours' estimates and in-neighbour leaders' φ, φ̇ enter. Theorem 1: with δ1 > 0
-//! and δ2 > μ ≥ ‖φ̈‖, x̂1 → η_d and x̂2 → η̇_d in finite time. x̂1(0) = x̂2(0) = 0.
+//! Only in-neighbours' estimates (followers i) and in-neighbour leaders' φ, φ̇ (leaders j) enter.
+//! Theorem 1: with δ1 > 0 and δ2 > μ ≥ ‖φ̈‖, x̂1 → η_d and x̂2 → η̇_d in finite time.
+//! x̂1(0) = x̂2(0) = 0.
 
 use crate::leader::LeaderState;
 use crate::sign::sgn_vec;
@@ -20,9 +21,11 @@ pub struct Estimate {
     pub xhat2: Vec5,
 }
 
-/// State of the estimator (9).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// The estimator (9): its gains and its state.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimator {
+    delta1: f64,
+    delta2: f64,
     /// Current estimate.
     pub estimate: Estimate,
 }
@@ -37,12 +40,20 @@ pub struct EstimatorRates {
 }
 
 impl Estimator {
-    /// Eq. (9). `leaders` and `followers` pair each in-neighbour's weight a_kj with its message.
+    /// An estimator with gains δ1, δ2 at the paper's x̂(0) = 0.
+    pub fn new(delta1: f64, delta2: f64) -> Self {
+        Estimator {
+            delta1,
+            delta2,
+            estimate: Estimate::default(),
+        }
+    }
+
+    /// Eq. (9) at the current estimate. `leaders` and `followers` pair each in-neighbour's
+    /// weight a_kj with its message.
     #[inline]
     pub fn rates<'a>(
         &self,
-        delta1: f64,
-        delta2: f64,
         leaders: impl Iterator<Item = (f64, &'a LeaderState)>,
         followers: impl Iterator<Item = (f64, &'a Estimate)>,
     ) -> EstimatorRates {
@@ -58,8 +69,8 @@ impl Estimator {
             s2 += (me.xhat2 - l.phi_dot) * a;
         }
         EstimatorRates {
-            xhat1_dot: me.xhat2 - sgn_vec(&s1) * delta1,
-            xhat2_dot: -sgn_vec(&s2) * delta2,
+            xhat1_dot: me.xhat2 - sgn_vec(&s1) * self.delta1,
+            xhat2_dot: -sgn_vec(&s2) * self.delta2,
         }
     }
 

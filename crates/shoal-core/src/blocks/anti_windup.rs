@@ -1,0 +1,168 @@
+//! Eq. (35): the anti-windup auxiliary system, with (γᵀ)⁺ = γ/‖γ‖², and its numerically
+//! sound form.
+//!
+//! ```text
+//! γ̇ = −H4 γ − (γᵀ)⁺ ( |e2ᵀ B Δτ| + ½ ΔτᵀΔτ ) + Δτ     if ‖γ‖ ≥ b
+//! γ̇ = 0                                               otherwise
+//! ```
+//! As printed, this is inert or explosive: from γ(0) = 0 it never leaves the ball ‖γ‖ < b, so it
+//! does nothing; started on the ball, the γ/‖γ‖² term throws ‖γ‖ to ~10⁷ in one Euler step.
+//! [`AuxiliaryVariant::Paper`] implements it literally; [`AuxiliaryVariant::Bounded`] is a form
+//! that engages on saturation, never jumps across the ball and keeps the proof's inequality
+//! (docs/anti-windup.md); [`AuxiliaryVariant::Off`] keeps γ ≡ 0.
+
+use crate::params::AuxiliaryVariant;
+use crate::Vec5;
+
+/// The auxiliary system: its gains, its form and its state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AuxiliarySystem {
+    /// diag(H4).
+    h4: Vec5,
+    /// Radius b of the dead ball.
+    b: f64,
+    variant: AuxiliaryVariant,
+    /// γ (η-space, enters (34) through H3 γ).
+    pub gamma: Vec5,
+}
+
+impl AuxiliarySystem {
+    /// The system with diag(H4) = `h4` and dead-ball radius `b`, at γ = 0.
+    pub fn new(h4: Vec5, b: f64, variant: AuxiliaryVariant) -> Self {
+        AuxiliarySystem {
+            h4,
+            b,
+            variant,
+            gamma: Vec5::zeros(),
+        }
+    }
+
+    /// The γ that enters (34) this step: γ, or 0 when the system is off.
+    #[inline]
+    pub fn output(&self) -> Vec5 {
+        match self.variant {
+            AuxiliaryVariant::Paper | AuxiliaryVariant::Bounded => self.gamma,
+            AuxiliaryVariant::Off => Vec5::zeros(),
+        }
+    }
+
+    /// Advances γ by one step of the chosen form. `delta_tau` is Δτ = τ − τ_s; `e2_b_dtau`
+    /// computes e2ᵀ B Δτ, called only where the form needs it (outside the ball).
+    #[inline]
+    pub fn advance(&mut self, delta_tau: &Vec5, e2_b_dtau: impl FnOnce() -> f64, dt: f64) {
+        match self.variant {
+            AuxiliaryVariant::Paper => {
+                let gamma_dot = self.rate_paper(delta_tau, e2_b_dtau);
+                self.gamma += gamma_dot * dt;
+            }
+            AuxiliaryVariant::Bounded => self.step_bounded(delta_tau, e2_b_dtau, dt),
+            AuxiliaryVariant::Off => {}
+        }
+    }
+
+    /// γ̇ of (35) as printed.
+    #[inline]
+    pub fn rate_paper(&self, delta_tau: &Vec5, e2_b_dtau: impl FnOnce() -> f64) -> Vec5 {
+        let g2 = self.gamma.norm_squared();
+        if g2.sqrt() < self.b || g2 == 0.0 {
+            return Vec5::zeros();
+        }
+        -self.h4.component_mul(&self.gamma)
+            - self.gamma * ((e2_b_dtau().abs() + 0.5 * delta_tau.norm_squared()) / g2)
+            + delta_tau
+    }
+
+    /// One step of the numerically sound form (docs/anti-windup.md). With S = |e2ᵀBΔτ| +
+    /// ½‖Δτ‖² ≥ 0:
+    ///
+    /// 1. the linear part γ ← γ + dt (−H4 γ + Δτ) everywhere (inside the ball this is the whole
+    ///    dynamics, so γ responds to saturation from γ = 0 and decays when Δτ = 0);
+    /// 2. if γ is then outside the ball, the radial term −S γ/‖γ‖² of (35) is integrated exactly:
+    ///    it lowers ‖γ‖² at the rate 2S without turning γ, so ‖γ‖² ← max(‖γ‖² − 2S dt, b²).
+    ///
+    /// Step 2 keeps the direction of γ and stops on the ball, so γ can never be thrown across
+    /// it, and every quantity stays finite for finite Δτ (an infinite S only lands γ on the ball).
+    pub fn step_bounded(&mut self, delta_tau: &Vec5, e2_b_dtau: impl FnOnce() -> f64, dt: f64) {
+        let b = self.b;
+        let mut g = self.gamma + (delta_tau - self.h4.component_mul(&self.gamma)) * dt;
+        let r2 = g.norm_squared();
+        if b > 0.0 && r2 > b * b {
+            let s = e2_b_dtau().abs() + 0.5 * delta_tau.norm_squared();
+            let target = (r2 - 2.0 * s * dt).max(b * b);
+            let shrink = (target / r2).sqrt();
+            if shrink.is_finite() {
+                g *= shrink;
+            }
+        }
+        self.gamma = g;
+    }
+
+    /// γ̇ of (35) in continuous time outside the ball (for checking the proof's inequality).
+    pub fn rate_outside(&self, delta_tau: &Vec5, e2_b_dtau: f64) -> Vec5 {
+        let g2 = self.gamma.norm_squared();
+        -self.h4.component_mul(&self.gamma)
+            - self.gamma * ((e2_b_dtau.abs() + 0.5 * delta_tau.norm_squared()) / g2)
+            + delta_tau
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounded_form_engages_from_zero_and_never_crosses_the_ball() {
+        let h4 = Vec5::repeat(1.0);
+        let b = 0.01;
+        let mut aux = AuxiliarySystem::new(h4, b, AuxiliaryVariant::Bounded);
+        // saturated: Δτ ≠ 0 moves γ out of 0
+        let dtau = Vec5::new(-200.0, 50.0, 0.0, 0.0, 10.0);
+        aux.step_bounded(&dtau, || 30.0, 1e-3);
+        assert!(aux.gamma.norm() > 0.0, "does not engage");
+        // many saturated steps: γ stays on or inside the ball (S ≫ 0 pulls it back) and its
+        // direction follows Δτ; never NaN, never across
+        for _ in 0..1000 {
+            let before = aux.gamma;
+            aux.step_bounded(&dtau, || 30.0, 1e-3);
+            assert!(aux.gamma.norm() <= b * (1.0 + 1e-12) || aux.gamma.norm() <= before.norm());
+            assert!(aux.gamma.dot(&dtau) > 0.0, "γ turned against Δτ");
+        }
+        // unsaturated: decays inside the ball
+        let n0 = aux.gamma.norm();
+        for _ in 0..5000 {
+            aux.step_bounded(&Vec5::zeros(), || 0.0, 1e-3);
+        }
+        assert!(aux.gamma.norm() < n0 * 0.01);
+        // absurd inputs stay finite
+        let mut aux = AuxiliarySystem::new(h4, b, AuxiliaryVariant::Bounded);
+        aux.gamma = Vec5::repeat(0.02);
+        aux.step_bounded(&Vec5::repeat(1e200), || f64::INFINITY, 1e-3);
+        assert!(aux.gamma.iter().all(|v| v.is_finite()), "{:?}", aux.gamma);
+    }
+
+    #[test]
+    fn paper_form_is_inert_inside_the_ball() {
+        let mut aux = AuxiliarySystem::new(Vec5::repeat(1.0), 0.01, AuxiliaryVariant::Paper);
+        aux.gamma = Vec5::repeat(0.001);
+        let rate = aux.rate_paper(&Vec5::repeat(-100.0), || 50.0);
+        assert_eq!(rate, Vec5::zeros());
+        assert_eq!(
+            AuxiliarySystem::new(Vec5::repeat(1.0), 0.0, AuxiliaryVariant::Paper)
+                .rate_paper(&Vec5::repeat(1.0), || 1.0),
+            Vec5::zeros(),
+            "γ = 0 with b = 0 must not divide by zero"
+        );
+    }
+
+    #[test]
+    fn paper_form_explodes_from_the_ball_under_euler() {
+        // On the ball ‖γ‖ = b with a saturated input, one 1 ms Euler step throws ‖γ‖ orders of
+        // magnitude out: the (γᵀ)⁺ term scales as 1/b.
+        let b = 0.01;
+        let mut aux = AuxiliarySystem::new(Vec5::repeat(1.0), b, AuxiliaryVariant::Paper);
+        aux.gamma = Vec5::new(b, 0.0, 0.0, 0.0, 0.0);
+        let dtau = Vec5::new(-200.0, 0.0, 0.0, 0.0, 0.0);
+        aux.advance(&dtau, || 10.0, 1e-3);
+        assert!(aux.gamma.norm() > 1e3 * b, "‖γ‖ = {}", aux.gamma.norm());
+    }
+}

@@ -1,0 +1,169 @@
+//! Eq. (24): the linear tracking differentiator, and the backward difference it replaces in the
+//! ablation without it.
+//!
+//! ```text
+//! α̇_d = α_t,     α̇_t = −ε_d² (α_d − α) − 2 ε_d α_t,     α_d(0) = α(0), α_t(0) = 0
+//! ```
+//! A critically damped second-order filter: α_d tracks α, α_t tracks α̇ with a lag of about
+//! 2/ε_d, and α_t replaces the analytic derivative of the virtual control in (34).
+//!
+//! With [`AlphaDerivative::BackwardDifference`] the α̇ of (34) is (α_n − α_{n−1})/dt instead
+//! (0 at the first step), which feeds the estimator's chattering straight into τ_s; the filter
+//! still runs, for an e2 taken against α_d.
+
+use crate::params::AlphaDerivative;
+use crate::Vec5;
+
+/// The tracking differentiator (24): its bandwidth and its state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackingDifferentiator {
+    eps_d: f64,
+    /// α_d, the filtered α.
+    pub alpha_d: Vec5,
+    /// α_t, the estimate of α̇.
+    pub alpha_t: Vec5,
+    initialised: bool,
+}
+
+impl TrackingDifferentiator {
+    /// A differentiator of bandwidth ε_d that initialises itself from the first α it sees.
+    pub fn new(eps_d: f64) -> Self {
+        TrackingDifferentiator {
+            eps_d,
+            alpha_d: Vec5::zeros(),
+            alpha_t: Vec5::zeros(),
+            initialised: false,
+        }
+    }
+
+    /// Sets α_d = α and α_t = 0 on the first call (the paper's initial condition); no-op after.
+    #[inline]
+    pub fn initialise(&mut self, alpha: &Vec5) {
+        if !self.initialised {
+            self.alpha_d = *alpha;
+            self.alpha_t = Vec5::zeros();
+            self.initialised = true;
+        }
+    }
+
+    /// One explicit Euler step of (24) driven by `alpha`.
+    #[inline]
+    pub fn advance(&mut self, alpha: &Vec5, dt: f64) {
+        self.initialise(alpha);
+        let eps_d = self.eps_d;
+        let alpha_t_dot = -(self.alpha_d - alpha) * (eps_d * eps_d) - self.alpha_t * (2.0 * eps_d);
+        self.alpha_d += self.alpha_t * dt;
+        self.alpha_t += alpha_t_dot * dt;
+    }
+}
+
+/// What the differentiator block hands on in one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlphaRates {
+    /// α_d, the filtered α (for an e2 taken against it).
+    pub alpha_d: Vec5,
+    /// The α̇ that enters (34): α_t of (24), or the backward difference.
+    pub alpha_dot: Vec5,
+}
+
+/// The source of α̇ for (34): the filter (24) with its bandwidth, and, in the ablation, the
+/// previous α of a backward difference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Differentiator {
+    source: AlphaDerivative,
+    filter: TrackingDifferentiator,
+    /// α of the previous step (backward difference).
+    alpha_prev: Option<Vec5>,
+}
+
+impl Differentiator {
+    /// The block with bandwidth ε_d, taking α̇ from `source`.
+    pub fn new(eps_d: f64, source: AlphaDerivative) -> Self {
+        Differentiator {
+            source,
+            filter: TrackingDifferentiator::new(eps_d),
+            alpha_prev: None,
+        }
+    }
+
+    /// The filter's state.
+    pub fn filter(&self) -> &TrackingDifferentiator {
+        &self.filter
+    }
+
+    /// α_d and α̇ at this step's α (the filter starts on the first α it sees).
+    #[inline]
+    pub fn rates(&mut self, alpha: &Vec5, dt: f64) -> AlphaRates {
+        self.filter.initialise(alpha);
+        let alpha_dot = match self.source {
+            AlphaDerivative::TrackingDifferentiator => self.filter.alpha_t,
+            AlphaDerivative::BackwardDifference => match self.alpha_prev {
+                Some(prev) => (alpha - prev) / dt,
+                None => Vec5::zeros(),
+            },
+        };
+        AlphaRates {
+            alpha_d: self.filter.alpha_d,
+            alpha_dot,
+        }
+    }
+
+    /// Advances the filter by one step driven by `alpha` (and remembers α for the backward
+    /// difference).
+    #[inline]
+    pub fn advance(&mut self, alpha: &Vec5, dt: f64) {
+        if self.source == AlphaDerivative::BackwardDifference {
+            self.alpha_prev = Some(*alpha);
+        }
+        self.filter.advance(alpha, dt);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracks_the_derivative_of_a_sinusoid() {
+        // α = sin(ω t) with ω = 0.5 rad/s: after the transient, α_t ≈ ω cos(ω t). The filter
+        // 1/(1 + s/ε)² has gain ≈ 1 − (ω/ε)² and phase lag 2ω/ε, so the error stays near
+        // ω·2ω/ε ≈ 0.06 for ε = 8; require < 0.07 and that α_d follows α to < 0.13.
+        let (omega, eps, dt) = (0.5, 8.0, 1e-3);
+        let mut td = TrackingDifferentiator::new(eps);
+        let mut max_err_t: f64 = 0.0;
+        let mut max_err_d: f64 = 0.0;
+        for n in 0..30_000 {
+            let t = n as f64 * dt;
+            let alpha = Vec5::repeat((omega * t).sin());
+            if t > 5.0 {
+                max_err_t = max_err_t.max((td.alpha_t[0] - omega * (omega * t).cos()).abs());
+                max_err_d = max_err_d.max((td.alpha_d[0] - alpha[0]).abs());
+            }
+            td.advance(&alpha, dt);
+        }
+        assert!(max_err_t < 0.07, "α_t error {max_err_t}");
+        assert!(max_err_d < 0.13, "α_d error {max_err_d}");
+        // and it does get better with a faster filter
+        let mut td = TrackingDifferentiator::new(40.0);
+        let mut err_fast: f64 = 0.0;
+        for n in 0..30_000 {
+            let t = n as f64 * dt;
+            if t > 5.0 {
+                err_fast = err_fast.max((td.alpha_t[0] - omega * (omega * t).cos()).abs());
+            }
+            td.advance(&Vec5::repeat((omega * t).sin()), dt);
+        }
+        assert!(err_fast < max_err_t / 3.0, "ε = 40 gives {err_fast}");
+    }
+
+    #[test]
+    fn starts_on_its_input_with_zero_rate() {
+        let mut td = TrackingDifferentiator::new(8.0);
+        let a0 = Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0);
+        td.initialise(&a0);
+        assert_eq!(td.alpha_d, a0);
+        assert_eq!(td.alpha_t, Vec5::zeros());
+        td.initialise(&Vec5::zeros());
+        assert_eq!(td.alpha_d, a0, "initialise is a no-op after the first call");
+    }
+}

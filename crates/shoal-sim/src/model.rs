@@ -1,0 +1,146 @@
+//! The resolved model of a scenario: everything a run needs, in the core's types, checked.
+//!
+//! A [`crate::Scenario`] is the file format; [`crate::Scenario::validate`] resolves it into a
+//! [`Model`] or names the field at fault. The runtime (fleet, vehicles, metrics, the run loop,
+//! the networked agents) reads only the model, never the file format.
+
+use shoal_core::disturbance::DisturbanceModel;
+use shoal_core::leader::Path;
+use shoal_core::params::ControllerParams;
+use shoal_core::plant::Integrator;
+use shoal_core::topology::Topology;
+use shoal_core::vehicle::VehicleParams;
+use shoal_core::Vec5;
+use std::sync::Arc;
+
+/// Step, horizon and recording of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Simulation {
+    /// Fixed step (s).
+    pub dt: f64,
+    /// Simulated time (s): steps t_n = n·dt for n = 0 … `steps`.
+    pub horizon: f64,
+    /// The plants' integrator.
+    pub integrator: Integrator,
+    /// Recording interval of `timeseries.csv` (s).
+    pub record_every: f64,
+    /// Number of steps after t = 0: horizon / dt, rounded.
+    pub steps: u64,
+    /// Record every this many steps.
+    pub record_stride: u64,
+}
+
+/// A virtual leader.
+#[derive(Debug, Clone)]
+pub struct LeaderModel {
+    /// Its name.
+    pub name: String,
+    /// Its position path (with exact derivatives).
+    pub path: Arc<dyn Path>,
+}
+
+/// A follower.
+#[derive(Debug, Clone)]
+pub struct FollowerModel {
+    /// Its name.
+    pub name: String,
+    /// The model its controller believes in (for B = J M⁻¹).
+    pub nominal: VehicleParams,
+    /// The model its simulated plant follows (the nominal one unless the scenario says
+    /// otherwise).
+    pub truth: VehicleParams,
+    /// η(0).
+    pub eta0: Vec5,
+    /// ν(0).
+    pub nu0: Vec5,
+    /// The disturbance acting on its plant.
+    pub disturbance: Arc<dyn DisturbanceModel>,
+}
+
+/// The observer claim: max |ω3 − Q| in one channel of one follower after a time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverClaim {
+    /// The follower (index in scenario order).
+    pub follower: usize,
+    /// The η-channel (0 = x … 4 = ψ).
+    pub channel: usize,
+    /// From when (s).
+    pub after: f64,
+    /// The bound.
+    pub bound: f64,
+}
+
+/// What a run is expected to show, and the times its metrics refer to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Claims {
+    /// Expected ‖E_c(0)‖ per follower (scenario order), where claimed.
+    pub ec0: Vec<Option<f64>>,
+    /// Tolerance on `ec0`.
+    pub ec0_tolerance: f64,
+    /// From when containment is measured (s).
+    pub containment_after: f64,
+    /// The bound on max ‖E_c‖ (and on the hull distance) over t ≥ `containment_after`.
+    pub containment_bound: Option<f64>,
+    /// From when estimation is measured (s).
+    pub estimation_after: f64,
+    /// The bound on max ‖E_e‖ over t ≥ `estimation_after`.
+    pub estimation_bound: Option<f64>,
+    /// From when saturated inputs are counted (s).
+    pub saturation_free_after: f64,
+    /// Whether the scenario claims that no input saturates from `saturation_free_after` on.
+    pub saturation_free_claimed: bool,
+    /// The observer claim.
+    pub observer: Option<ObserverClaim>,
+    /// ‖E_c‖ tolerance of the settling time.
+    pub settle_tolerance: f64,
+    /// Start times of the windows whose saturated share is reported, strictly increasing.
+    pub saturation_windows: Vec<f64>,
+    /// A reference share per window, printed beside the measured one.
+    pub saturation_share_reference: Option<Vec<f64>>,
+}
+
+/// A scenario resolved into what a run needs.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// The scenario's name.
+    pub name: String,
+    /// Step, horizon, recording.
+    pub simulation: Simulation,
+    /// The controller every follower runs (gains and options).
+    pub controller: ControllerParams,
+    /// The leaders, in scenario order.
+    pub leaders: Vec<LeaderModel>,
+    /// The followers, in scenario order.
+    pub followers: Vec<FollowerModel>,
+    /// The graph (Assumption 1 holds).
+    pub topology: Topology,
+    /// W = −L2⁻¹L1 (N×M), checked: ≥ 0 with unit row sums.
+    pub weights: nalgebra::DMatrix<f64>,
+    /// What the run is expected to show.
+    pub claims: Claims,
+}
+
+impl Model {
+    /// The followers' names, in scenario order.
+    pub fn follower_names(&self) -> Vec<String> {
+        self.topology.follower_names().to_vec()
+    }
+
+    /// The leaders' names, in scenario order.
+    pub fn leader_names(&self) -> &[String] {
+        self.topology.leader_names()
+    }
+
+    /// The index of follower `name`.
+    pub fn follower_index(&self, name: &str) -> Option<usize> {
+        self.followers.iter().position(|f| f.name == name)
+    }
+
+    /// W as N rows of M weights, row-major (row k is what follower k's η_d needs).
+    pub fn weights_row_major(&self) -> Vec<f64> {
+        let w = &self.weights;
+        (0..w.nrows())
+            .flat_map(|k| (0..w.ncols()).map(move |j| w[(k, j)]))
+            .collect()
+    }
+}

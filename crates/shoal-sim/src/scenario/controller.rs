@@ -1,0 +1,18 @@
+//! `[controller]`: Table 3's gains and the variant options, read straight into the core's
+//! [`ControllerParams`] (declared once, there).
+
+use super::error::{check_num, Domain, ScenarioError};
+use shoal_core::params::ControllerParams;
+
+/// Checks every gain: positive and finite, but b ≥ 0.
+pub fn check(p: &ControllerParams) -> Result<(), ScenarioError> {
+    for (name, v) in p.numbers() {
+        let domain = if name == "b" {
+            Domain::NonNegative
+        } else {
+            Domain::Positive
+        };
+        check_num(&format!("controller.{name}"), v, domain)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,107 @@
+//! Errors in a scenario, and the range checks every table uses.
+
+use shoal_core::topology::TopologyError;
+use shoal_core::Vec5;
+
+/// An error in a scenario, naming what is wrong and, when known, where.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    /// The TOML did not parse or did not match the format (its message has line and column).
+    #[error("{0}")]
+    Parse(#[source] Box<toml::de::Error>),
+    /// A value is out of its domain.
+    #[error("{field}{}: {problem}", at.map_or(String::new(), |(l, c)| format!(" (line {l}, column {c})")))]
+    Invalid {
+        /// Dotted path of the field, e.g. `controller.delta1` or `followers[F3].eta0`.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+        /// Line and column (1-based) in the scenario file, when known.
+        at: Option<(usize, usize)>,
+    },
+    /// The graph is malformed or violates Assumption 1.
+    #[error("graph: {0}")]
+    Graph(#[from] TopologyError),
+}
+
+impl ScenarioError {
+    /// Fills in the line and column of an `Invalid` error from the scenario's source text.
+    pub fn locate_in(self, text: &str) -> Self {
+        match self {
+            ScenarioError::Invalid {
+                field,
+                problem,
+                at: None,
+            } => {
+                let at = super::locate::locate(text, &field);
+                ScenarioError::Invalid { field, problem, at }
+            }
+            other => other,
+        }
+    }
+
+    /// The dotted path of the field at fault, when the error names one.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            ScenarioError::Invalid { field, .. } => Some(field),
+            ScenarioError::Parse(_) => None,
+            ScenarioError::Graph(_) => Some("graph.edges"),
+        }
+    }
+
+    /// Line and column (1-based) of the error in `text`, the scenario it came from, when known.
+    pub fn line_column(&self, text: &str) -> Option<(usize, usize)> {
+        match self {
+            ScenarioError::Invalid { at: Some(at), .. } => Some(*at),
+            ScenarioError::Invalid { field, .. } => super::locate::locate(text, field),
+            ScenarioError::Parse(e) => e.span().map(|s| super::locate::line_column(text, s.start)),
+            ScenarioError::Graph(_) => super::locate::locate(text, "graph.edges"),
+        }
+    }
+}
+
+impl From<toml::de::Error> for ScenarioError {
+    fn from(e: toml::de::Error) -> Self {
+        ScenarioError::Parse(Box::new(e))
+    }
+}
+
+/// An `Invalid` error without a location (validation fills it in from the text).
+pub(crate) fn invalid(field: impl Into<String>, problem: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: field.into(),
+        problem: problem.into(),
+        at: None,
+    }
+}
+
+/// The range a number must lie in.
+#[derive(Clone, Copy)]
+pub(crate) enum Domain {
+    /// Any finite number.
+    Finite,
+    /// Finite and > 0.
+    Positive,
+    /// Finite and ≥ 0.
+    NonNegative,
+}
+
+/// Checks that `v` lies in `d`; the error names `field`.
+pub(crate) fn check_num(field: &str, v: f64, d: Domain) -> Result<(), ScenarioError> {
+    if !v.is_finite() {
+        return Err(invalid(field, format!("must be a finite number, got {v}")));
+    }
+    match d {
+        Domain::Positive if v <= 0.0 => Err(invalid(field, format!("must be > 0, got {v}"))),
+        Domain::NonNegative if v < 0.0 => Err(invalid(field, format!("must be ≥ 0, got {v}"))),
+        _ => Ok(()),
+    }
+}
+
+/// [`check_num`] of every component; the error names `field[i]`.
+pub(crate) fn check_vec(field: &str, v: &Vec5, d: Domain) -> Result<(), ScenarioError> {
+    for (i, &x) in v.iter().enumerate() {
+        check_num(&format!("{field}[{i}]"), x, d)?;
+    }
+    Ok(())
+}
