@@ -10,8 +10,8 @@
 # `shoal run -q --no-figures` per binary, run by run in turn (scripts/wall-ab.sh).
 #
 # The older commit's worktree and build (≈ 1.5 GB) are removed at the end; KEEP_BUILD=1 keeps
-# them for the next comparison (session 4's left-over builds filled the shared disk, and the
-# next CI failed with "No space left on device").
+# them for the next comparison (left-over builds fill a shared disk, and the next build fails
+# with "No space left on device").
 set -euo pipefail
 old=${1:?usage: scripts/bench-compare.sh COMMIT [ROUNDS]}
 rounds=${2:-2}

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Instruction counts of a paper run per thread, with callgrind: the stable measure of the step
-# loop's cost on a machine whose wall-clock timings move by tens of percent (README,
-# Performance). Needs valgrind.
+# loop's cost on a machine whose wall-clock timings move by tens of percent (docs/performance.md).
+# Needs valgrind.
 #
 #   scripts/instructions.sh [HORIZON] [SHOAL_BINARY]
 #

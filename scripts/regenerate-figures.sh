@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Regenerates the figures shown in README.md from a full run of the embedded paper scenario.
+# Regenerates the figures shown in README.md and docs/results.md from a full run of the
+# embedded paper scenario.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo run --release --quiet -- run --quiet --out results

@@ -1,6 +1,6 @@
 //! External disturbances τ_d acting on the body (eq. 6).
 //!
-//! The paper's (SPEC §3): τ_d,i = a_i sgn(ν_i) + b_i cos(t/60) + c_i sin(t/70), with
+//! The paper's (docs/paper.md §3): τ_d,i = a_i sgn(ν_i) + b_i cos(t/60) + c_i sin(t/70), with
 //! a = [0.5, 0.3, 0.2, 0.6, 0.4], b = [0.6, 0.2, 0.6, 0.5, 0.5], c = [0.7, 0.3, 0.8, 0.5, 0.2].
 
 use crate::sign::sgn;
@@ -87,7 +87,7 @@ pub enum Disturbance {
 }
 
 impl Disturbance {
-    /// The paper's τ_d (SPEC §3).
+    /// The paper's τ_d (docs/paper.md §3).
     pub fn paper() -> Self {
         Disturbance::SignCosSin(SignCosSin {
             scale: 1.0,

@@ -4,7 +4,7 @@
 /// An error raised by a block of the scheme while stepping.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CoreError {
-    /// SPEC §1: J2(η) = diag(1, 1/cos θ) is singular at θ = ±90°.
+    /// docs/paper.md §1: J2(η) = diag(1, 1/cos θ) is singular at θ = ±90°.
     #[error("pitch θ = {theta_deg:.4}° reached the kinematic singularity at ±90° (J2 = diag(1, 1/cos θ) is undefined; past it the vehicle has pitched over)", theta_deg = theta.to_degrees())]
     SingularPitch {
         /// The offending pitch angle in radians.
@@ -31,7 +31,7 @@ pub enum CoreError {
     /// The centralised variant was stepped without its exact reference.
     #[error("the centralised reference variant needs (η_d, η̇_d) at every step")]
     MissingReference,
-    /// A leader moving vertically has no defined heading ψ = atan2(ẏ, ẋ) (SPEC §3).
+    /// A leader moving vertically has no defined heading ψ = atan2(ẏ, ẋ) (docs/paper.md §3).
     #[error("leader velocity is vertical at t = {t} s: heading ψ = atan2(ẏ, ẋ) is undefined")]
     VerticalLeader {
         /// Time of the singular sample.

@@ -1,4 +1,4 @@
-//! Kinematics of the 5-DOF AUV (eq. 5, SPEC §1): η̇ = J(η) ν with J = blkdiag(J1, J2).
+//! Kinematics of the 5-DOF AUV (eq. 5, docs/paper.md §1): η̇ = J(η) ν with J = blkdiag(J1, J2).
 //!
 //! ```text
 //! J1 = [ cθcψ  −sψ  sθcψ ;  cθsψ  cψ  sθsψ ;  −sθ  0  cθ ]      J2 = [ 1  0 ; 0  1/cθ ]
@@ -12,8 +12,9 @@ use nalgebra::Matrix3;
 /// Smallest cos θ accepted before J2 is declared singular: |θ| within ~1e-6 rad of 90°, or past
 /// it. A step of a fast-pitching vehicle (θ̇ = 1 rad/s, dt = 1 ms: 1e-3 rad) jumps over the thin
 /// band around ±90° where |cos θ| < 1e-6, so a vehicle whose cos θ turned negative (pitched over,
-/// outside the chart (−90°, 90°) of the 5-DOF model's Euler angles) is stopped too; before this,
-/// such a vehicle went on with ψ̇ = r / cos θ flipped and spun its heading by hundreds of radians.
+/// outside the chart (−90°, 90°) of the 5-DOF model's Euler angles) is stopped too: carried on,
+/// such a vehicle would go on with ψ̇ = r / cos θ flipped and spin its heading by hundreds of
+/// radians.
 pub const MIN_COS_PITCH: f64 = 1e-6;
 
 /// The trigonometric state of J(η): everything J, J⁻¹ and J̇ need, computed once per step

@@ -1,8 +1,8 @@
-//! Virtual leaders (Table 2, SPEC §3): a position path p(t) with exact first and second
+//! Virtual leaders (Table 2, docs/paper.md §3): a position path p(t) with exact first and second
 //! derivatives, and the attitude taken from the velocity,
 //!
 //! ```text
-//! ψ = atan2(ẏ, ẋ),     θ = arctan( ż / √(ẋ² + ẏ²) )          (as printed, SPEC §3)
+//! ψ = atan2(ẏ, ẋ),     θ = arctan( ż / √(ẋ² + ẏ²) )          (as printed, docs/paper.md §3)
 //! ψ̇ = (ẋ ÿ − ẏ ẍ) / (ẋ² + ẏ²),     θ̇ = (z̈ h − ż ḣ) / (h² + ż²),  h = √(ẋ² + ẏ²),  ḣ = (ẋẍ + ẏÿ)/h
 //! ```
 //! φ = [x, y, z, θ, ψ] and φ̇ are what a leader broadcasts to its out-neighbours.
@@ -136,7 +136,7 @@ pub struct LeaderState {
 /// Smallest horizontal speed √(ẋ² + ẏ²) for which the heading is defined (m/s).
 pub const MIN_HORIZONTAL_SPEED: f64 = 1e-9;
 
-/// φ and φ̇ of a path sample (SPEC §3). `psi_prev` unwraps ψ continuously from a previous sample
+/// φ and φ̇ of a path sample (docs/paper.md §3). `psi_prev` unwraps ψ continuously from a previous sample
 /// (ψ = atan2 jumps by 2π when the path turns through ±180°).
 pub fn leader_state(
     s: &PathSample,

@@ -48,6 +48,7 @@ pub use controller::{Controller, ControllerConfig, Measurement, StepOutput};
 pub use error::CoreError;
 pub use leader::LeaderState;
 pub use params::ControllerParams;
+pub use vehicle::VehicleParams;
 
 /// A 5-vector: η = [x, y, z, θ, ψ] (earth, NED) or ν = [u, v, w, q, r] (body), or a force.
 pub type Vec5 = nalgebra::SVector<f64, 5>;

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[cfg_attr(feature = "clap", value(rename_all = "snake_case"))]
 pub enum Integrator {
-    /// Explicit Euler, the scheme the paper's results were produced with (SPEC §3).
+    /// Explicit Euler, the scheme the paper's results were produced with (docs/paper.md §3).
     #[default]
     Euler,
     /// Classical fourth-order Runge–Kutta, τ held over the step, τ_d evaluated at every stage.

@@ -1,4 +1,4 @@
-//! Sign functions of the paper's notation section, with sgn(0) = 0 (SPEC §3: it matters at
+//! Sign functions of the paper's notation section, with sgn(0) = 0 (docs/paper.md §3: it matters at
 //! t = 0, where several sums are exactly zero).
 
 use crate::Vec5;

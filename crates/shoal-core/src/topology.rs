@@ -1,4 +1,4 @@
-//! The directed communication graph (Section 2.1, SPEC §2).
+//! The directed communication graph (Section 2.1, docs/paper.md §2).
 //!
 //! a_ij > 0 when follower i receives from node j. The Laplacian has l_ij = −a_ij (i ≠ j) and
 //! l_ii = Σ_j a_ij, leaders included in a follower's degree; leaders receive from nobody, so
@@ -372,7 +372,7 @@ impl Topology {
         order
     }
 
-    /// The Fig. 3 graph of the paper (SPEC §2): F1 ← {F2, L6}, F2 ← {F3, L6, L9},
+    /// The Fig. 3 graph of the paper (docs/paper.md §2): F1 ← {F2, L6}, F2 ← {F3, L6, L9},
     /// F3 ← {L6, L7, L8, L9}, F4 ← {F3, L8}, F5 ← {F4, L9}, unit weights.
     pub fn paper_fig3() -> Self {
         use Node::{Follower as F, Leader as L};
@@ -403,7 +403,7 @@ mod tests {
     }
 
     #[test]
-    fn fig3_weights_equal_spec() {
+    fn fig3_weights_equal_the_papers() {
         let w = Topology::paper_fig3().containment_weights().unwrap();
         let expected = [
             [34.0, 2.0, 2.0, 10.0],
@@ -463,7 +463,7 @@ mod tests {
 
     #[test]
     fn fig3_l2_is_not_symmetric() {
-        // SPEC §2: Lemma 1's symmetry claim is false on the paper's own directed graph.
+        // docs/paper.md §2: Lemma 1's symmetry claim is false on the paper's own directed graph.
         let (_, l2) = Topology::paper_fig3().laplacian_blocks();
         assert!((l2.clone() - l2.transpose()).abs().max() > 0.5);
     }

@@ -1,4 +1,4 @@
-//! The 5-DOF vehicle model (eqs. 4–7, SPEC §1), Do–Pan diagonal family:
+//! The 5-DOF vehicle model (eqs. 4–7, docs/paper.md §1), Do–Pan diagonal family:
 //!
 //! ```text
 //! m11 u̇ =  m22 v r − m33 w q − d11 u + τ_u + τ_d,u
@@ -11,7 +11,7 @@
 //! model reads ẋ2 = Q + B τ with B = J M⁻¹ (eq. 7) and the composite disturbance
 //! Q = J̇ν − J M⁻¹ (C(ν)ν + D ν + g(η) − τ_d).
 //!
-//! SPEC §1 leaves the signs of the pitch row open (Munk term, restoring term): both are
+//! docs/paper.md §1 leaves the signs of the pitch row open (Munk term, restoring term): both are
 //! parameters (`munk_sign`, and `k_theta` may be negative).
 
 use crate::kinematics::Attitude;
@@ -28,7 +28,7 @@ pub struct VehicleParams {
     pub damping: Vec5,
     /// Pitch restoring coefficient k_θ = ρ g ∇ GM_L (N·m); the restoring moment is −k_θ sin θ.
     pub k_theta: f64,
-    /// Sign of the Munk moment (m33 − m11) u w in the pitch row (SPEC §1: open), +1 or −1.
+    /// Sign of the Munk moment (m33 − m11) u w in the pitch row (docs/paper.md §1: open), +1 or −1.
     #[serde(default = "one")]
     pub munk_sign: f64,
 }
@@ -37,7 +37,7 @@ fn one() -> f64 {
     1.0
 }
 
-/// Named parameter sets of SPEC §1.
+/// Named parameter sets of docs/paper.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
@@ -59,7 +59,7 @@ impl Preset {
         }
     }
 
-    /// The preset's parameters (SPEC §1 table).
+    /// The preset's parameters (docs/paper.md §1 table).
     pub fn params(self) -> VehicleParams {
         let mass = match self {
             Preset::DoPan => Vec5::new(215.0, 265.0, 265.0, 80.0, 80.0),
@@ -136,7 +136,7 @@ impl VehicleParams {
         att.apply_inverse(y_earth).component_mul(&self.mass)
     }
 
-    /// The composite disturbance Q as the controller must see it (eq. 7, SPEC §1): the part of
+    /// The composite disturbance Q as the controller must see it (eq. 7, docs/paper.md §1): the part of
     /// ẋ2 that is not B_nominal τ,
     ///
     /// Q = J̇ν + J M_true⁻¹(τ + τ_d − Cν − Dν − g) − J M_nominal⁻¹ τ.

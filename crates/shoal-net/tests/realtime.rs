@@ -82,7 +82,7 @@ fn realtime_100hz_for_30s_ends_inside_the_hull_below_the_dt_floor() {
             f.name
         );
         // the dt floor, plus what a period of message delay and this shared machine's
-        // scheduling stalls add (measured 1.0–2.1 × the floor here, see README)
+        // scheduling stalls add (measured 1.0–2.1 × the floor here, docs/network.md)
         assert!(
             f.max_ec_after < 3.0 * floor,
             "{}: {} ≥ 3 × {floor}",

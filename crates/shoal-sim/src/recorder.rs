@@ -1,7 +1,7 @@
 //! The streaming recorder: `timeseries.csv`, one row per recorded step, written as it goes so
 //! memory does not grow with the horizon.
 //!
-//! Columns (stable; documented in README): `time`, then per follower `NAME.` followed by
+//! Columns (stable; documented in docs/outputs.md): `time`, then per follower `NAME.` followed by
 //! `x y z theta psi` (η), `u v w q r` (ν), `ec_norm` (‖E_c‖), `ee_norm` (‖E_e‖),
 //! `tau_u … tau_r` (applied), `tau_cmd_u … tau_cmd_r` (commanded, before saturation),
 //! `q_x … q_psi` (true composite disturbance Q, η-space), `qhat_x … qhat_psi` (its estimate ω3),

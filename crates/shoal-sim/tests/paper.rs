@@ -1,4 +1,4 @@
-//! The paper scenario end to end, asserting SPEC §6, and the defects of SPEC §5.1 as tests.
+//! The paper scenario end to end, asserting docs/paper.md §6, and the defects of docs/paper.md §5.1 as tests.
 
 use shoal_core::params::{AlphaFeedforward, E2Reference};
 use shoal_core::plant::Integrator;
@@ -59,7 +59,7 @@ fn metrics_of(s: &Scenario) -> RunMetrics {
 }
 
 #[test]
-fn full_paper_scenario_meets_spec_section_6() {
+fn full_paper_scenario_meets_the_papers_claims() {
     let mut s = Scenario::paper();
     s.simulation.record_every = s.simulation.dt; // see every step
     let v = s.validate().unwrap();
@@ -124,7 +124,7 @@ fn full_paper_scenario_meets_spec_section_6() {
             fm.max_hull_distance_after
         );
     }
-    // SPEC §5.2: from γ(0) = 0 the printed auxiliary system never moves
+    // docs/paper.md §5.2: from γ(0) = 0 the printed auxiliary system never moves
     assert_eq!(sink.gamma_max, 0.0);
     // and the claims table agrees: every checked claim passes
     let rows = claims_table(&v, &m);
@@ -136,7 +136,7 @@ fn full_paper_scenario_meets_spec_section_6() {
 
 #[test]
 fn paper_literal_alpha_stays_saturated_and_does_not_converge() {
-    // SPEC §5.1: with α = −H1 e1 + x̂̇1 and e2 = x2 − α, τ_s chatters by ~10³ N, most inputs
+    // docs/paper.md §5.1: with α = −H1 e1 + x̂̇1 and e2 = x2 − α, τ_s chatters by ~10³ N, most inputs
     // stay saturated after 20 s and ‖E_c‖ stays near 1.4.
     let mut s = Scenario::paper();
     s.simulation.horizon = 80.0;
@@ -162,7 +162,7 @@ fn paper_literal_alpha_stays_saturated_and_does_not_converge() {
 }
 
 #[test]
-fn both_repairs_of_spec_5_1_converge() {
+fn both_repairs_of_the_printed_alpha_converge() {
     for (ff, e2) in [
         (AlphaFeedforward::Xhat2, E2Reference::Alpha),
         (AlphaFeedforward::Raw, E2Reference::AlphaD),

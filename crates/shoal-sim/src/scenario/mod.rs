@@ -178,7 +178,7 @@ mod tests {
     use shoal_core::Vec5;
 
     #[test]
-    fn paper_scenario_is_valid_and_matches_spec() {
+    fn paper_scenario_is_valid_and_matches_the_paper() {
         let v = Scenario::paper().validate().unwrap();
         assert_eq!(v.simulation.steps, 550_000);
         assert_eq!(v.simulation.record_stride, 100);
