@@ -505,62 +505,65 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
         }
     }
     let after = m.containment_after;
+    // a claim over the steps from `from` on, of which there were `samples`: judged by
+    // `measure` (what was measured, whether it meets the claim), or not evaluated without samples
+    let over = |samples: u64,
+                from: f64,
+                what: &str,
+                quantity: String,
+                expected: String,
+                measure: &dyn Fn() -> (String, bool)| {
+        if samples == 0 {
+            ClaimRow::not_evaluated(
+                quantity,
+                expected,
+                format!("no {what} at t ≥ {from} s: {ends}"),
+            )
+        } else {
+            let (measured, pass) = measure();
+            ClaimRow::judged(quantity, expected, measured, pass)
+        }
+    };
     if let Some(bound) = cl.containment_bound {
         for fm in &m.followers {
-            let quantity = format!("max ‖E_c‖ {}, t ≥ {after} s", fm.name);
-            rows.push(if m.samples.containment == 0 {
-                ClaimRow::not_evaluated(
-                    quantity,
-                    format!("< {bound}"),
-                    format!("no step at t ≥ {after} s: {ends}"),
-                )
-            } else {
-                ClaimRow::judged(
-                    quantity,
-                    format!("< {bound}"),
-                    format!("{:.5}", fm.max_ec_after),
-                    fm.max_ec_after < bound,
-                )
-            });
+            rows.push(over(
+                m.samples.containment,
+                after,
+                "step",
+                format!("max ‖E_c‖ {}, t ≥ {after} s", fm.name),
+                format!("< {bound}"),
+                &|| (format!("{:.5}", fm.max_ec_after), fm.max_ec_after < bound),
+            ));
         }
-        let quantity = format!("max distance to the leaders' hull, t ≥ {after} s");
-        let expected = format!("< {bound} m (inside)");
         let worst = m.followers.iter().max_by(|a, b| {
             a.max_hull_distance_after
                 .total_cmp(&b.max_hull_distance_after)
         });
-        match worst {
-            Some(w) if m.samples.containment_recorded > 0 => rows.push(ClaimRow::judged(
-                quantity,
-                expected,
-                format!("{:.2e} m ({})", w.max_hull_distance_after, w.name),
-                w.max_hull_distance_after < bound,
-            )),
-            _ => rows.push(ClaimRow::not_evaluated(
-                quantity,
-                expected,
-                format!("no recorded step at t ≥ {after} s: {ends}"),
-            )),
+        if let Some(w) = worst {
+            rows.push(over(
+                m.samples.containment_recorded,
+                after,
+                "recorded step",
+                format!("max distance to the leaders' hull, t ≥ {after} s"),
+                format!("< {bound} m (inside)"),
+                &|| {
+                    let d = w.max_hull_distance_after;
+                    (format!("{d:.2e} m ({})", w.name), d < bound)
+                },
+            ));
         }
     }
     if let Some(bound) = cl.estimation_bound {
         let after = m.estimation_after;
         for fm in &m.followers {
-            let quantity = format!("max ‖E_e‖ {}, t ≥ {after} s", fm.name);
-            rows.push(if m.samples.estimation == 0 {
-                ClaimRow::not_evaluated(
-                    quantity,
-                    format!("≤ {bound}"),
-                    format!("no step at t ≥ {after} s: {ends}"),
-                )
-            } else {
-                ClaimRow::judged(
-                    quantity,
-                    format!("≤ {bound}"),
-                    format!("{:.5}", fm.max_ee_after),
-                    fm.max_ee_after <= bound,
-                )
-            });
+            rows.push(over(
+                m.samples.estimation,
+                after,
+                "step",
+                format!("max ‖E_e‖ {}, t ≥ {after} s", fm.name),
+                format!("≤ {bound}"),
+                &|| (format!("{:.5}", fm.max_ee_after), fm.max_ee_after <= bound),
+            ));
         }
     }
     let max_tau = m.fleet_max(|f| f.max_abs_tau);
@@ -572,35 +575,30 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
     ));
     if cl.saturation_free_claimed {
         let after = m.saturation_free_after;
-        let quantity = format!("saturated input samples, t ≥ {after} s");
         let n: u64 = m.followers.iter().map(|f| f.saturated_after).sum();
-        rows.push(if m.samples.saturation_free == 0 {
-            ClaimRow::not_evaluated(
-                quantity,
-                "0".into(),
-                format!("no step at t ≥ {after} s: {ends}"),
-            )
-        } else {
-            ClaimRow::judged(quantity, "0".into(), n.to_string(), n == 0)
-        });
+        rows.push(over(
+            m.samples.saturation_free,
+            after,
+            "step",
+            format!("saturated input samples, t ≥ {after} s"),
+            "0".into(),
+            &|| (n.to_string(), n == 0),
+        ));
     }
     if let Some(o) = &cl.observer {
         let channel = shoal_core::ETA_CHANNELS[o.channel];
-        let quantity = format!(
-            "max |ω3,{channel} − Q_{channel}| {}, t ≥ {} s",
-            m.followers[o.follower].name, o.after
-        );
-        let expected = format!("< {}", o.bound);
-        rows.push(match m.observer_max_error {
-            Some(err) if m.samples.observer > 0 => {
-                ClaimRow::judged(quantity, expected, format!("{err:.5}"), err < o.bound)
-            }
-            _ => ClaimRow::not_evaluated(
-                quantity,
-                expected,
-                format!("no step at t ≥ {} s: {ends}", o.after),
+        let err = m.observer_max_error.unwrap_or(f64::NAN);
+        rows.push(over(
+            m.samples.observer,
+            o.after,
+            "step",
+            format!(
+                "max |ω3,{channel} − Q_{channel}| {}, t ≥ {} s",
+                m.followers[o.follower].name, o.after
             ),
-        });
+            format!("< {}", o.bound),
+            &|| (format!("{err:.5}"), err < o.bound),
+        ));
     }
     // information rows
     for (i, w) in m.saturation.iter().enumerate() {
