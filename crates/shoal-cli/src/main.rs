@@ -438,11 +438,12 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     let file = std::fs::File::create(&csv_path)
         .with_context(|| format!("creating {}", csv_path.display()))?;
     let groups = match &args.columns {
-        None => shoal_sim::recorder::ColumnGroup::ALL.to_vec(),
+        None => default_columns(&validated),
         Some(list) => shoal_sim::recorder::ColumnGroup::parse_list(list)
             .map_err(|e| BadInput(format!("--columns: {e}")))?,
     };
-    let mut sink = CsvSink::with_columns(BufWriter::with_capacity(1 << 20, file), &groups);
+    let mut sink = CsvSink::with_columns(BufWriter::with_capacity(1 << 20, file), &groups)
+        .with_senders(validated.in_neighbour_names());
     let result = shoal_sim::run(&validated, &mut sink, &mut |n, _| {
         bar.set_position(n);
         bar.set_message(format!("{:.1}", n as f64 * dt));
@@ -469,6 +470,17 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         &args.outputs,
         None,
     )
+}
+
+/// The columns of `timeseries.csv` when `--columns` does not choose: the default groups, and the
+/// messages' ages on a network other than the ideal one.
+pub(crate) fn default_columns(v: &Model) -> Vec<shoal_sim::recorder::ColumnGroup> {
+    use shoal_sim::recorder::ColumnGroup;
+    let mut groups = ColumnGroup::DEFAULT.to_vec();
+    if !v.ideal_network() {
+        groups.insert(groups.len() - 1, ColumnGroup::Links);
+    }
+    groups
 }
 
 /// A progress bar on stderr (hidden with `quiet`).

@@ -284,6 +284,14 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         loaded.scenario.simulation.dt = dt;
     }
     let v = loaded.validate()?;
+    if !v.ideal_network() {
+        return Err(BadInput(format!(
+            "in scenario {}: shoal fleet carries every message at once over a fixed graph; \
+             run a [communication] section, graph phases or a graph range with shoal run",
+            loaded.source
+        ))
+        .into());
+    }
     if args.max_age <= 0.0 || args.timeout <= 0.0 {
         return Err(BadInput("--max-age and --timeout must be positive".into()).into());
     }

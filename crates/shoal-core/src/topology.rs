@@ -108,6 +108,28 @@ impl Topology {
         leader_names: Vec<String>,
         in_edges: Vec<Vec<InEdge>>,
     ) -> Result<Self, TopologyError> {
+        let topo = Self::structural(follower_names, leader_names, in_edges)?;
+        let unreachable = topo.unreachable_followers();
+        if !unreachable.is_empty() {
+            return Err(TopologyError::Unreachable {
+                followers: unreachable
+                    .into_iter()
+                    .map(|k| topo.follower_names[k].clone())
+                    .collect(),
+            });
+        }
+        Ok(topo)
+    }
+
+    /// [`Self::new`] without Assumption 1: the structural checks alone (nodes exist, no
+    /// self-loop, no duplicate edge, positive finite weights). One phase of a switching graph
+    /// need not give every follower a path from a leader; only the union over time must.
+    /// [`Self::containment_weights`] needs Assumption 1 and fails without it.
+    pub fn structural(
+        follower_names: Vec<String>,
+        leader_names: Vec<String>,
+        in_edges: Vec<Vec<InEdge>>,
+    ) -> Result<Self, TopologyError> {
         let (n, m) = (follower_names.len(), leader_names.len());
         if n == 0 || m == 0 || in_edges.len() != n {
             return Err(TopologyError::Empty {
@@ -156,15 +178,6 @@ impl Topology {
                     });
                 }
             }
-        }
-        let unreachable = topo.unreachable_followers();
-        if !unreachable.is_empty() {
-            return Err(TopologyError::Unreachable {
-                followers: unreachable
-                    .into_iter()
-                    .map(|k| topo.follower_names[k].clone())
-                    .collect(),
-            });
         }
         Ok(topo)
     }

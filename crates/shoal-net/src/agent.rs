@@ -116,6 +116,13 @@ pub fn run_agent_with(
     drill: AgentOptions,
     on_event: &mut dyn FnMut(AgentEvent),
 ) -> Result<AgentReport, NodeError> {
+    if !v.ideal_network() {
+        return Err(NodeError::Plan(
+            "the networked fleet carries every message at once over a fixed graph: a \
+             [communication] section, graph phases or a graph range run in `shoal run`"
+                .into(),
+        ));
+    }
     if v.controller.reference == Reference::Centralised {
         return Err(NodeError::Plan(
             "the centralised baseline gives every follower η_d, which needs every leader: \
@@ -250,6 +257,7 @@ pub fn run_agent_with(
             time_part.as_ref(),
             None,
             true, // the telemetry carries Q and ‖γ‖ of every step
+            None,
             &mut step,
         )
         .map_err(|cause| fail(t, cause))?;

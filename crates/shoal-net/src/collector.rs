@@ -157,7 +157,7 @@ pub fn run_collector(
                 let eta_d = desired_position(&w[k * m..(k + 1) * m], &leader_states);
                 *sample = FollowerSample::new(&last[k], eta_d);
             }
-            analysis.step(next, t, &samples, &leader_states)?;
+            analysis.step(next, t, &samples, &leader_states, &[])?;
             if next % every == 0 {
                 progress(next, steps);
             }

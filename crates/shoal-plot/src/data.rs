@@ -111,6 +111,18 @@ impl RunData {
         self.column(&format!("{vehicle}.{suffix}"))
     }
 
+    /// The columns whose names start with `prefix`, in name order.
+    pub fn columns_with_prefix(&self, prefix: &str) -> Vec<(&str, &[f64])> {
+        let mut cols: Vec<(&str, &[f64])> = self
+            .columns
+            .iter()
+            .filter(|(name, _)| name.starts_with(prefix))
+            .map(|(name, v)| (name.as_str(), v.as_slice()))
+            .collect();
+        cols.sort_by(|a, b| a.0.cmp(b.0));
+        cols
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.time.len()

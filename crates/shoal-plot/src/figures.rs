@@ -56,6 +56,13 @@ pub const FIGURES: [FigureSpec; 6] = [
     },
 ];
 
+/// The network figure, drawn when the run's `timeseries.csv` has the `links` columns.
+pub const LINKS_FIGURE: FigureSpec = FigureSpec {
+    name: "links",
+    size: (1200, 900),
+    caption: "The network: per follower, the age of the oldest message it holds from an in-neighbour (top), and how many in-neighbours it hears, i.e. holds a message from that is not too old to use (bottom).",
+};
+
 /// Maps any plotters error to ours.
 pub(crate) fn d<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<T, PlotError> {
     r.map_err(|e| PlotError::Draw(e.to_string()))
@@ -499,6 +506,75 @@ pub fn draw_hull_figure<DB: DrawingBackend>(
         &[],
         &vlines,
         (tr.0, zoom_end),
+        true,
+    )
+}
+
+/// The network figure (`LINKS_FIGURE`): message ages and usable in-neighbours per follower.
+pub fn draw_links_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    data: &RunData,
+    cfg: &PlotConfig,
+) -> Result<(), PlotError> {
+    d(root.fill(&WHITE))?;
+    let t = data.time();
+    let max_age = cfg.max_age.unwrap_or(f64::INFINITY);
+    let (mut ages, mut heard) = (Vec::new(), Vec::new());
+    for (k, f) in data.followers.iter().enumerate() {
+        let cols = data.columns_with_prefix(&format!("{f}.age_"));
+        if cols.is_empty() {
+            continue;
+        }
+        let (mut oldest, mut usable) = (Vec::new(), Vec::new());
+        for (row, &time) in t.iter().enumerate() {
+            let held = cols.iter().map(|(_, c)| c[row]).filter(|a| !a.is_nan());
+            if let Some(a) = held.clone().reduce(f64::max) {
+                oldest.push((time, a));
+            }
+            usable.push((time, held.filter(|&a| a <= max_age).count() as f64));
+        }
+        let series = |points: Vec<(f64, f64)>| {
+            let (ts, ys): (Vec<f64>, Vec<f64>) = points.into_iter().unzip();
+            Series {
+                label: display_name(f),
+                color: follower_color(k),
+                points: decimate(&ts, &ys, MAX_POINTS),
+                dashed: false,
+            }
+        };
+        ages.push(series(oldest));
+        heard.push(series(usable));
+    }
+    let (top, bottom) = root.split_vertically(root.dim_in_pixel().1 / 2);
+    let tr = t_range(data);
+    let bound = format!(" max_age = {max_age} s");
+    let hlines: Vec<(f64, &str)> = match cfg.max_age {
+        Some(a) => vec![(a, bound.as_str())],
+        None => Vec::new(),
+    };
+    panel(
+        &top,
+        &format!(
+            "age of the oldest message held, per follower — {}",
+            cfg.title
+        ),
+        "age (s)",
+        &ages,
+        None,
+        &hlines,
+        &[],
+        tr,
+        true,
+    )?;
+    panel(
+        &bottom,
+        "in-neighbours heard (a message young enough to use)",
+        "in-neighbours",
+        &heard,
+        None,
+        &[],
+        &[],
+        tr,
         true,
     )
 }

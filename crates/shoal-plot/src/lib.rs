@@ -71,6 +71,8 @@ pub struct PlotConfig {
     pub observer_claim: Option<(f64, f64)>,
     /// Write `fleet.gif`.
     pub gif: bool,
+    /// The network's age limit (s), marked in the network figure.
+    pub max_age: Option<f64>,
 }
 
 impl PlotConfig {
@@ -105,6 +107,7 @@ impl PlotConfig {
             observer_channel,
             observer_claim,
             gif: true,
+            max_age: s.communication.as_ref().and_then(|c| c.max_age),
         }
     }
 }
@@ -134,6 +137,7 @@ fn draw_spec<DB: DrawingBackend>(
         "fig7_disturbance_observer" => figures::draw_observer_figure(root, data, cfg),
         "fig8_control_inputs" => figures::draw_inputs_figure(root, data, cfg),
         "hull_distance" => figures::draw_hull_figure(root, data, cfg),
+        "links" => figures::draw_links_figure(root, data, cfg),
         other => Err(PlotError::Draw(format!("unknown figure {other}"))),
     }
 }
@@ -157,7 +161,14 @@ pub fn render_all(
 ) -> Result<Vec<Rendered>, PlotError> {
     register_fonts();
     let mut out = Vec::new();
-    for spec in &FIGURES {
+    let network = data
+        .followers
+        .iter()
+        .any(|f| !data.columns_with_prefix(&format!("{f}.age_")).is_empty());
+    let specs = FIGURES
+        .iter()
+        .chain(network.then_some(&figures::LINKS_FIGURE));
+    for spec in specs {
         let png = dir.join(format!("{}.png", spec.name));
         let svg = dir.join(format!("{}.svg", spec.name));
         {

@@ -7,14 +7,16 @@
 //! root shows the data flow). The simulator alone
 //! knows W and η_d = (W ⊗ I5) φ_L, and uses them only to measure E_c and E_e.
 
+use crate::active_graph::ActiveGraph;
+use crate::comm::{LinkCounts, NetworkStep, SendSchedule};
 use crate::leaders::{LeaderFeed, TimeInputs};
 use crate::model::Model;
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
 use shoal_core::disturbance::DisturbanceModel;
-use shoal_core::leader::{Leader, LeaderState};
+use shoal_core::leader::{leader_state, Leader, LeaderState, Path};
 use shoal_core::plant::Integrator;
 use shoal_core::Estimate;
-use shoal_core::{CoreError, Vec5};
+use shoal_core::{CoreError, Vec3, Vec5};
 use std::sync::Arc;
 
 /// A run that had to stop: which vehicle, when, and why.
@@ -91,6 +93,74 @@ pub struct Fleet {
     leader_states: Vec<LeaderState>,
     estimates: Vec<Estimate>,
     samples: Vec<FollowerSample>,
+    /// The network and the active graph, when they are not the ideal ones.
+    network: Option<Box<FleetNetwork>>,
+}
+
+/// What a fleet on a network other than the ideal one keeps besides its followers' inboxes:
+/// the senders' schedules, the followers' positions of the step, the leaders' φ̈ (for
+/// receivers that predict), and the active graph.
+struct FleetNetwork {
+    follower_send: Vec<SendSchedule>,
+    leader_send: Vec<SendSchedule>,
+    positions: Vec<Vec3>,
+    /// The leaders' paths, when some receiver predicts their states.
+    leader_paths: Option<Vec<Arc<dyn Path>>>,
+    leader_accel: Vec<Vec5>,
+    graph: ActiveGraph,
+}
+
+impl FleetNetwork {
+    fn new(v: &Model, w: Vec<f64>) -> Self {
+        let (n, m) = (v.followers.len(), v.leaders.len());
+        let (follower_send, leader_send, predict) = match &v.communication {
+            Some(c) => (
+                c.follower_send.clone(),
+                c.leader_send.clone(),
+                c.receiver.compensation == crate::comm::Compensation::Predict,
+            ),
+            None => (
+                vec![SendSchedule::Continuous; n],
+                vec![SendSchedule::Continuous; m],
+                false,
+            ),
+        };
+        FleetNetwork {
+            follower_send,
+            leader_send,
+            positions: vec![Vec3::zeros(); n],
+            leader_paths: predict.then(|| v.leaders.iter().map(|l| l.path.clone()).collect()),
+            leader_accel: vec![Vec5::zeros(); if predict { m } else { 0 }],
+            graph: ActiveGraph::new(&v.topology, v.schedule.clone(), v.range, w),
+        }
+    }
+
+    /// φ̈ of every leader sending at step n (central difference of its exact φ̇ over ±1 ms).
+    fn leader_accelerations(&mut self, n: u64, t: f64) {
+        let Some(paths) = &self.leader_paths else {
+            return;
+        };
+        let h = 1e-3;
+        for ((accel, path), send) in self
+            .leader_accel
+            .iter_mut()
+            .zip(paths)
+            .zip(&self.leader_send)
+        {
+            if !send.sends_at(n) {
+                continue;
+            }
+            let rate = |t: f64| leader_state(&path.sample(t), t, None).map(|s| s.phi_dot);
+            if let (Ok(after), Ok(before)) = (rate(t + h), rate(t - h)) {
+                let mut a = (after - before) / (2.0 * h);
+                // ψ̇ needs no unwrapping, but a heading through ±180° between the samples would
+                // make its difference meaningless: keep the last acceleration then
+                if a.iter().all(|x| x.is_finite()) {
+                    std::mem::swap(accel, &mut a);
+                }
+            }
+        }
+    }
 }
 
 impl Fleet {
@@ -98,6 +168,7 @@ impl Fleet {
     pub fn new(v: &Model) -> Self {
         let topo = &v.topology;
         let w = v.weights_row_major();
+        let network = (!v.ideal_network()).then(|| Box::new(FleetNetwork::new(v, w.clone())));
         let followers = (0..v.followers.len())
             .map(|k| Follower {
                 vehicle: VehicleSim::new(v, k),
@@ -144,7 +215,35 @@ impl Fleet {
             leader_states: vec![LeaderState::default(); m],
             estimates: vec![Estimate::default(); n],
             samples: vec![FollowerSample::default(); n],
+            network,
         }
+    }
+
+    /// Per follower, what each of its in-edges counted (graph order), on a network other than
+    /// the ideal one.
+    pub fn link_counts(&self) -> Option<Vec<Vec<LinkCounts>>> {
+        self.network.as_ref()?;
+        Some(
+            self.followers
+                .iter()
+                .map(|f| {
+                    f.vehicle
+                        .inbox()
+                        .map_or_else(Vec::new, |i| i.counts().copied().collect())
+                })
+                .collect(),
+        )
+    }
+
+    /// Per follower, per in-edge (graph order): the age (s) of the newest message held at the
+    /// last step, NaN before the first; `None` on the ideal network.
+    pub fn link_ages(&self) -> Option<impl Iterator<Item = &[f64]>> {
+        self.network.as_ref()?;
+        Some(
+            self.followers
+                .iter()
+                .map(|f| f.vehicle.inbox().map_or(&[][..], |i| i.ages())),
+        )
     }
 
     /// Follower names.
@@ -231,16 +330,39 @@ impl Fleet {
         for (k, f) in self.followers.iter().enumerate() {
             self.estimates[k] = f.vehicle.estimate();
         }
+        let n = self.step_index;
+        if let Some(net) = &mut self.network {
+            for (p, f) in net.positions.iter_mut().zip(&self.followers) {
+                *p = f.vehicle.position();
+            }
+            net.graph.update(n, &self.leader_states, &net.positions);
+            net.leader_accelerations(n, t);
+        }
+        let network = self.network.as_ref().map(|net| NetworkStep {
+            n,
+            dt: self.dt,
+            follower_send: &net.follower_send,
+            leader_send: &net.leader_send,
+            leaders: &self.leader_states,
+            leader_accel: &net.leader_accel,
+            estimates: &self.estimates,
+            positions: &net.positions,
+            active: net.graph.active(),
+        });
         let ctx = StepContext {
             time_parts: &self.time_parts,
             t,
             dt: self.dt,
             leader_states: &self.leader_states,
             estimates: &self.estimates,
-            w: &self.w,
+            w: self
+                .network
+                .as_ref()
+                .map_or(&self.w[..], |net| net.graph.w()),
             centralised: self.centralised,
             integrator: self.integrator,
             diagnostics,
+            network: network.as_ref(),
         };
         if self.parallel && self.followers.len() >= Self::PARALLEL_THRESHOLD {
             use rayon::prelude::*;
@@ -274,6 +396,7 @@ struct StepContext<'a> {
     centralised: bool,
     integrator: Integrator,
     diagnostics: Diagnostics,
+    network: Option<&'a NetworkStep<'a>>,
 }
 
 /// Which followers' samples of a step carry the diagnostics nothing in the step needs: the
@@ -331,6 +454,7 @@ impl Follower {
             ctx.time_parts[self.dist_group].as_ref(),
             reference,
             ctx.diagnostics.includes(k),
+            ctx.network,
             &mut sample.vehicle,
         )?;
         sample.set_desired(match reference {

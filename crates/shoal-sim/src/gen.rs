@@ -160,6 +160,9 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
         count += 1;
     }
     let graph = GraphSpec {
+        phases: Vec::new(),
+        dwell: None,
+        range: None,
         edges: senders
             .iter()
             .enumerate()
@@ -186,6 +189,7 @@ pub fn random_fleet(spec: &FleetSpec) -> Scenario {
         followers,
         graph,
         claims: ClaimsSpec::default(),
+        communication: None,
         sweep: None,
     };
     place_around_desired(&mut scenario, &draws);

@@ -20,7 +20,9 @@
 #![warn(clippy::unwrap_used, clippy::expect_used)]
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
+mod active_graph;
 pub mod check;
+pub mod comm;
 pub mod compare;
 pub mod expr;
 pub mod fleet;

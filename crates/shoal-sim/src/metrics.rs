@@ -75,6 +75,63 @@ pub struct WindowSamples {
     pub observer: u64,
 }
 
+/// What one link of the network carried over a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LinkSummary {
+    /// The receiver.
+    pub to: String,
+    /// The sender.
+    pub from: String,
+    /// Messages sent on it.
+    pub sent: u64,
+    /// Messages that arrived.
+    pub delivered: u64,
+    /// Messages lost.
+    pub lost: u64,
+    /// Arrived after a newer one: not used.
+    pub superseded: u64,
+    /// Steps at which a message was used.
+    pub used_steps: u64,
+    /// Steps at which the link was absent (not in the graph, nothing yet, or too old).
+    pub absent_steps: u64,
+    /// Mean age of the messages used (s); `null` if none was.
+    pub mean_age: Option<f64>,
+    /// The oldest message used (s).
+    pub max_age: f64,
+}
+
+/// The per-link summaries of a run's counts (per follower, per in-edge in graph order).
+pub fn link_summaries(
+    v: &Model,
+    counts: Option<Vec<Vec<crate::comm::LinkCounts>>>,
+) -> Vec<LinkSummary> {
+    let Some(counts) = counts else {
+        return Vec::new();
+    };
+    let topo = &v.topology;
+    counts
+        .iter()
+        .enumerate()
+        .flat_map(|(k, links)| {
+            links
+                .iter()
+                .zip(topo.in_edges(k))
+                .map(move |(c, e)| LinkSummary {
+                    to: topo.follower_names()[k].clone(),
+                    from: topo.name(e.from).to_string(),
+                    sent: c.sent,
+                    delivered: c.delivered,
+                    lost: c.lost,
+                    superseded: c.superseded,
+                    used_steps: c.used_steps,
+                    absent_steps: c.absent_steps,
+                    mean_age: c.mean_age(),
+                    max_age: c.age_max,
+                })
+        })
+        .collect()
+}
+
 /// All metrics of a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunMetrics {
@@ -97,6 +154,10 @@ pub struct RunMetrics {
     pub observer_max_error: Option<f64>,
     /// Steps in each window the claims look at.
     pub samples: WindowSamples,
+    /// Per link of a network other than the ideal one: what it carried and how old the
+    /// messages used were (empty on the ideal network).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub links: Vec<LinkSummary>,
     /// Simulated time at the last step.
     pub t_end: f64,
     /// Steps taken (including t = 0).
@@ -199,6 +260,7 @@ impl MetricsAccumulator {
                 saturated_share: 0.0,
                 observer_max_error: None,
                 samples: WindowSamples::default(),
+                links: Vec::new(),
                 t_end: 0.0,
                 steps: 0,
             },

@@ -99,6 +99,31 @@ pub struct Claims {
     pub saturation_share_reference: Option<Vec<f64>>,
 }
 
+/// The schedule of a switching graph: which edges of the union graph ([`Model::topology`]) exist
+/// in which phase, and when each phase is active.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraphSchedule {
+    /// The step at which each phase starts (the first at 0), in order.
+    pub starts: Vec<u64>,
+    /// With a dwell time, the steps of a whole cycle of phases, which then repeats; `None`: the
+    /// last phase holds.
+    pub cycle: Option<u64>,
+    /// Per phase, per follower, per in-edge of the union graph: whether the edge exists.
+    pub active: Vec<Vec<Vec<bool>>>,
+}
+
+impl GraphSchedule {
+    /// The phase active at step `n`.
+    #[inline]
+    pub fn phase_at(&self, n: u64) -> usize {
+        let n = match self.cycle {
+            Some(c) => n % c,
+            None => n,
+        };
+        self.starts.partition_point(|&s| s <= n).saturating_sub(1)
+    }
+}
+
 /// A scenario resolved into what a run needs.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -112,9 +137,15 @@ pub struct Model {
     pub leaders: Vec<LeaderModel>,
     /// The followers, in scenario order.
     pub followers: Vec<FollowerModel>,
-    /// The graph (Assumption 1 holds).
+    /// The graph (Assumption 1 holds); for a switching graph the union of its phases.
     pub topology: Topology,
-    /// W = −L2⁻¹L1 (N×M), checked: ≥ 0 with unit row sums.
+    /// The phases of a switching graph (`None`: the graph is fixed).
+    pub schedule: Option<GraphSchedule>,
+    /// An edge is usable only while its vehicles are within this distance (m).
+    pub range: Option<f64>,
+    /// The network the messages travel over (`None`: the ideal one).
+    pub communication: Option<crate::comm::CommModel>,
+    /// W = −L2⁻¹L1 (N×M) of `topology`, checked: ≥ 0 with unit row sums.
     pub weights: nalgebra::DMatrix<f64>,
     /// What the run is expected to show.
     pub claims: Claims,
@@ -134,6 +165,27 @@ impl Model {
     /// The index of follower `name`.
     pub fn follower_index(&self, name: &str) -> Option<usize> {
         self.followers.iter().position(|f| f.name == name)
+    }
+
+    /// True when every message of every step reaches every follower at once over a fixed
+    /// graph: the network of the paper (no communication model, or an ideal one).
+    pub fn ideal_network(&self) -> bool {
+        self.schedule.is_none()
+            && self.range.is_none()
+            && self.communication.as_ref().map_or(true, |c| c.is_ideal())
+    }
+
+    /// Per follower, its in-neighbours' names in graph order (the `links` columns).
+    pub fn in_neighbour_names(&self) -> Vec<Vec<String>> {
+        (0..self.topology.followers())
+            .map(|k| {
+                self.topology
+                    .in_edges(k)
+                    .iter()
+                    .map(|e| self.topology.name(e.from).to_string())
+                    .collect()
+            })
+            .collect()
     }
 
     /// W as N rows of M weights, row-major (row k is what follower k's η_d needs).

@@ -6,7 +6,9 @@
 //! `tau_u … tau_r` (applied), `tau_cmd_u … tau_cmd_r` (commanded, before saturation),
 //! `q_x … q_psi` (true composite disturbance Q, η-space), `qhat_x … qhat_psi` (its estimate ω3),
 //! `gamma_norm` (‖γ‖), `hull_distance` (distance of (x, y, z) to the convex hull of the leaders'
-//! positions, 0 inside); then per leader `NAME.x NAME.y NAME.z NAME.theta NAME.psi` (φ).
+//! positions, 0 inside), and, on a network other than the ideal one, `age_SENDER` per
+//! in-neighbour (the age of the newest message held, s); then per leader `NAME.x NAME.y NAME.z
+//! NAME.theta NAME.psi` (φ).
 
 use crate::fleet::FollowerSample;
 use shoal_core::leader::LeaderState;
@@ -24,6 +26,9 @@ pub struct Recorded<'a> {
     pub leaders: &'a [LeaderState],
     /// Per follower: distance of its position to the convex hull of the leaders' positions (m).
     pub hull_distance: &'a [f64],
+    /// Per follower, per in-edge (graph order), flattened: the age (s) of the newest message
+    /// held; empty on the ideal network.
+    pub link_ages: &'a [f64],
 }
 
 /// Where recorded steps go.
@@ -72,13 +77,31 @@ pub enum ColumnGroup {
     Gamma,
     /// `hull_distance`
     Hull,
+    /// `age_SENDER` per in-neighbour (a network other than the ideal one)
+    Links,
     /// the leaders' `x y z theta psi`
     Leaders,
 }
 
 impl ColumnGroup {
     /// Every group, in file order.
-    pub const ALL: [ColumnGroup; 10] = [
+    pub const ALL: [ColumnGroup; 11] = [
+        ColumnGroup::Eta,
+        ColumnGroup::Nu,
+        ColumnGroup::Errors,
+        ColumnGroup::Tau,
+        ColumnGroup::TauCmd,
+        ColumnGroup::Q,
+        ColumnGroup::Qhat,
+        ColumnGroup::Gamma,
+        ColumnGroup::Hull,
+        ColumnGroup::Links,
+        ColumnGroup::Leaders,
+    ];
+
+    /// The groups written by default: all but `links`, which only a network other than the
+    /// ideal one has (a run adds it there).
+    pub const DEFAULT: [ColumnGroup; 10] = [
         ColumnGroup::Eta,
         ColumnGroup::Nu,
         ColumnGroup::Errors,
@@ -103,6 +126,7 @@ impl ColumnGroup {
             ColumnGroup::Qhat => "qhat",
             ColumnGroup::Gamma => "gamma",
             ColumnGroup::Hull => "hull",
+            ColumnGroup::Links => "links",
             ColumnGroup::Leaders => "leaders",
         }
     }
@@ -127,16 +151,22 @@ impl ColumnGroup {
 #[error("unknown column group {0:?}; known: {known}", known = ColumnGroup::ALL.map(|g| g.name()).join(", "))]
 pub struct UnknownColumnGroup(pub String);
 
-/// The column names for these followers and leaders (every group).
+/// The column names for these followers and leaders (the default groups).
 pub fn columns(followers: &[String], leaders: &[String]) -> Vec<String> {
-    columns_of(followers, leaders, &ColumnGroup::ALL)
+    columns_of(followers, leaders, &ColumnGroup::DEFAULT, &[])
 }
 
-/// The column names of the chosen groups, in file order.
-pub fn columns_of(followers: &[String], leaders: &[String], groups: &[ColumnGroup]) -> Vec<String> {
+/// The column names of the chosen groups, in file order; `senders[k]` names follower k's
+/// in-neighbours in graph order (the `links` group; may be empty without it).
+pub fn columns_of(
+    followers: &[String],
+    leaders: &[String],
+    groups: &[ColumnGroup],
+    senders: &[Vec<String>],
+) -> Vec<String> {
     let has = |g| groups.contains(&g);
     let mut cols = vec!["time".to_string()];
-    for f in followers {
+    for (k, f) in followers.iter().enumerate() {
         let mut push = |s: &str| cols.push(format!("{f}.{s}"));
         if has(ColumnGroup::Eta) {
             ETA_CHANNELS.iter().for_each(|c| push(c));
@@ -168,6 +198,11 @@ pub fn columns_of(followers: &[String], leaders: &[String], groups: &[ColumnGrou
         if has(ColumnGroup::Hull) {
             push("hull_distance");
         }
+        if has(ColumnGroup::Links) {
+            for s in senders.get(k).map_or(&[][..], |v| v.as_slice()) {
+                push(&format!("age_{s}"));
+            }
+        }
     }
     if has(ColumnGroup::Leaders) {
         for l in leaders {
@@ -182,22 +217,34 @@ pub fn columns_of(followers: &[String], leaders: &[String], groups: &[ColumnGrou
 /// Writes `timeseries.csv` to any writer (buffer it).
 pub struct CsvSink<W: Write> {
     out: W,
-    groups: [bool; 10],
+    groups: [bool; 11],
+    /// Per follower, its in-neighbours' names (the `links` group).
+    senders: Vec<Vec<String>>,
 }
 
 impl<W: Write> CsvSink<W> {
-    /// A CSV sink on `out` with every column.
+    /// A CSV sink on `out` with the default columns.
     pub fn new(out: W) -> Self {
-        Self::with_columns(out, &ColumnGroup::ALL)
+        Self::with_columns(out, &ColumnGroup::DEFAULT)
     }
 
     /// A CSV sink writing only the chosen column groups.
     pub fn with_columns(out: W, groups: &[ColumnGroup]) -> Self {
-        let mut g = [false; 10];
+        let mut g = [false; 11];
         for (i, grp) in ColumnGroup::ALL.iter().enumerate() {
             g[i] = groups.contains(grp);
         }
-        CsvSink { out, groups: g }
+        CsvSink {
+            out,
+            groups: g,
+            senders: Vec::new(),
+        }
+    }
+
+    /// Names the in-neighbours of every follower, in graph order, for the `links` group.
+    pub fn with_senders(mut self, senders: Vec<Vec<String>>) -> Self {
+        self.senders = senders;
+        self
     }
 
     /// The writer back.
@@ -221,13 +268,15 @@ impl<W: Write> Sink for CsvSink<W> {
         writeln!(
             self.out,
             "{}",
-            columns_of(followers, leaders, &groups).join(",")
+            columns_of(followers, leaders, &groups, &self.senders).join(",")
         )
     }
 
     fn record(&mut self, step: &Recorded) -> io::Result<()> {
         let (t, followers, leaders) = (step.t, step.followers, step.leaders);
-        let [eta, nu, errors, tau, tau_cmd, q, qhat, gamma, hull_on, leaders_on] = self.groups;
+        let [eta, nu, errors, tau, tau_cmd, q, qhat, gamma, hull_on, links_on, leaders_on] =
+            self.groups;
+        let mut ages = step.link_ages;
         let o = &mut self.out;
         let mut buf = ryu::Buffer::new();
         // ryu writes the shortest representation that reads back to the same f64 (as `{}` does,
@@ -237,7 +286,7 @@ impl<W: Write> Sink for CsvSink<W> {
             o.write_all(b",")?;
             o.write_all(buf.format(v).as_bytes())
         };
-        for (s, &hull) in followers.iter().zip(step.hull_distance) {
+        for (k, (s, &hull)) in followers.iter().zip(step.hull_distance).enumerate() {
             for (on, v) in [(eta, &s.vehicle.eta_earth), (nu, &s.vehicle.nu_body)] {
                 if on {
                     for &x in v.iter() {
@@ -266,6 +315,14 @@ impl<W: Write> Sink for CsvSink<W> {
             }
             if hull_on {
                 put(o, hull)?;
+            }
+            if links_on {
+                let m = self.senders.get(k).map_or(0, Vec::len).min(ages.len());
+                let (mine, rest) = ages.split_at(m);
+                for &a in mine {
+                    put(o, a)?;
+                }
+                ages = rest;
             }
         }
         if leaders_on {

@@ -57,6 +57,7 @@ impl<S: Sink + ?Sized> RowWriter<'_, S> {
         t: f64,
         samples: &[FollowerSample],
         leaders: &[LeaderState],
+        link_ages: &[f64],
     ) -> std::io::Result<()> {
         self.leader_xyz.clear();
         self.leader_xyz.extend(
@@ -74,6 +75,7 @@ impl<S: Sink + ?Sized> RowWriter<'_, S> {
             followers: samples,
             leaders,
             hull_distance: &self.hull,
+            link_ages,
         })
     }
 }
@@ -83,6 +85,7 @@ struct RowBuffer {
     t: f64,
     samples: Vec<FollowerSample>,
     leaders: Vec<LeaderState>,
+    link_ages: Vec<f64>,
     /// The run completed: no row, finish the sink.
     finish: bool,
 }
@@ -174,6 +177,11 @@ impl<'s> Analysis<'s> {
                 t: 0.0,
                 samples: Vec::with_capacity(n),
                 leaders: Vec::with_capacity(m),
+                link_ages: Vec::with_capacity(if v.ideal_network() {
+                    0
+                } else {
+                    v.topology.edge_count()
+                }),
                 finish: false,
             }),
             rows / 2,
@@ -187,7 +195,7 @@ impl<'s> Analysis<'s> {
                         writer.sink.finish()?;
                         break;
                     }
-                    writer.write(buf.t, &buf.samples, &buf.leaders)?;
+                    writer.write(buf.t, &buf.samples, &buf.leaders, &buf.link_ages)?;
                     rows_rx.give_back(buf);
                 }
                 // without `finish` the run stopped early: the rows so far are written, the
@@ -217,20 +225,23 @@ impl<'s> Analysis<'s> {
         }
     }
 
-    /// Step n at time t: every follower's sample and every leader's state.
+    /// Step n at time t: every follower's sample and every leader's state, and on a network
+    /// other than the ideal one the ages of the messages held (per follower, per in-edge,
+    /// flattened; empty otherwise).
     pub fn step(
         &mut self,
         n: u64,
         t: f64,
         samples: &[FollowerSample],
         leaders: &[LeaderState],
+        link_ages: &[f64],
     ) -> std::io::Result<()> {
         self.metrics.update(t, samples);
         if n % self.stride != 0 {
             return Ok(());
         }
         match &mut self.rows {
-            Rows::Inline(writer) => writer.write(t, samples, leaders),
+            Rows::Inline(writer) => writer.write(t, samples, leaders, link_ages),
             Rows::Worker(w) => {
                 // a closed queue means the worker stopped on an error: report it now
                 let Some(mut buf) = w.rows.take_empty() else {
@@ -241,6 +252,8 @@ impl<'s> Analysis<'s> {
                 buf.samples.extend_from_slice(samples);
                 buf.leaders.clear();
                 buf.leaders.extend_from_slice(leaders);
+                buf.link_ages.clear();
+                buf.link_ages.extend_from_slice(link_ages);
                 w.rows.send(buf).map_err(|_| w.stopped())
             }
         }
@@ -285,15 +298,21 @@ pub fn run(
         };
         let steps = v.simulation.steps;
         let every = (steps / 200).max(1);
+        let mut ages = Vec::with_capacity(v.topology.edge_count());
         for n in 0..=steps {
             let t = fleet.time();
             fleet.step_with(analysis.diagnostics(n, t))?;
-            analysis.step(n, t, fleet.samples(), fleet.leader_states())?;
+            if let Some(per_follower) = fleet.link_ages() {
+                ages.clear();
+                per_follower.for_each(|a| ages.extend_from_slice(a));
+            }
+            analysis.step(n, t, fleet.samples(), fleet.leader_states(), &ages)?;
             if n % every == 0 {
                 progress(n, steps);
             }
         }
-        let metrics = analysis.finish()?;
+        let mut metrics = analysis.finish()?;
+        metrics.links = crate::metrics::link_summaries(v, fleet.link_counts());
         progress(steps, steps);
         Ok(metrics)
     })

@@ -5,6 +5,7 @@
 //! same [`VehicleSim::step_into`], which is why a lock-step fleet over a network reproduces
 //! `shoal run` bit for bit.
 
+use crate::comm::{Inbox, NetworkStep};
 use crate::model::Model;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement, StepOutput};
 use shoal_core::disturbance::DisturbanceModel;
@@ -31,6 +32,8 @@ pub struct VehicleSim {
     slots_needed: (usize, usize),
     /// The controller's output of the last step (its step buffer).
     output: StepOutput,
+    /// The receiving end of its in-edges on a network other than the ideal one.
+    inbox: Option<Inbox>,
 }
 
 /// What a vehicle knows after one step at t_n: everything of its `timeseries.csv` columns but
@@ -66,7 +69,12 @@ impl VehicleSim {
         let mut leader_weights = Vec::new();
         let mut follower_in = Vec::new();
         let mut follower_weights = Vec::new();
+        let mut edges = Vec::new();
         for e in v.topology.in_edges(k) {
+            edges.push(match e.from {
+                Node::Leader(j) => (true, j),
+                Node::Follower(i) => (false, i),
+            });
             match e.from {
                 Node::Leader(j) => {
                     leader_in.push(j);
@@ -97,7 +105,27 @@ impl VehicleSim {
             leader_in,
             follower_in,
             output: StepOutput::default(),
+            inbox: (!v.ideal_network()).then(|| {
+                Inbox::new(
+                    k,
+                    v.communication.as_ref(),
+                    &edges,
+                    &spec.name,
+                    |is_leader, j| {
+                        if is_leader {
+                            v.leader_names()[j].clone()
+                        } else {
+                            v.followers[j].name.clone()
+                        }
+                    },
+                )
+            }),
         }
+    }
+
+    /// The receiving end of its in-edges, on a network other than the ideal one.
+    pub fn inbox(&self) -> Option<&Inbox> {
+        self.inbox.as_ref()
     }
 
     /// The vehicle's name.
@@ -120,6 +148,11 @@ impl VehicleSim {
         &self.disturbance
     }
 
+    /// Its position (x, y, z) at the start of the next step.
+    pub fn position(&self) -> shoal_core::Vec3 {
+        self.plant.eta_earth.fixed_rows::<3>(0).into_owned()
+    }
+
     /// The estimate this vehicle broadcasts at the start of the next step.
     pub fn estimate(&self) -> Estimate {
         self.controller.estimate()
@@ -139,7 +172,9 @@ impl VehicleSim {
     /// evaluated it once for several vehicles; `reference` is (η_d, η̇_d) for the centralised
     /// baseline only. Without `diagnostics` the two quantities no step needs, the true
     /// composite disturbance Q and ‖γ‖ (5 % of a paper fleet step), are not computed: `out`
-    /// holds NaN for them.
+    /// holds NaN for them. With a `network` step and an inbox (a network other than the ideal
+    /// one), the messages come through the inbox instead: what the senders transmitted, delayed,
+    /// lost, held, as the communication model says.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn step_into(
@@ -152,6 +187,7 @@ impl VehicleSim {
         time_part: Option<&Vec5>,
         reference: Option<(Vec5, Vec5)>,
         diagnostics: bool,
+        network: Option<&NetworkStep>,
         out: &mut VehicleStep,
     ) -> Result<(), CoreError> {
         let short = |kind, got, needed: usize| {
@@ -171,14 +207,29 @@ impl VehicleSim {
             eta_earth: self.plant.eta_earth,
             nu_body: self.plant.nu_body,
         };
-        self.controller.step_into(
-            &meas,
-            self.leader_in.iter().map(|&j| &leaders[j]),
-            self.follower_in.iter().map(|&i| &followers[i]),
-            reference,
-            dt,
-            &mut self.output,
-        )?;
+        match (&mut self.inbox, network) {
+            (Some(inbox), Some(net)) => {
+                let own = self.controller.estimate();
+                let position = meas.eta_earth.fixed_rows::<3>(0).into_owned();
+                let (l, f) = inbox.step(net, &own, &position);
+                self.controller.step_into(
+                    &meas,
+                    l.iter(),
+                    f.iter(),
+                    reference,
+                    dt,
+                    &mut self.output,
+                )?
+            }
+            _ => self.controller.step_into(
+                &meas,
+                self.leader_in.iter().map(|&j| &leaders[j]),
+                self.follower_in.iter().map(|&i| &followers[i]),
+                reference,
+                dt,
+                &mut self.output,
+            )?,
+        }
         let ctl = &self.output;
         let tau_d = match time_part {
             Some(tp) => self.disturbance.force_with_time_part(tp, t, &meas.nu_body),

@@ -83,7 +83,7 @@ fn analysed_steps_allocations(fleet: &mut Fleet, analysis: &mut Analysis, steps:
         let t = fleet.time();
         fleet.step().unwrap();
         analysis
-            .step(n, t, fleet.samples(), fleet.leader_states())
+            .step(n, t, fleet.samples(), fleet.leader_states(), &[])
             .unwrap();
         n += 1;
     };

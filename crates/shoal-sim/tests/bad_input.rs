@@ -272,3 +272,158 @@ fn vertical_leader_is_rejected_before_the_run() {
     );
     assert_mentions(&msg, &["leaders[L6]", "vertical"]);
 }
+
+/// The paper scenario with `section` appended; the error of validating it.
+fn error_with(section: &str) -> (String, String) {
+    let text = format!("{PAPER_TOML}\n{section}\n");
+    match Scenario::validated_from_toml(&text) {
+        Ok(_) => panic!("accepted:\n{section}"),
+        Err(e) => (e.to_string(), text),
+    }
+}
+
+/// Line (1-based) of the first line of `text` containing `needle` after `from_line`.
+fn line_in(text: &str, needle: &str) -> usize {
+    let start = text
+        .lines()
+        .position(|l| l.starts_with("[communication"))
+        .unwrap_or(0);
+    start
+        + text
+            .lines()
+            .skip(start)
+            .position(|l| l.contains(needle))
+            .unwrap()
+        + 1
+}
+
+#[test]
+fn bad_communication_values_name_their_field_line_and_column() {
+    let cases = [
+        (
+            "[communication]\ndelay = { latency = -0.5 }",
+            "communication.delay.latency",
+            "latency = -0.5",
+        ),
+        (
+            "[communication]\nloss = { model = \"bernoulli\", p = 1.5 }",
+            "communication.loss.p",
+            "p = 1.5",
+        ),
+        (
+            "[communication]\nloss = { model = \"gilbert_elliott\", p_good_to_bad = 0.1, p_bad_to_good = -0.2 }",
+            "communication.loss.p_bad_to_good",
+            "p_bad_to_good",
+        ),
+        (
+            "[communication]\nsend = { mode = \"tdma\", slot = 0.0 }",
+            "communication.send.slot",
+            "slot = 0.0",
+        ),
+        (
+            "[communication]\nsend = { mode = \"tdma\", slot = 0.0001 }",
+            "communication.send.slot",
+            "slot = 0.0001",
+        ),
+        (
+            "[communication]\nmax_age = 0.0005",
+            "communication.max_age",
+            "max_age = 0.0005",
+        ),
+        (
+            "[communication]\nsend = { mode = \"periodic\", period = 1.0, phases = { F9 = 0.5 } }",
+            "communication.send.phases.F9",
+            "F9 = 0.5",
+        ),
+        (
+            "[communication]\nsend = { mode = \"tdma\", slot = 1.0, order = [\"F2\", \"F3\", \"F4\", \"L6\", \"L7\", \"L99\"] }",
+            "communication.send.order",
+            "order = [",
+        ),
+        (
+            "[communication]\nloss = { model = \"range\", sure_range = 500.0, max_range = 100.0 }",
+            "communication.loss.max_range",
+            "max_range = 100.0",
+        ),
+        (
+            "[communication]\ndelay = { payload_bits = 640 }",
+            "communication.delay.bit_rate",
+            "payload_bits = 640",
+        ),
+        (
+            "[communication]\n\n[[communication.link]]\nedge = \"F1 <- L9\"\nloss = { model = \"none\" }",
+            "communication.link[0].edge",
+            "edge = \"F1 <- L9\"",
+        ),
+    ];
+    for (section, field, at) in cases {
+        let (msg, text) = error_with(section);
+        let line = line_in(&text, at);
+        assert_mentions(&msg, &[field, &format!("(line {line}, column")]);
+    }
+    // the link that does not exist says so
+    let (msg, _) = error_with("[communication]\n\n[[communication.link]]\nedge = \"F1 <- L9\"");
+    assert_mentions(&msg, &["the graph has no edge F1 <- L9"]);
+    // a heard vehicle left out of a TDMA order
+    let (msg, _) = error_with(
+        "[communication]\nsend = { mode = \"tdma\", slot = 1.0, order = [\"F2\", \"F3\", \"L6\", \"L7\", \"L8\", \"L9\"] }",
+    );
+    assert_mentions(&msg, &["\"F4\" is heard by a follower but has no slot"]);
+}
+
+#[test]
+fn bad_graph_phases_name_their_field() {
+    let phases = |body: &str| {
+        PAPER_TOML.replace(
+            "[graph]\nedges = [\n  \"F1 <- F2, L6\",\n  \"F2 <- F3, L6, L9\",\n  \"F3 <- L6, L7, L8, L9\",\n  \"F4 <- F3, L8\",\n  \"F5 <- F4, L9\",\n]",
+            &format!("[graph]\n{body}"),
+        )
+    };
+    let ok = phases(
+        "dwell = 1.0\n\n[[graph.phases]]\nedges = [\"F1 <- F2, L6\", \"F2 <- F3, L6\", \"F3 <- L6\", \"F4 <- F3\", \"F5 <- F4\"]\n\n[[graph.phases]]\nedges = [\"F3 <- L7\", \"F4 <- L8\", \"F5 <- L9\"]",
+    );
+    assert_ne!(ok, PAPER_TOML, "the test edit does not apply");
+    Scenario::validated_from_toml(&ok).unwrap();
+    let cases = [
+        (
+            phases("[[graph.phases]]\nstart = 0.0\nedges = [\"F1 <- F2, L6\", \"F2 <- F3, L66\"]"),
+            "graph.phases[0].edges[1]",
+            "unknown vehicle \"L66\"",
+        ),
+        (
+            phases("[[graph.phases]]\nstart = 0.0\nedges = [\"F1 <- L6\", \"F2 <- L6\", \"F3 <- L6\", \"F4 <- L6\", \"F5 <- L6\"]\n\n[[graph.phases]]\nstart = 5.0\nedges = [\"F1 <- L7\"]\n\n[[graph.phases]]\nstart = 2.0\nedges = [\"F1 <- L8\"]"),
+            "graph.phases[2].start",
+            "in order",
+        ),
+        (
+            phases("[[graph.phases]]\nstart = 1.0\nedges = [\"F1 <- L6\", \"F2 <- L6\", \"F3 <- L6\", \"F4 <- L6\", \"F5 <- L6\"]"),
+            "graph.phases[0].start",
+            "starts at 0",
+        ),
+        (
+            phases("dwell = 1.0\n\n[[graph.phases]]\nedges = [\"F1 <- L6\", \"F2 <- L6\"]\n\n[[graph.phases]]\nedges = [\"F3 <- L7\", \"F4 <- L8\"]"),
+            "graph.phases",
+            "no leader ever reaches F5",
+        ),
+        (
+            phases("dwell = 1.0\n\n[[graph.phases]]\nedges = [\"F1 <- L6\", \"F2 <- L6\", \"F3 <- L6\", \"F4 <- L6\", \"F5 <- L6\"]\n\n[[graph.phases]]\nedges = [\"F1 <- L6*2\"]"),
+            "graph.phases[1].edges",
+            "keeps its weight",
+        ),
+        (
+            phases("range = -5.0\nedges = [\"F1 <- L6\", \"F2 <- L6\", \"F3 <- L6\", \"F4 <- L6\", \"F5 <- L6\"]"),
+            "graph.range",
+            "> 0",
+        ),
+    ];
+    for (text, field, problem) in cases {
+        let msg = match Scenario::validated_from_toml(&text) {
+            Ok(_) => panic!("accepted: {field}"),
+            Err(e) => e.to_string(),
+        };
+        assert_mentions(&msg, &[field, problem]);
+        if field != "graph.phases" {
+            assert_mentions(&msg, &["(line "]);
+        }
+    }
+}

@@ -29,7 +29,7 @@ fn analyse(v: &Model, sink: &mut (dyn Sink + Send), worker: bool) -> io::Result<
         for n in 0..=v.simulation.steps {
             let t = fleet.time();
             fleet.step().unwrap();
-            analysis.step(n, t, fleet.samples(), fleet.leader_states())?;
+            analysis.step(n, t, fleet.samples(), fleet.leader_states(), &[])?;
         }
         analysis.finish()
     })
@@ -135,7 +135,7 @@ fn analyse_until_failure(v: &Model, sink: &mut (dyn Sink + Send), worker: bool) 
                 return (n, e.to_string());
             }
             analysis
-                .step(n, t, fleet.samples(), fleet.leader_states())
+                .step(n, t, fleet.samples(), fleet.leader_states(), &[])
                 .unwrap();
             n += 1;
         }

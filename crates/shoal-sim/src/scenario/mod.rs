@@ -19,6 +19,7 @@
 //! ```
 
 mod claims;
+mod communication;
 mod controller;
 mod disturbance;
 mod error;
@@ -31,10 +32,13 @@ mod sweep;
 mod vehicles;
 
 pub use claims::{channel_index, ClaimsSpec, ObserverClaimSpec};
+pub use communication::{
+    CommunicationSpec, DelaySpec, LeaderLinksSpec, LinkSpec, LossSpec, SendSpec,
+};
 pub use disturbance::DisturbanceSpec;
 pub use error::ScenarioError;
 pub use followers::FollowerSpec;
-pub use graph::GraphSpec;
+pub use graph::{GraphSpec, PhaseSpec};
 pub use leaders::{AxisSource, AxisSpec, LeaderPath, LeaderPreset, LeaderSpec};
 pub use simulation::SimulationSpec;
 pub use sweep::SweepSpec;
@@ -74,6 +78,9 @@ pub struct Scenario {
     pub followers: Vec<FollowerSpec>,
     /// `[graph]`
     pub graph: GraphSpec,
+    /// `[communication]`: the network (absent: every message arrives at once, every step).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub communication: Option<CommunicationSpec>,
     /// `[claims]`
     #[serde(default)]
     pub claims: ClaimsSpec,
@@ -118,8 +125,12 @@ impl Scenario {
         let shared = self.disturbance.model("disturbance")?;
         let followers = followers::resolve(&self.followers, &models, &shared)?;
         let leaders = leaders::resolve(&self.leaders, simulation.horizon)?;
-        let topology = graph::topology(&self.graph, &self.followers, &self.leaders)?;
-        let weights = topology.containment_weights()?;
+        let graph = graph::resolve(&self.graph, &self.followers, &self.leaders, simulation.dt)?;
+        let weights = graph.topology.containment_weights()?;
+        let communication = match &self.communication {
+            Some(c) => Some(c.resolve(&graph.topology, simulation.dt)?),
+            None => None,
+        };
         let claims = self.claims.resolve(&self.followers)?;
         Ok(Model {
             name: self.name.clone(),
@@ -127,7 +138,10 @@ impl Scenario {
             controller: self.controller.clone(),
             leaders,
             followers,
-            topology,
+            topology: graph.topology,
+            schedule: graph.schedule,
+            range: graph.range,
+            communication,
             weights,
             claims,
         })
