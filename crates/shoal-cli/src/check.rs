@@ -75,7 +75,10 @@ pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
         );
     }
     let mu = shoal_sim::check::mu_bound(&v);
-    let conds = shoal_sim::check::conditions(&v, &mu);
+    let mut conds = shoal_sim::check::conditions(&v, &mu);
+    if let Some(c) = network_report(&v, args.window, mu.mu)? {
+        conds.push(c);
+    }
     println!("conditions:");
     for c in &conds {
         let mark = if c.holds { "ok" } else { "VIOLATED" };
@@ -106,4 +109,104 @@ pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
         loaded.source
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Prints what the switching graph, the range and the communication model imply; returns the
+/// joint-connectivity condition of a switching graph.
+fn network_report(
+    v: &shoal_sim::Model,
+    window: Option<f64>,
+    mu: f64,
+) -> Result<Option<shoal_sim::check::Condition>> {
+    use shoal_sim::check::{
+        default_window, information_age, joint_connectivity, phases, Condition,
+    };
+    let mut condition = None;
+    if let Some(s) = &v.schedule {
+        let dt = v.simulation.dt;
+        match s.cycle {
+            Some(c) => println!(
+                "switching graph: {} phases, {} s each, repeating every {} s",
+                s.starts.len(),
+                s.starts.get(1).map_or(c, |&x| x) as f64 * dt,
+                c as f64 * dt
+            ),
+            None => println!(
+                "switching graph: {} phases, the last one holds",
+                s.starts.len()
+            ),
+        }
+        for p in phases(v) {
+            let verdict = if p.unreachable.is_empty() {
+                "Assumption 1 holds".to_string()
+            } else {
+                format!("no path from a leader to {}", p.unreachable.join(", "))
+            };
+            println!(
+                "  phase {} from {} s: {} edges; {verdict}",
+                p.phase, p.start, p.edges
+            );
+        }
+        let window = window.unwrap_or_else(|| default_window(v));
+        if !(window.is_finite() && window > 0.0) {
+            return Err(BadInput(format!(
+                "--window {window}: must be a positive number of seconds"
+            ))
+            .into());
+        }
+        if let Some(j) = joint_connectivity(v, window) {
+            condition = Some(match &j.failure {
+                None => Condition {
+                    source: "Joint connectivity",
+                    text: format!(
+                        "the union of the phases over every {window} s window gives every follower a path from a leader ({} windows)",
+                        j.windows
+                    ),
+                    holds: true,
+                },
+                Some((from, to, who)) => Condition {
+                    source: "Joint connectivity",
+                    text: format!(
+                        "the union over [{from}, {to}) s leaves {} without a path from a leader (window {window} s)",
+                        who.join(", ")
+                    ),
+                    holds: false,
+                },
+            });
+        }
+    }
+    if let Some(r) = v.range {
+        println!("graph range: an edge is usable only while its two vehicles are within {r} m");
+    }
+    if let Some(a) = information_age(v, mu) {
+        if let Some(c) = a.tdma_cycle {
+            println!("network: TDMA cycle {c:.3} s");
+        }
+        println!(
+            "network: a sender speaks at least every {:.3} s; edges span up to {:.1} m over the horizon (followers at η_d), \
+             a message takes up to {:.3} s over it; messages in use are up to {:.3} s old",
+            a.longest_interval, a.max_distance, a.max_delay, a.max_age
+        );
+        println!(
+            "network: held that long, an estimate lags a leader moving at up to {:.2} m/s by up to {:.3} m; predicted, by about {:.2e} m (½μ·age²)",
+            a.max_leader_speed, a.hold_lag, a.predicted_lag
+        );
+        let bound = v
+            .claims
+            .containment_bound
+            .unwrap_or(v.claims.settle_tolerance);
+        if a.compensation == shoal_sim::comm::Compensation::Hold && a.hold_lag > bound {
+            eprintln!(
+                "warning: with hold, the information age ({:.3} s) lets the estimates lag by {:.3} m, above the containment bound {bound}; consider compensation = \"predict\"",
+                a.max_age, a.hold_lag
+            );
+        }
+        if a.max_age > a.estimator_convergence {
+            eprintln!(
+                "warning: messages up to {:.3} s old, longer than the estimator's convergence time (≈ {:.2} s: the initial error over δ1): the estimates may not settle",
+                a.max_age, a.estimator_convergence
+            );
+        }
+    }
+    Ok(condition)
 }

@@ -22,6 +22,7 @@ mod cpu;
 mod net;
 mod output;
 mod plot;
+mod robustness;
 mod sweep;
 
 #[derive(Parser)]
@@ -49,6 +50,9 @@ enum Command {
     Sweep(SweepArgs),
     /// Run one scenario under several controller variants (ablations) and compare them.
     Compare(CompareArgs),
+    /// Run one scenario over a grid of networks (TDMA cycle, loss, latency, hold or
+    /// prediction): a heat map, and how bad the network may be before the fleet leaves the hull.
+    Robustness(RobustnessArgs),
     /// Re-render the figures and report of a saved run from its timeseries.csv and summary.json.
     Plot(PlotArgs),
     /// Print the embedded paper scenario (a starting point for your own scenario files).
@@ -145,6 +149,44 @@ struct CompareArgs {
 }
 
 #[derive(clap::Args)]
+struct RobustnessArgs {
+    /// Scenario file (TOML). Default: the embedded paper scenario.
+    file: Option<PathBuf>,
+    /// Output directory: robustness.csv, robustness_limits.json, robustness.png/.svg.
+    #[arg(long, default_value = "robustness")]
+    out: PathBuf,
+    /// TDMA cycles (s, comma-separated; 0 = every vehicle sends every step). The slot is the
+    /// cycle over the number of vehicles someone hears.
+    #[arg(
+        long,
+        default_value = "0,0.35,0.7,1.4,3.5,7,14",
+        allow_hyphen_values = true
+    )]
+    cycles: String,
+    /// Bernoulli loss probabilities (comma-separated).
+    #[arg(long, default_value = "0,0.1,0.3,0.5,0.7", allow_hyphen_values = true)]
+    losses: String,
+    /// Fixed latencies (s, comma-separated), beside the travel time at 1500 m/s.
+    #[arg(long, default_value = "0,0.5", allow_hyphen_values = true)]
+    latencies: String,
+    /// Compensation modes (comma-separated; default both).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    compensation: Vec<shoal_sim::comm::Compensation>,
+    /// Override the horizon (s).
+    #[arg(long)]
+    horizon: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No heat map.
+    #[arg(long)]
+    no_figures: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
 struct PlotArgs {
     /// A run's output directory (holding timeseries.csv and summary.json).
     dir: PathBuf,
@@ -163,6 +205,10 @@ struct CheckArgs {
     /// Treat a violated theorem condition as an error (exit code 2).
     #[arg(long)]
     strict: bool,
+    /// Switching graph: check the union of the phases over every window of this length (s);
+    /// default one cycle of a repeating schedule, else the horizon.
+    #[arg(long, value_name = "SECONDS")]
+    window: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -263,6 +309,7 @@ fn shoal_main() -> ExitCode {
         Command::Check(args) => check::cmd_check(args),
         Command::Plot(args) => plot::cmd_plot(args),
         Command::Compare(args) => compare::cmd_compare(args),
+        Command::Robustness(args) => robustness::cmd_robustness(args),
         Command::Sweep(args) => sweep::cmd_sweep(args),
         Command::Gen(GenCommand::Fleet {
             followers,

@@ -445,8 +445,10 @@ fn a_sweep_seed_runs_as_its_row_of_the_sweep_with_every_output() {
     let o = shoal(&["sweep", "sw.toml", "-q", "--out", "sw"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(dir.path().join("sw/sweep.csv")).unwrap();
-    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
-    assert_eq!((row[0], row[7]), ("15", "false"), "{csv}");
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let values: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    let row = |name: &str| values[header.iter().position(|&h| h == name).unwrap()];
+    assert_eq!((row("seed"), row("diverged")), ("15", "false"), "{csv}");
 
     // seed 15 through `shoal run`: the same metrics, bit for bit, and the outputs of a run
     let o = shoal(
@@ -480,10 +482,14 @@ fn a_sweep_seed_runs_as_its_row_of_the_sweep_with_every_output() {
         .map(|f| f["max_ec_after"].as_f64().unwrap())
         .fold(0.0, f64::max);
     let num = |s: &str| s.parse::<f64>().unwrap();
-    assert_eq!(max_ec.to_bits(), num(row[5]).to_bits(), "max ‖E_c‖ after");
+    assert_eq!(
+        max_ec.to_bits(),
+        num(row("max_ec_after")).to_bits(),
+        "max ‖E_c‖ after"
+    );
     assert_eq!(
         m["saturated_share"].as_f64().unwrap().to_bits(),
-        num(row[6]).to_bits(),
+        num(row("saturated_share")).to_bits(),
         "saturated share"
     );
 
@@ -586,4 +592,62 @@ fn columns_choose_the_csv_groups() {
     );
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("unknown column group \"speed\""));
+}
+
+#[test]
+fn robustness_writes_its_grid_and_limits_and_rejects_bad_axes_before_running() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = shoal(
+        &[
+            "robustness",
+            "-q",
+            "--horizon",
+            "50",
+            "--cycles",
+            "0,7",
+            "--losses",
+            "0",
+            "--latencies",
+            "0",
+            "--compensation",
+            "hold",
+            "--no-figures",
+            "--out",
+            "rob",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.path().join("rob/robustness.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|&h| h == n).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    assert_eq!(rows[0][col("cycle")], "0.0");
+    assert_eq!(rows[0][col("verdict")], "inside", "{csv}");
+    assert_ne!(rows[1][col("verdict")], "inside", "{csv}");
+    let limits: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("rob/robustness_limits.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(limits[0]["longest_cycle"], 0.0, "{limits}");
+    assert_eq!(limits[0]["evaluated"], true);
+
+    for (flag, value, says) in [
+        ("--losses", "0,1.5", "--losses: 1.5 must be in [0, 1]"),
+        ("--cycles", "0,fast", "--cycles: \"fast\" is not a number"),
+        ("--latencies", "-1", "--latencies: -1 must be ≥ 0"),
+    ] {
+        let o = shoal(
+            &["robustness", "-q", flag, value, "--out", "bad"],
+            dir.path(),
+        );
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{flag} {value}: {}", stderr(&o));
+        assert!(
+            !dir.path().join("bad").exists(),
+            "nothing written for {flag}"
+        );
+    }
 }

@@ -11,6 +11,7 @@ pub mod figures;
 pub mod geometry;
 pub mod gif;
 pub mod report;
+pub mod robustness;
 
 use figures::{d, FigureSpec, FIGURES};
 use plotters::prelude::*;

@@ -120,6 +120,56 @@ fn fleet_steps(c: &mut Criterion) {
     g.finish();
 }
 
+/// A fleet over a network, against the same fleet over the ideal one: 1 000 generated followers
+/// (`ideal`), the same over a lossy TDMA channel with delay, jitter and prediction (`tdma_lossy`),
+/// and the paper's five with an explicit ideal `[communication]` section (`paper_ideal_section`,
+/// the fast path) and through the network machinery (`paper_general_path`).
+fn network(c: &mut Criterion) {
+    let mut g = c.benchmark_group("network");
+    g.measurement_time(Duration::from_secs(4));
+    let base = random_fleet(&FleetSpec {
+        followers: 1_000,
+        leaders: 6,
+        seed: 7,
+        horizon: 1000.0,
+        mean_in_degree: 2.5,
+    });
+    let with = |s: &Scenario, section: &str| {
+        let text = format!("{}\n[communication]\n{section}\n", s.to_toml().unwrap());
+        Scenario::from_toml(&text).unwrap().validate().unwrap()
+    };
+    let lossy = "seed = 1\ncompensation = \"predict\"\nsend = { mode = \"tdma\", slot = 0.002 }\n\
+                 delay = { latency = 0.1, payload_bits = 640, bit_rate = 13900.0, jitter = 0.05 }\n\
+                 loss = { model = \"gilbert_elliott\", p_good_to_bad = 0.05, p_bad_to_good = 0.5 }";
+    let cases = [
+        ("1000/ideal", base.validate().unwrap(), 1_000u64),
+        ("1000/tdma_lossy", with(&base, lossy), 1_000),
+        (
+            "5/paper_ideal_section",
+            with(
+                &Scenario::paper(),
+                "send = { mode = \"continuous\" }\ndelay = { distance = false }",
+            ),
+            5,
+        ),
+        (
+            "5/paper_general_path",
+            with(
+                &Scenario::paper(),
+                "max_age = 1000.0\ndelay = { distance = false }",
+            ),
+            5,
+        ),
+        ("5/paper", Scenario::paper().validate().unwrap(), 5),
+    ];
+    for (name, v, n) in cases {
+        let mut fleet = Fleet::new(&v);
+        g.throughput(Throughput::Elements(n));
+        g.bench_function(name, |b| b.iter(|| fleet.step().unwrap()));
+    }
+    g.finish();
+}
+
 fn end_to_end(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_550s");
     g.sample_size(10);
@@ -138,5 +188,5 @@ fn end_to_end(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, single, fleet_steps, end_to_end);
+criterion_group!(benches, single, fleet_steps, network, end_to_end);
 criterion_main!(benches);

@@ -34,6 +34,7 @@ pub mod metrics;
 pub mod model;
 pub mod outcome;
 pub mod recorder;
+pub mod robustness;
 pub mod run;
 pub mod scenario;
 pub mod sweep;

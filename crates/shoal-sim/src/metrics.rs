@@ -92,8 +92,10 @@ pub struct LinkSummary {
     pub superseded: u64,
     /// Steps at which a message was used.
     pub used_steps: u64,
-    /// Steps at which the link was absent (not in the graph, nothing yet, or too old).
+    /// Steps at which the edge existed but held nothing usable (nothing yet, or too old).
     pub absent_steps: u64,
+    /// Steps at which the edge did not exist (a switching graph's phase, out of range).
+    pub inactive_steps: u64,
     /// Mean age of the messages used (s); `null` if none was.
     pub mean_age: Option<f64>,
     /// The oldest message used (s).
@@ -125,6 +127,7 @@ pub fn link_summaries(
                     superseded: c.superseded,
                     used_steps: c.used_steps,
                     absent_steps: c.absent_steps,
+                    inactive_steps: c.inactive_steps,
                     mean_age: c.mean_age(),
                     max_age: c.age_max,
                 })
@@ -597,6 +600,8 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
                 &|| (format!("{:.5}", fm.max_ec_after), fm.max_ec_after < bound),
             ));
         }
+    }
+    if let Some(bound) = cl.hull_bound {
         let worst = m.followers.iter().max_by(|a, b| {
             a.max_hull_distance_after
                 .total_cmp(&b.max_hull_distance_after)

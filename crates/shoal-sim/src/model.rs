@@ -79,8 +79,10 @@ pub struct Claims {
     pub ec0_tolerance: f64,
     /// From when containment is measured (s).
     pub containment_after: f64,
-    /// The bound on max ‖E_c‖ (and on the hull distance) over t ≥ `containment_after`.
+    /// The bound on max ‖E_c‖ over t ≥ `containment_after`.
     pub containment_bound: Option<f64>,
+    /// The bound on the distance to the leaders' hull over t ≥ `containment_after` (m).
+    pub hull_bound: Option<f64>,
     /// From when estimation is measured (s).
     pub estimation_after: f64,
     /// The bound on max ‖E_e‖ over t ≥ `estimation_after`.

@@ -28,6 +28,10 @@ pub struct SweepRow {
     pub disturbance_scale: f64,
     /// Mass factor drawn.
     pub mass_scale: f64,
+    /// Loss probability drawn (empty if the sweep draws none).
+    pub loss: Option<f64>,
+    /// Latency drawn (s; empty if the sweep draws none).
+    pub latency: Option<f64>,
     /// Settling time (s), empty if never.
     pub settle_time: Option<f64>,
     /// max over followers of max ‖E_c‖ over t ≥ max_ec_after.
@@ -159,6 +163,10 @@ pub struct SeedDraws {
     pub disturbance_scale: f64,
     /// Factor on the true plants' masses.
     pub mass_scale: f64,
+    /// Loss probability of every link, if the sweep draws it.
+    pub loss: Option<f64>,
+    /// Latency of every link (s), if the sweep draws it.
+    pub latency: Option<f64>,
 }
 
 /// The scenario of run `seed` of a sweep (its start positions shifted, its containment time
@@ -185,6 +193,19 @@ pub fn seed_scenario(
     }
     let d_scale = draw(&mut rng, spec.disturbance_scale);
     let m_scale = draw(&mut rng, spec.mass_scale);
+    // the network's draws come after the others: a sweep without them draws as before
+    let loss = spec.loss.map(|r| draw(&mut rng, r));
+    let latency = spec.latency.map(|r| draw(&mut rng, r));
+    if loss.is_some() || latency.is_some() {
+        let c = scenario.communication.get_or_insert_with(Default::default);
+        c.seed = seed;
+        if let Some(p) = loss {
+            c.loss = crate::scenario::LossSpec::Bernoulli { p };
+        }
+        if let Some(l) = latency {
+            c.delay.latency = Some(l);
+        }
+    }
     scenario.claims.containment_after =
         Some(spec.max_ec_after.unwrap_or(s.claims.containment_time()));
     let mut v = scenario.validate()?;
@@ -199,6 +220,8 @@ pub fn seed_scenario(
         max_initial_offset: max_offset,
         disturbance_scale: d_scale,
         mass_scale: m_scale,
+        loss,
+        latency,
     };
     Ok((scenario, v, draws))
 }
@@ -219,6 +242,8 @@ impl SweepRow {
             max_initial_offset: draws.max_initial_offset,
             disturbance_scale: draws.disturbance_scale,
             mass_scale: draws.mass_scale,
+            loss: draws.loss,
+            latency: draws.latency,
             settle_time: outcome.settle_time,
             max_ec_after: outcome.max_ec_after,
             saturated_share: outcome.saturated_share,
@@ -261,11 +286,13 @@ pub fn rows_to_csv(rows: &[SweepRow]) -> Result<String, csv::Error> {
 }
 
 /// The columns of sweep.csv.
-const CSV_COLUMNS: [&str; 11] = [
+const CSV_COLUMNS: [&str; 13] = [
     "seed",
     "max_initial_offset",
     "disturbance_scale",
     "mass_scale",
+    "loss",
+    "latency",
     "settle_time",
     "max_ec_after",
     "saturated_share",
@@ -447,13 +474,56 @@ mod tests {
             disturbance_scale: [0.5, 3.0],
             mass_scale: [0.9, 1.3],
             max_ec_after: Some(5.0),
+            loss: None,
+            latency: None,
         });
+        s
+    }
+
+    /// [`small`] drawing the network's loss and latency too.
+    fn small_with_network() -> Scenario {
+        let mut s = small();
+        let spec = s.sweep.as_mut().unwrap();
+        spec.loss = Some([0.0, 0.6]);
+        spec.latency = Some([0.0, 0.3]);
         s
     }
 
     #[test]
     fn sharded_and_merged_equals_unsharded() {
-        let s = small();
+        check_shards_merge(small());
+    }
+
+    #[test]
+    fn a_sweep_drawing_the_network_merges_from_shards_and_draws_per_seed() {
+        let s = small_with_network();
+        check_shards_merge(s.clone());
+        let rows = run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap();
+        // drawn per seed, within the ranges, applied (another seed, another network)
+        assert!(rows
+            .iter()
+            .all(|r| r.loss.is_some_and(|p| (0.0..0.6).contains(&p))));
+        assert!(rows
+            .iter()
+            .all(|r| r.latency.is_some_and(|l| (0.0..0.3).contains(&l))));
+        assert!(rows.windows(2).all(|w| w[0].loss != w[1].loss));
+        // the draws before the network's are those of the sweep without it
+        let plain = run_sweep(&small(), Shard::ALL, &|_, _| {}).unwrap();
+        for (a, b) in rows.iter().zip(&plain) {
+            assert_eq!(
+                (a.max_initial_offset, a.disturbance_scale, a.mass_scale),
+                (b.max_initial_offset, b.disturbance_scale, b.mass_scale)
+            );
+            assert_eq!((b.loss, b.latency), (None, None));
+        }
+        // and the network changed the outcome
+        assert!(rows
+            .iter()
+            .zip(&plain)
+            .any(|(a, b)| a.saturated_share != b.saturated_share));
+    }
+
+    fn check_shards_merge(s: Scenario) {
         let spec = s.sweep.clone().unwrap();
         let whole = run_sweep(&s, Shard::ALL, &|_, _| {}).unwrap();
         let whole_csv = rows_to_csv(&whole).unwrap();
@@ -545,6 +615,8 @@ mod tests {
             max_initial_offset: 4.5,
             disturbance_scale: 1.25,
             mass_scale: 0.875,
+            loss: Some(0.25),
+            latency: None,
             settle_time: None,
             max_ec_after: f64::NAN,
             saturated_share: f64::NAN,

@@ -3,23 +3,43 @@
 
 use shoal_sim::metrics::claims_table;
 use shoal_sim::recorder::NullSink;
-use shoal_sim::{run, Scenario, PAPER_TOML};
+use shoal_sim::{run, ClaimStatus, Scenario, PAPER_TOML};
 use std::path::PathBuf;
 
 fn scenarios_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
 }
 
-fn check_example(name: &str) {
+fn check_example(name: &str) -> (shoal_sim::Model, shoal_sim::RunMetrics) {
+    check_example_within(name, 1e-9)
+}
+
+/// [`check_example`] with every follower ending within `final_tolerance` m of the hull (a
+/// follower whose desired point lies on the hull chatters around it by the sign floor).
+fn check_example_within(
+    name: &str,
+    final_tolerance: f64,
+) -> (shoal_sim::Model, shoal_sim::RunMetrics) {
     let text = std::fs::read_to_string(scenarios_dir().join(format!("{name}.toml"))).unwrap();
     let v = Scenario::validated_from_toml(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
     let m = run(&v, &mut NullSink, &mut |_, _| {}).unwrap();
-    for r in claims_table(&v, &m) {
-        assert_ne!(r.pass, Some(false), "{name}: claim failed: {r:?}");
+    let rows = claims_table(&v, &m);
+    for r in &rows {
+        assert!(
+            matches!(r.status, ClaimStatus::Pass | ClaimStatus::Info),
+            "{name}: claim not met: {r:?}"
+        );
     }
+    assert!(
+        rows.iter()
+            .filter(|r| r.status == ClaimStatus::Pass)
+            .count()
+            >= 2,
+        "{name}: fewer than two claims checked"
+    );
     for f in &m.followers {
         assert!(
-            f.final_hull_distance < 1e-9,
+            f.final_hull_distance < final_tolerance,
             "{name}: {} ends {} m outside the hull",
             f.name,
             f.final_hull_distance
@@ -32,6 +52,7 @@ fn check_example(name: &str) {
             m.containment_after
         );
     }
+    (v, m)
 }
 
 #[test]
@@ -74,4 +95,64 @@ fn rough_sea_ends_inside_the_hull() {
 #[test]
 fn paper_sweep_base_scenario_ends_inside_the_hull() {
     check_example("paper-sweep");
+}
+
+#[test]
+fn acoustic_tdma_with_bursty_loss_ends_inside_the_hull() {
+    let (v, m) = check_example("acoustic");
+    assert!(!v.ideal_network());
+    let c = v.communication.as_ref().unwrap();
+    // seven heard senders share the 1.4 s cycle: one message each per 1 400 steps
+    assert!(c
+        .follower_send
+        .iter()
+        .chain(&c.leader_send)
+        .all(|s| matches!(
+            s,
+            shoal_sim::comm::SendSchedule::Tdma { cycle: 1400, .. }
+                | shoal_sim::comm::SendSchedule::Never
+        )));
+    let (sent, lost): (u64, u64) = m
+        .links
+        .iter()
+        .fold((0, 0), |(s, l), x| (s + x.sent, l + x.lost));
+    let share = lost as f64 / sent as f64;
+    // Gilbert–Elliott 0.05 / 0.5: a stationary loss of 0.05 / 0.55 ≈ 9 %
+    assert!((0.05..0.13).contains(&share), "lost {share} of {sent}");
+}
+
+#[test]
+fn switching_between_two_disconnected_graphs_ends_inside_the_hull() {
+    let (v, _) = check_example("switching");
+    // neither phase satisfies Assumption 1; their union over 2 s does, over 1 s it does not
+    let phases = shoal_sim::check::phases(&v);
+    assert_eq!(phases.len(), 2);
+    assert!(
+        phases.iter().all(|p| !p.unreachable.is_empty()),
+        "{phases:?}"
+    );
+    let joint = shoal_sim::check::joint_connectivity(&v, 2.0).unwrap();
+    assert_eq!(joint.failure, None);
+    let alone = shoal_sim::check::joint_connectivity(&v, 1.0).unwrap();
+    let (from, to, who) = alone.failure.unwrap();
+    assert_eq!((from, to), (0.0, 1.0));
+    assert_eq!(who, vec!["F5".to_string()]);
+}
+
+#[test]
+fn a_range_limited_graph_changes_as_the_fleet_moves_and_ends_on_the_hull() {
+    // F3 ends on an edge of the leaders' tetrahedron, its followers on the faces: within the
+    // 1 cm hull claim of the sign-chattering floor
+    let (_, m) = check_example_within("range-limited", 0.01);
+    let link = |from: &str| {
+        m.links
+            .iter()
+            .find(|l| l.to == "F3" && l.from == from)
+            .unwrap()
+    };
+    // heard at the start, out of range for the rest of the run
+    let l7 = link("L7");
+    assert!(l7.used_steps > 0 && l7.inactive_steps > 190_000, "{l7:?}");
+    let l6 = link("L6");
+    assert_eq!(l6.inactive_steps, 0, "{l6:?}");
 }

@@ -135,6 +135,7 @@ impl Inbox {
             let received = if exists {
                 link.current(n, net.dt, &self.policy)
             } else {
+                link.counts.inactive_steps += 1;
                 super::Received::Absent { age: None }
             };
             let (used, age) = match received {

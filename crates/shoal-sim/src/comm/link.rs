@@ -81,9 +81,11 @@ pub struct LinkCounts {
     pub superseded: u64,
     /// Steps at which a message was used.
     pub used_steps: u64,
-    /// Steps at which the link was absent: nothing received yet, or the newest message older
-    /// than `max_age`.
+    /// Steps at which the edge existed but nothing usable was held: nothing received yet, or
+    /// the newest message older than `max_age`.
     pub absent_steps: u64,
+    /// Steps at which the edge did not exist (a switching graph's phase, out of range).
+    pub inactive_steps: u64,
     /// Σ of the used messages' ages (s), for the mean.
     pub age_sum: f64,
     /// The oldest message used (s).

@@ -37,6 +37,11 @@ pub struct ClaimsSpec {
     /// See `containment_after`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub containment_bound: Option<f64>,
+    /// Containment in the hull: the max distance of every follower to the leaders' convex hull
+    /// over the recorded steps with t ≥ containment_after below this (m); default: the
+    /// containment bound. The measure that matters when η_d changes with a switching graph.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hull_bound: Option<f64>,
     /// Estimation: max ‖E_e‖ over t ≥ estimation_after at most estimation_bound.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub estimation_after: Option<f64>,
@@ -79,6 +84,7 @@ impl Default for ClaimsSpec {
             ec0_tolerance: default_ec0_tol(),
             containment_after: None,
             containment_bound: None,
+            hull_bound: None,
             estimation_after: None,
             estimation_bound: None,
             saturation_free_after: None,
@@ -127,6 +133,7 @@ impl ClaimsSpec {
         }
         for (name, v) in [
             ("containment_bound", self.containment_bound),
+            ("hull_bound", self.hull_bound),
             ("estimation_bound", self.estimation_bound),
         ] {
             if let Some(v) = v {
@@ -196,6 +203,7 @@ impl ClaimsSpec {
             ec0_tolerance: self.ec0_tolerance,
             containment_after: self.containment_time(),
             containment_bound: self.containment_bound,
+            hull_bound: self.hull_bound.or(self.containment_bound),
             estimation_after: self.estimation_time(),
             estimation_bound: self.estimation_bound,
             saturation_free_after: self

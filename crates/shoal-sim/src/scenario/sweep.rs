@@ -24,6 +24,13 @@ pub struct SweepSpec {
     /// "max ‖E_c‖ after" is taken over t ≥ this (s); default: the containment claim time or 40.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_ec_after: Option<f64>,
+    /// Range of the Bernoulli loss probability of every link (a `[communication]` section is
+    /// made if the scenario has none; its seed becomes each run's seed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<[f64; 2]>,
+    /// Range of the fixed latency of every link (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency: Option<[f64; 2]>,
 }
 
 fn unit_range() -> [f64; 2] {
@@ -61,6 +68,21 @@ impl SweepSpec {
         check_range("mass_scale", self.mass_scale, true)?;
         if let Some(t) = self.max_ec_after {
             super::error::check_num("sweep.max_ec_after", t, super::error::Domain::NonNegative)?;
+        }
+        if let Some(r) = self.loss {
+            check_range("loss", r, false)?;
+            if r[0] < 0.0 || r[1] > 1.0 {
+                return Err(invalid(
+                    "sweep.loss",
+                    format!("must lie in [0, 1], got {r:?}"),
+                ));
+            }
+        }
+        if let Some(r) = self.latency {
+            check_range("latency", r, false)?;
+            if r[0] < 0.0 {
+                return Err(invalid("sweep.latency", format!("must be ≥ 0, got {r:?}")));
+            }
         }
         Ok(())
     }

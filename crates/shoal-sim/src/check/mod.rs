@@ -6,6 +6,13 @@
 //! validation; listed for completeness). Gains are diagonal, so λmin is the smallest entry and
 //! ‖H3‖ the largest.
 
+mod network;
+
+pub use network::{
+    default_window, information_age, joint_connectivity, phases, InformationAge, JointConnectivity,
+    PhaseReport,
+};
+
 use crate::model::Model;
 use shoal_core::leader::{leader_state, LeaderState};
 
