@@ -59,6 +59,9 @@ enum Command {
     Scenario,
     /// One follower as its own process on the fleet's network (Zenoh).
     Agent(net::AgentArgs),
+    /// One follower's simulated vehicle as its own process, driven over the network by an
+    /// agent with `--plant external`.
+    Plant(net::PlantArgs),
     /// The virtual leaders as one process on the fleet's network.
     Leaders(net::LeadersArgs),
     /// A Zenoh router enforcing the fleet's access control.
@@ -320,6 +323,7 @@ fn shoal_main() -> ExitCode {
             out,
         }) => cmd_gen_fleet(followers, leaders, seed, horizon, mean_in_degree, out),
         Command::Agent(args) => net::cmd_agent(args),
+        Command::Plant(args) => net::cmd_plant(args),
         Command::Leaders(args) => net::cmd_leaders(args),
         Command::Router(args) => net::cmd_router(args),
         Command::Fleet(args) => net::cmd_fleet(args),

@@ -22,6 +22,32 @@ pub struct AgentArgs {
     /// The fleet's network plan (TOML; see docs/network.md).
     #[arg(long)]
     net: PathBuf,
+    /// Where the vehicle's state comes from: `simulated` (the agent steps its own model of the
+    /// vehicle) or `external` (it reads η, ν from `measurement/<vehicle>` and publishes τ on
+    /// `command/<vehicle>`: a real vehicle, `shoal plant`, another simulator).
+    #[arg(long, value_enum, default_value = "simulated")]
+    plant: PlantArg,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PlantArg {
+    /// The agent simulates its vehicle.
+    Simulated,
+    /// The vehicle's state comes from the network.
+    External,
+}
+
+/// `shoal plant`.
+#[derive(clap::Args)]
+pub struct PlantArgs {
+    /// Scenario file (TOML). Default: the embedded paper scenario.
+    file: Option<PathBuf>,
+    /// The follower whose vehicle this process simulates.
+    #[arg(long)]
+    vehicle: String,
+    /// The fleet's network plan (TOML) with a participant `<vehicle>-plant`.
+    #[arg(long)]
+    net: PathBuf,
 }
 
 /// `shoal leaders`.
@@ -79,6 +105,18 @@ pub struct FleetArgs {
     /// X's keys); without it the processes form a peer-to-peer mesh.
     #[arg(long)]
     access_control: bool,
+    /// Where the vehicles' states come from: `simulated` (each agent simulates its own) or
+    /// `external` (each vehicle is a `shoal plant` process of its own, driven by its agent
+    /// over the network).
+    #[arg(long, value_enum, default_value = "simulated")]
+    plants: PlantArg,
+    /// With `--plants external`: start this shell command as each vehicle instead of `shoal
+    /// plant` (your own simulator or vehicle bridge), with the environment variables
+    /// SHOAL_VEHICLE (the follower), SHOAL_NET (the network plan) and SHOAL_SCENARIO (the
+    /// scenario file). It must speak the measurement and command messages of docs/network.md
+    /// as participant `<vehicle>-plant` (examples/python/external_plant.py does).
+    #[arg(long)]
+    plant_command: Option<String>,
     #[command(flatten)]
     outputs: OutputChoices,
 }
@@ -99,7 +137,7 @@ fn session(plan: &NetPlan, name: &str, v: &Model) -> Result<shoal_net::Session> 
 }
 
 /// The columns of the link table (links.csv and the terminal).
-const LINK_COLUMNS: [&str; 16] = [
+const LINK_COLUMNS: [&str; 21] = [
     "to",
     "from",
     "accepted",
@@ -116,6 +154,11 @@ const LINK_COLUMNS: [&str; 16] = [
     "unused_steps",
     "latency_p50_us",
     "latency_p99_us",
+    "model_sent",
+    "model_delivered",
+    "model_lost",
+    "model_absent_steps",
+    "model_mean_age",
 ];
 
 /// A link's latency p50 and p99 in whole µs (empty when nothing was measured).
@@ -148,6 +191,21 @@ fn link_row(l: &LinkReport) -> Vec<String> {
     );
     let (p50, p99) = latency_cells(l);
     row.extend([p50, p99]);
+    // what the simulated network did (empty on the ideal one)
+    match &l.model {
+        Some(m) => row.extend([
+            m.sent.to_string(),
+            m.delivered.to_string(),
+            m.lost.to_string(),
+            m.absent_steps.to_string(),
+            if m.used_steps > 0 {
+                format!("{:.4}", m.age_sum / m.used_steps as f64)
+            } else {
+                String::new()
+            },
+        ]),
+        None => row.extend(std::iter::repeat(String::new()).take(5)),
+    }
     row
 }
 
@@ -203,25 +261,56 @@ fn print_links(links: &[LinkReport]) {
     }
 }
 
+/// `--vehicle` must name one of the scenario's followers.
+fn check_vehicle(v: &Model, vehicle: &str) -> Result<()> {
+    if v.follower_names().iter().any(|f| f == vehicle) {
+        return Ok(());
+    }
+    Err(BadInput(format!(
+        "--vehicle {vehicle}: the scenario's followers are {}",
+        v.follower_names().join(", ")
+    ))
+    .into())
+}
+
 pub fn cmd_agent(args: AgentArgs) -> Result<ExitCode> {
     let v = load(args.file.as_deref())?.validate()?;
-    if !v.follower_names().contains(&args.vehicle) {
-        return Err(BadInput(format!(
-            "--vehicle {}: the scenario's followers are {}",
-            args.vehicle,
-            v.follower_names().join(", ")
-        ))
-        .into());
-    }
+    check_vehicle(&v, &args.vehicle)?;
     let plan = read_plan(&args.net)?;
     let s = session(&plan, &args.vehicle, &v)?;
     let vehicle = args.vehicle.clone();
-    let report = shoal_net::run_agent(&v, &args.vehicle, &s, &plan, &mut |event| {
+    let options = shoal_net::AgentOptions {
+        external_plant: args.plant == PlantArg::External,
+        ..Default::default()
+    };
+    let report = shoal_net::run_agent_with(&v, &args.vehicle, &s, &plan, options, &mut |event| {
         eprintln!("shoal agent {vehicle}: {event}")
     })
     .with_context(|| format!("agent {}", args.vehicle))?;
     eprintln!("shoal agent {}: {} steps", args.vehicle, report.steps);
+    if let Some(p) = report.plant {
+        eprintln!(
+            "shoal agent {}: external plant: {} ticks on a fresh measurement, τ held {}, τ zeroed {}",
+            args.vehicle, p.controlled, p.held, p.zeroed
+        );
+    }
     print_links(&report.links);
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn cmd_plant(args: PlantArgs) -> Result<ExitCode> {
+    let v = load(args.file.as_deref())?.validate()?;
+    check_vehicle(&v, &args.vehicle)?;
+    let plan = read_plan(&args.net)?;
+    let name = shoal_net::plant_name(&args.vehicle);
+    let s = session(&plan, &name, &v)?;
+    let report = shoal_net::run_plant(&v, &args.vehicle, &s, &plan)
+        .with_context(|| format!("plant of {}", args.vehicle))?;
+    eprintln!(
+        "shoal plant {}: {} steps, {} with τ = 0 (no fresh command)",
+        args.vehicle, report.steps, report.zero_tau_steps
+    );
+    print_links(&[report.link]);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -284,13 +373,8 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         loaded.scenario.simulation.dt = dt;
     }
     let v = loaded.validate()?;
-    if !v.ideal_network() {
-        return Err(BadInput(format!(
-            "in scenario {}: shoal fleet carries every message at once over a fixed graph; \
-             run a [communication] section, graph phases or a graph range with shoal run",
-            loaded.source
-        ))
-        .into());
+    if args.plant_command.is_some() && args.plants != PlantArg::External {
+        return Err(BadInput("--plant-command needs --plants external".into()).into());
     }
     if args.max_age <= 0.0 || args.timeout <= 0.0 {
         return Err(BadInput("--max-age and --timeout must be positive".into()).into());
@@ -319,6 +403,10 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         .context("writing the fleet's scenario")?;
     let mut names = vec![COLLECTOR.to_string(), LEADERS.to_string()];
     names.extend(followers.iter().cloned());
+    let external = args.plants == PlantArg::External;
+    if external {
+        names.extend(followers.iter().map(|f| shoal_net::plant_name(f)));
+    }
     let passwords = names
         .iter()
         .map(|_| password())
@@ -359,9 +447,14 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     std::fs::write(&plan_path, plan.to_toml()?).context("writing the network plan")?;
 
     eprintln!(
-        "shoal fleet: {} — {} agent processes + leaders, {} over Zenoh ({}), {} s at dt = {} s",
+        "shoal fleet: {} — {} agent processes{} + leaders, {} over Zenoh ({}), {} s at dt = {} s",
         v.name,
         followers.len(),
+        if external {
+            " driving as many plant processes"
+        } else {
+            ""
+        },
         match args.clock {
             ClockArg::LockStep => "lock-step",
             ClockArg::RealTime => "real time",
@@ -381,25 +474,47 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     let collector = session(&plan, COLLECTOR, &v)?;
     let exe = std::env::current_exe().context("finding the shoal executable")?;
     let mut children = Children(Vec::new());
-    let mut spawn = |name: &str, extra: &[&str]| -> Result<()> {
+    // every process's stderr goes to a log of its own, shown if it fails
+    let mut start = |name: &str, mut cmd: Command| -> Result<()> {
         let log = secrets.path().join(format!("{name}.log"));
         let err = std::fs::File::create(&log).context("creating a process log")?;
-        let mut cmd = Command::new(&exe);
-        cmd.args(extra)
-            .arg(&scenario_path)
-            .arg("--net")
-            .arg(&plan_path)
-            .stdout(Stdio::null())
-            .stderr(err);
         let child = cmd
+            .stdout(Stdio::null())
+            .stderr(err)
             .spawn()
             .with_context(|| format!("starting the process of {name}"))?;
         children.0.push((name.to_string(), child, log));
         Ok(())
     };
-    spawn(LEADERS, &["leaders"])?;
+    let shoal = |extra: &[&str]| {
+        let mut cmd = Command::new(&exe);
+        cmd.args(extra)
+            .arg(&scenario_path)
+            .arg("--net")
+            .arg(&plan_path);
+        cmd
+    };
+    start(LEADERS, shoal(&["leaders"]))?;
     for f in &followers {
-        spawn(f, &["agent", "--vehicle", f])?;
+        if external {
+            let plant = shoal_net::plant_name(f);
+            let cmd = match &args.plant_command {
+                Some(command) => {
+                    let mut cmd = Command::new("sh");
+                    cmd.arg("-c")
+                        .arg(command)
+                        .env("SHOAL_VEHICLE", f)
+                        .env("SHOAL_NET", &plan_path)
+                        .env("SHOAL_SCENARIO", &scenario_path);
+                    cmd
+                }
+                None => shoal(&["plant", "--vehicle", f]),
+            };
+            start(&plant, cmd)?;
+            start(f, shoal(&["agent", "--vehicle", f, "--plant", "external"]))?;
+        } else {
+            start(f, shoal(&["agent", "--vehicle", f]))?;
+        }
     }
 
     let bar = crate::progress_bar(
@@ -411,7 +526,11 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     let csv_path = staging.path().join("timeseries.csv");
     let file = std::fs::File::create(&csv_path)
         .with_context(|| format!("creating {}", csv_path.display()))?;
-    let mut sink = CsvSink::new(BufWriter::with_capacity(1 << 20, file));
+    let mut sink = CsvSink::with_columns(
+        BufWriter::with_capacity(1 << 20, file),
+        &crate::default_columns(&v),
+    )
+    .with_senders(v.in_neighbour_names());
     let result = shoal_net::run_collector(&v, &collector, &plan, &mut sink, &mut |n, _| {
         bar.set_position(n)
     });
@@ -422,10 +541,15 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         Err(e) => {
             let mut notes = String::new();
             for (name, c, log) in &mut children.0 {
-                if let Ok(Some(status)) = c.try_wait() {
-                    if !status.success() {
+                match c.try_wait() {
+                    Ok(Some(status)) if !status.success() => {
                         notes.push_str(&format!("\n{name} exited with {status}:\n{}", tail(log)));
                     }
+                    // a process still running, or done, that said something
+                    _ if !tail(log).is_empty() => {
+                        notes.push_str(&format!("\n{name} said:\n{}", tail(log)));
+                    }
+                    _ => {}
                 }
             }
             return Err(anyhow::Error::new(e).context(format!("the fleet stopped{notes}")));
@@ -443,7 +567,8 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     let network = serde_json::json!({
         "clock": match args.clock { ClockArg::LockStep => "lock_step", ClockArg::RealTime => "real_time" },
         "access_control": args.access_control,
-        "processes": followers.len() + 1,
+        "processes": followers.len() * if external { 2 } else { 1 } + 1,
+        "plants": if external { "external" } else { "simulated" },
         "steps_per_second": (v.simulation.steps + 1) as f64 / wall,
         "report": report,
     });

@@ -3,12 +3,29 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// Fleets of this file run one at a time: a real-time fleet beside a lock-step one on a
+/// 2-core machine would measure the other's load, not the protocol.
+static ONE_FLEET: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_fleet() -> std::sync::MutexGuard<'static, ()> {
+    ONE_FLEET.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn shoal(args: &[&str], cwd: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_shoal"))
         .args(args)
         .current_dir(cwd)
         .output()
         .expect("shoal runs")
+}
+
+/// The command succeeded; otherwise its stderr says why.
+fn assert_ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
@@ -23,6 +40,7 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 #[test]
 fn a_fleet_says_which_claims_it_could_not_evaluate_and_check_claims_fails() {
+    let _one = one_fleet();
     let dir = tempfile::tempdir().unwrap();
     let o = shoal(
         &[
@@ -55,23 +73,16 @@ fn a_fleet_says_which_claims_it_could_not_evaluate_and_check_claims_fails() {
 
 #[test]
 fn lockstep_fleet_of_processes_equals_shoal_run_over_60_s() {
+    let _one = one_fleet();
     let dir = tempfile::tempdir().unwrap();
     let args = ["--horizon", "60", "--no-figures", "-q"];
     let net = shoal(
         &[&["fleet", "--out", "net"][..], &args].concat(),
         dir.path(),
     );
-    assert!(
-        net.status.success(),
-        "{}",
-        String::from_utf8_lossy(&net.stderr)
-    );
+    assert_ok(&net);
     let run = shoal(&[&["run", "--out", "run"][..], &args].concat(), dir.path());
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    assert_ok(&run);
     let (h_net, net_rows) = read_csv(&dir.path().join("net/timeseries.csv"));
     let (h_run, run_rows) = read_csv(&dir.path().join("run/timeseries.csv"));
     assert_eq!(h_net, h_run);
@@ -124,4 +135,143 @@ fn a_broken_network_plan_is_bad_input_naming_the_file() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("net.toml"), "{err}");
+}
+
+#[test]
+fn lockstep_fleet_of_processes_over_a_lossy_tdma_network_equals_shoal_run() {
+    let _one = one_fleet();
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/acoustic.toml");
+    let scenario = scenario.to_str().unwrap();
+    let args = ["--horizon", "6", "--no-figures", "-q"];
+    let net = shoal(
+        &[&["fleet", scenario, "--out", "net"][..], &args].concat(),
+        dir.path(),
+    );
+    assert_ok(&net);
+    let run = shoal(
+        &[&["run", scenario, "--out", "run"][..], &args].concat(),
+        dir.path(),
+    );
+    assert_ok(&run);
+    let csv = |d: &str| std::fs::read(dir.path().join(d).join("timeseries.csv")).unwrap();
+    let (a, b) = (csv("net"), csv("run"));
+    assert!(
+        String::from_utf8_lossy(&b)
+            .lines()
+            .next()
+            .unwrap()
+            .contains("F1.age_"),
+        "the messages' ages are written"
+    );
+    assert!(a == b, "timeseries.csv of shoal fleet and shoal run differ");
+    let summary = |d: &str| -> serde_json::Value {
+        serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(d).join("summary.json")).unwrap(),
+        )
+        .unwrap()
+    };
+    let (s_net, s_run) = (summary("net"), summary("run"));
+    let links = &s_run["metrics"]["links"];
+    assert!(links.as_array().is_some_and(|l| l.len() == 13), "{links}");
+    assert_eq!(s_net["metrics"]["links"], *links);
+    // the model lost messages: the comparison is not of an ideal network
+    let lost: u64 = links
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l["lost"].as_u64().unwrap())
+        .sum();
+    assert!(lost > 0, "{links}");
+}
+
+#[test]
+fn realtime_fleet_of_processes_at_100hz_ends_inside_the_hull() {
+    let _one = one_fleet();
+    let dir = tempfile::tempdir().unwrap();
+    let out = shoal(
+        &[
+            "fleet",
+            "--clock",
+            "real-time",
+            "--dt",
+            "0.01",
+            "--horizon",
+            "20",
+            "--out",
+            "rt",
+            "--no-figures",
+            "-q",
+        ],
+        dir.path(),
+    );
+    assert!(
+        out.status.code().is_some_and(|c| c == 0 || c == 3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("rt/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["network"]["clock"], "real_time");
+    let followers = summary["metrics"]["followers"].as_array().unwrap();
+    assert_eq!(followers.len(), 5);
+    for f in followers {
+        let d = f["final_hull_distance"].as_f64().unwrap();
+        assert!(d < 1e-9, "{} ends {d} m outside the hull", f["name"]);
+    }
+    // every process ran its own steps: 2 001 ticks of telemetry per follower, a few held at most
+    let held = summary["network"]["report"]["held_steps"]
+        .as_array()
+        .unwrap();
+    for h in held {
+        let steps = h[1].as_u64().unwrap();
+        assert!(steps < 100, "{h}: steps analysed without its telemetry");
+    }
+    let links = std::fs::read_to_string(dir.path().join("rt/links.csv")).unwrap();
+    assert!(links.lines().count() > 13, "{links}");
+}
+
+#[test]
+fn lockstep_agents_driving_shoal_plant_processes_equal_shoal_run() {
+    let _one = one_fleet();
+    let dir = tempfile::tempdir().unwrap();
+    let args = ["--horizon", "5", "--no-figures", "-q"];
+    let net = shoal(
+        &[
+            &["fleet", "--plants", "external", "--out", "net"][..],
+            &args,
+        ]
+        .concat(),
+        dir.path(),
+    );
+    assert_ok(&net);
+    let run = shoal(&[&["run", "--out", "run"][..], &args].concat(), dir.path());
+    assert_ok(&run);
+    let csv = |d: &str| std::fs::read(dir.path().join(d).join("timeseries.csv")).unwrap();
+    assert!(
+        csv("net") == csv("run"),
+        "timeseries.csv of agents driving plant processes and of shoal run differ"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("net/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["network"]["plants"], "external");
+    assert_eq!(summary["network"]["processes"], 11);
+    // every agent heard its plant's state at every step and the one after the last,
+    let links = std::fs::read_to_string(dir.path().join("net/links.csv")).unwrap();
+    let plant_rows: Vec<&str> = links.lines().filter(|l| l.contains("-plant")).collect();
+    assert_eq!(plant_rows.len(), 10, "{links}");
+    // and every plant every command: one per step
+    for row in plant_rows {
+        let cells: Vec<&str> = row.split(',').collect();
+        let accepted: u64 = cells[2].parse().unwrap();
+        let expected = if cells[1].ends_with("-plant") {
+            5002
+        } else {
+            5001
+        };
+        assert_eq!(accepted, expected, "{row}");
+    }
 }

@@ -9,20 +9,30 @@
 //! the estimator's sums for that step (the neighbour's slot is filled with the agent's own
 //! estimate, whose difference term is zero) — the estimator then runs on the remaining
 //! neighbours, or dead-reckons on its own x̂2.
+//!
+//! On a scenario whose network is not the ideal one (a `[communication]` section, graph phases,
+//! a range), the messages pass through the simulator's own receiving end
+//! ([`shoal_sim::comm::Inbox`], owned by the agent's [`VehicleSim`]): in lock-step each step's
+//! messages are what the senders would transmit, and the communication model decides, in
+//! simulated time, what arrives when — as in `shoal run`, bit for bit. In real time each sender's
+//! newest real message is put on the simulated link at the sender's slot, delayed by the model
+//! from the sender's time stamp and dropped by the link's seeded loss.
 
 use crate::barrier::start_barrier;
 use crate::error::NodeError;
 use crate::keys::{self, Topic};
 use crate::link::{Ages, Link, Received};
 use crate::mailbox::{new_incarnation, unix_now, wait_for, Arrival, Inbox, Outbox};
+use crate::measurement::{MeasurementFeed, PlantCounters};
 use crate::plan::{ClockMode, NetPlan};
 use crate::session::SessionError;
-use crate::stats::LinkReport;
-use crate::wire::{EstimateMsg, Payload, ReportMsg, TelemetryMsg};
+use crate::stats::{LinkReport, ModelCounts};
+use crate::wire::{CommandMsg, EstimateMsg, Payload, ReportMsg, TelemetryMsg};
 use shoal_core::params::Reference;
 use shoal_core::topology::Node;
-use shoal_core::{Estimate, LeaderState};
-use shoal_sim::{Model, StepError, VehicleSim, VehicleStep};
+use shoal_core::{Estimate, LeaderState, Vec3, Vec5};
+use shoal_sim::comm::{NetworkStep, SendSchedule};
+use shoal_sim::{ActiveGraph, Model, StepError, VehicleSim, VehicleStep};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -33,6 +43,8 @@ pub struct AgentReport {
     pub steps: u64,
     /// Its incoming links.
     pub links: Vec<LinkReport>,
+    /// With an external plant: how many ticks it controlled, held τ, zeroed τ.
+    pub plant: Option<PlantCounters>,
 }
 
 /// An in-neighbour: its link, and the messages not used yet (lock-step) or the latest one.
@@ -52,8 +64,45 @@ enum Kind {
 
 #[derive(Clone, Copy)]
 enum Msg {
-    Leader(LeaderState),
-    Estimate(Estimate),
+    /// A leader's state and φ̈.
+    Leader(LeaderState, Vec5),
+    /// A follower's estimate and position.
+    Estimate(Estimate, Vec3),
+}
+
+/// What an agent on a network other than the ideal one keeps for its inbox: the fleet-sized
+/// arrays a [`NetworkStep`] reads (only the in-neighbours' entries and its own are filled),
+/// and its row of the active graph.
+struct SimulatedNetwork {
+    follower_send: Vec<SendSchedule>,
+    leader_send: Vec<SendSchedule>,
+    leader_accel: Vec<Vec5>,
+    positions: Vec<Vec3>,
+    graph: ActiveGraph,
+    /// Real time: per sender, the step of its newest usable message (`None`: nothing heard).
+    leader_stamps: Vec<Option<u64>>,
+    follower_stamps: Vec<Option<u64>>,
+}
+
+impl SimulatedNetwork {
+    fn new(v: &Model, real_time: bool) -> Self {
+        let (follower_send, leader_send) = v.send_schedules();
+        let (n, m) = (v.topology.followers(), v.topology.leaders());
+        SimulatedNetwork {
+            follower_send,
+            leader_send,
+            leader_accel: vec![Vec5::zeros(); m],
+            positions: vec![Vec3::zeros(); n],
+            graph: ActiveGraph::new(
+                &v.topology,
+                v.schedule.clone(),
+                v.range,
+                v.weights_row_major(),
+            ),
+            leader_stamps: if real_time { vec![None; m] } else { Vec::new() },
+            follower_stamps: if real_time { vec![None; n] } else { Vec::new() },
+        }
+    }
 }
 
 /// What an agent noticed while it ran, for its operator (the library prints nothing: the
@@ -70,11 +119,25 @@ pub enum AgentEvent {
         /// The agent's step time (s).
         now: f64,
     },
+    /// Real time with an external plant: the vehicle's newest measurement has become too old
+    /// to control on; the agent sends its last τ again for a while, then zero.
+    MeasurementSilent {
+        /// Time stamp of the newest measurement (s; 0 if none was ever received).
+        last: f64,
+        /// The agent's step time (s).
+        now: f64,
+        /// What it sends meanwhile: "holding τ" or "τ = 0".
+        tau: &'static str,
+    },
 }
 
 impl std::fmt::Display for AgentEvent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
+            AgentEvent::MeasurementSilent { last, now, tau } => write!(
+                f,
+                "no fresh measurement of the vehicle since t = {last:.2} s (now {now:.2} s): {tau}"
+            ),
             AgentEvent::NeighbourSilent {
                 neighbour,
                 last_heard,
@@ -87,9 +150,13 @@ impl std::fmt::Display for AgentEvent {
     }
 }
 
-/// Fault drills.
+/// How an agent runs: where its vehicle's state comes from, and fault drills.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct AgentOptions {
+    /// The vehicle is not simulated by the agent: its measured state comes from
+    /// `measurement/<vehicle>` and τ goes out on `command/<vehicle>` (`shoal plant`, a real
+    /// vehicle, another simulator).
+    pub external_plant: bool,
     /// Stop (silently, no report) after this step, as a vehicle that crashes or loses its
     /// link would.
     pub stop_after: Option<u64>,
@@ -116,13 +183,6 @@ pub fn run_agent_with(
     drill: AgentOptions,
     on_event: &mut dyn FnMut(AgentEvent),
 ) -> Result<AgentReport, NodeError> {
-    if !v.ideal_network() {
-        return Err(NodeError::Plan(
-            "the networked fleet carries every message at once over a fixed graph: a \
-             [communication] section, graph phases or a graph range run in `shoal run`"
-                .into(),
-        ));
-    }
     if v.controller.reference == Reference::Centralised {
         return Err(NodeError::Plan(
             "the centralised baseline gives every follower η_d, which needs every leader: \
@@ -153,15 +213,40 @@ pub fn run_agent_with(
     let inbox = Inbox::new(session, &keys_in)?;
     let incarnation = new_incarnation();
     let mut estimate_out = Outbox::new(session, fleet, Topic::Estimate, vehicle, incarnation)?;
+    let mut feed = drill
+        .external_plant
+        .then(|| MeasurementFeed::new(session, fleet, vehicle))
+        .transpose()?;
+    let mut command_out = drill
+        .external_plant
+        .then(|| Outbox::new(session, fleet, Topic::Command, vehicle, incarnation))
+        .transpose()?;
     let mut telemetry_out = Outbox::new(session, fleet, Topic::Telemetry, vehicle, incarnation)?;
     let mut report_out = Outbox::new(session, fleet, Topic::Report, vehicle, incarnation)?;
-    let everyone = crate::plan::participants(&followers);
+    let everyone = plan.barrier(&followers);
     let _ready = start_barrier(session, fleet, vehicle, &everyone, Duration::from_secs(60))?;
 
     let sim = &v.simulation;
     let (dt, integrator) = (sim.dt, sim.integrator);
     let mut leader_states = vec![LeaderState::default(); v.topology.leaders()];
     let mut estimates = vec![Estimate::default(); v.topology.followers()];
+    let real_time = matches!(plan.clock, ClockMode::RealTime { .. });
+    let mut network = (!v.ideal_network()).then(|| SimulatedNetwork::new(v, real_time));
+    // per in-neighbour link, its in-edge's index in the graph's order (the inbox's order)
+    let edge_of: Vec<usize> = links
+        .iter()
+        .map(|l| {
+            let from = match l.kind {
+                Kind::Leader(j) => Node::Leader(j),
+                Kind::Follower(i) => Node::Follower(i),
+            };
+            v.topology
+                .in_edges(k)
+                .iter()
+                .position(|e| e.from == from)
+                .unwrap_or(usize::MAX)
+        })
+        .collect();
     let fail = |t: f64, cause| StepError {
         vehicle: vehicle.to_string(),
         t,
@@ -195,17 +280,87 @@ pub fn run_agent_with(
     }
     let mut steps = 0;
     let mut step = VehicleStep::default();
+    // external plant, real time: the last τ sent on a fresh measurement, and whether the last
+    // tick had one
+    let mut last_tau: Option<Vec5> = None;
+    let mut measured_fresh = false;
+    let mut last_position = me.position();
     for n in first..=sim.steps {
         let t = n as f64 * dt;
+        if let ClockMode::RealTime { start_unix, .. } = plan.clock {
+            sleep_until(start_unix + t);
+        }
+        // the vehicle's state this step runs on: its own plant's, or the one measured
+        let measured = match (feed.as_mut(), plan.clock) {
+            (None, _) => None,
+            (Some(f), ClockMode::LockStep { timeout }) => Some(f.wait(n, timeout, vehicle)?),
+            (
+                Some(f),
+                ClockMode::RealTime {
+                    start_unix,
+                    max_age,
+                },
+            ) => match f.newest(start_unix, ages) {
+                Some(m) if t - m.t <= max_age => {
+                    f.counters.controlled += 1;
+                    measured_fresh = true;
+                    Some(m)
+                }
+                newest => {
+                    // hold τ for another max_age, then zero it; the controller waits
+                    let hold =
+                        last_tau.is_some() && newest.is_some_and(|m| t - m.t <= 2.0 * max_age);
+                    let tau = match last_tau {
+                        Some(tau) if hold => {
+                            f.counters.held += 1;
+                            tau
+                        }
+                        _ => {
+                            f.counters.zeroed += 1;
+                            Vec5::zeros()
+                        }
+                    };
+                    if let Some(out) = command_out.as_mut() {
+                        out.send(Payload::Command(CommandMsg {
+                            step: n,
+                            t,
+                            tau: tau.into(),
+                        }))?;
+                    }
+                    if measured_fresh || (n == first && newest.is_none()) {
+                        on_event(AgentEvent::MeasurementSilent {
+                            last: newest.map_or(0.0, |m| m.t),
+                            now: t,
+                            tau: if hold { "holding τ" } else { "τ = 0" },
+                        });
+                    }
+                    measured_fresh = false;
+                    // the neighbours still hear this follower's (waiting) estimate
+                    drain(&inbox, &mut links, start_unix, ages);
+                    let own = me.estimate();
+                    estimate_out.send(Payload::Estimate(EstimateMsg::new(
+                        n,
+                        t,
+                        &own,
+                        &last_position,
+                    )))?;
+                    continue;
+                }
+            },
+        };
+        let meas = measured.map_or_else(|| me.measurement(), |m| m.state);
         let own = me.estimate();
+        let own_position = meas.eta_earth.fixed_rows::<3>(0).into_owned();
+        last_position = own_position;
+        let own_msg = EstimateMsg::new(n, t, &own, &own_position);
         match plan.clock {
             ClockMode::LockStep { timeout } => {
-                estimate_out.send(Payload::Estimate(EstimateMsg::new(n, t, &own)))?;
+                estimate_out.send(Payload::Estimate(own_msg))?;
                 wait_for_step(&inbox, &mut links, n, vehicle, timeout)?;
                 for l in &mut links {
                     // wait_for_step saw step n at the front of every queue
                     if let Some((_, _, msg)) = l.queue.pop_front() {
-                        l.fill(msg, &mut leader_states, &mut estimates);
+                        l.fill(msg, &mut leader_states, &mut estimates, network.as_mut());
                     }
                 }
             }
@@ -213,27 +368,40 @@ pub fn run_agent_with(
                 start_unix,
                 max_age,
             } => {
-                sleep_until(start_unix + t);
                 drain(&inbox, &mut links, start_unix, ages);
-                estimate_out.send(Payload::Estimate(EstimateMsg::new(n, t, &own)))?;
+                estimate_out.send(Payload::Estimate(own_msg))?;
                 for l in &mut links {
                     let fresh = match l.queue.back() {
-                        Some(&(_, t_msg, msg)) if t - t_msg <= max_age => Some(msg),
+                        Some(&(step, t_msg, msg)) if t - t_msg <= max_age => Some((step, msg)),
                         _ => None,
                     };
-                    match fresh {
-                        Some(msg) => l.fill(msg, &mut leader_states, &mut estimates),
-                        None => {
+                    match (fresh, network.as_mut()) {
+                        (Some((step, msg)), Some(net)) => {
+                            l.fill(msg, &mut leader_states, &mut estimates, Some(&mut *net));
+                            l.stamp(net, Some(step));
+                        }
+                        (Some((_, msg)), None) => {
+                            l.fill(msg, &mut leader_states, &mut estimates, None)
+                        }
+                        // the simulated link holds what it last received
+                        (None, Some(net)) => {
+                            l.unused_steps += 1;
+                            l.stamp(net, None);
+                        }
+                        (None, None) => {
                             // the edge drops out of this step's sums
                             l.unused_steps += 1;
                             let substitute = match l.kind {
-                                Kind::Leader(_) => Msg::Leader(LeaderState {
-                                    phi: own.xhat1,
-                                    phi_dot: own.xhat2,
-                                }),
-                                Kind::Follower(_) => Msg::Estimate(own),
+                                Kind::Leader(_) => Msg::Leader(
+                                    LeaderState {
+                                        phi: own.xhat1,
+                                        phi_dot: own.xhat2,
+                                    },
+                                    Vec5::zeros(),
+                                ),
+                                Kind::Follower(_) => Msg::Estimate(own, own_position),
                             };
-                            l.fill(substitute, &mut leader_states, &mut estimates);
+                            l.fill(substitute, &mut leader_states, &mut estimates, None);
                         }
                     }
                     if l.was_fresh && fresh.is_none() {
@@ -247,26 +415,77 @@ pub fn run_agent_with(
                 }
             }
         }
-        let time_part = me.disturbance().time_part(t);
-        me.step_into(
-            t,
+        if let Some(net) = network.as_mut() {
+            net.positions[k] = own_position;
+            net.graph.update_row(k, n, &leader_states, &net.positions);
+        }
+        let net_step = network.as_ref().map(|net| NetworkStep {
+            n,
             dt,
-            integrator,
-            &leader_states,
-            &estimates,
-            time_part.as_ref(),
-            None,
-            true, // the telemetry carries Q and ‖γ‖ of every step
-            None,
-            &mut step,
-        )
-        .map_err(|cause| fail(t, cause))?;
-        telemetry_out.send(Payload::Telemetry(Box::new(TelemetryMsg::new(n, t, &step))))?;
+            follower_send: &net.follower_send,
+            leader_send: &net.leader_send,
+            leaders: &leader_states,
+            leader_accel: &net.leader_accel,
+            estimates: &estimates,
+            positions: &net.positions,
+            active: net.graph.active(),
+            leader_stamps: &net.leader_stamps,
+            follower_stamps: &net.follower_stamps,
+        });
+        match (feed.as_mut(), command_out.as_mut()) {
+            (Some(f), Some(out)) => {
+                let ctl = me
+                    .control_into(
+                        &meas,
+                        &leader_states,
+                        &estimates,
+                        dt,
+                        net_step.as_ref(),
+                        &mut step,
+                    )
+                    .map_err(|cause| fail(t, cause))?;
+                let tau = ctl.tau_applied;
+                out.send(Payload::Command(CommandMsg {
+                    step: n,
+                    t,
+                    tau: tau.into(),
+                }))?;
+                last_tau = Some(tau);
+                // the true Q of this step is the plant's to know: lock-step, it comes with the
+                // next measurement; real time, the newest measurement's (a tick old)
+                let q_true = match plan.clock {
+                    ClockMode::LockStep { timeout } => f.wait(n + 1, timeout, vehicle)?.q_true,
+                    ClockMode::RealTime { .. } => measured.and_then(|m| m.q_true),
+                };
+                step.q_true = q_true.unwrap_or_else(|| Vec5::repeat(f64::NAN));
+            }
+            _ => {
+                let time_part = me.disturbance().time_part(t);
+                me.step_into(
+                    t,
+                    dt,
+                    integrator,
+                    &leader_states,
+                    &estimates,
+                    time_part.as_ref(),
+                    None,
+                    true, // the telemetry carries Q and ‖γ‖ of every step
+                    net_step.as_ref(),
+                    &mut step,
+                )
+                .map_err(|cause| fail(t, cause))?;
+            }
+        }
+        let link_ages = me.inbox().map_or(&[][..], |i| i.ages());
+        telemetry_out.send(Payload::Telemetry(Box::new(TelemetryMsg::new(
+            n, t, &step, link_ages,
+        ))))?;
         steps += 1;
         if drill.stop_after == Some(n) {
             return Ok(AgentReport {
                 steps,
                 links: Vec::new(),
+                plant: None,
             });
         }
     }
@@ -274,16 +493,23 @@ pub fn run_agent_with(
     if let ClockMode::RealTime { start_unix, .. } = plan.clock {
         drain(&inbox, &mut links, start_unix, ages);
     }
-    let reports: Vec<LinkReport> = links
+    let model_counts: Vec<_> = me
+        .inbox()
+        .map(|i| i.counts().copied().collect())
+        .unwrap_or_default();
+    let mut reports: Vec<LinkReport> = links
         .iter()
-        .map(|l| LinkReport {
+        .zip(&edge_of)
+        .map(|(l, &e)| LinkReport {
             to: vehicle.to_string(),
             from: l.link.sender().to_string(),
             stats: l.link.stats,
             unused_steps: l.unused_steps,
             latency: l.link.latency(),
+            model: model_counts.get(e).map(ModelCounts::from),
         })
         .collect();
+    reports.extend(feed.as_ref().map(|f| f.report(vehicle)));
     report_out.send(Payload::Report(ReportMsg {
         t: sim.steps as f64 * dt,
         links: reports.clone(),
@@ -291,6 +517,7 @@ pub fn run_agent_with(
     Ok(AgentReport {
         steps,
         links: reports,
+        plant: feed.map(|f| f.counters),
     })
 }
 
@@ -318,8 +545,12 @@ impl InLink {
             return;
         };
         let item = match (self.kind, payload) {
-            (Kind::Leader(_), Payload::Leader(m)) => (m.step, m.t, Msg::Leader(m.state())),
-            (Kind::Follower(_), Payload::Estimate(m)) => (m.step, m.t, Msg::Estimate(m.estimate())),
+            (Kind::Leader(_), Payload::Leader(m)) => {
+                (m.step, m.t, Msg::Leader(m.state(), m.phi_ddot()))
+            }
+            (Kind::Follower(_), Payload::Estimate(m)) => {
+                (m.step, m.t, Msg::Estimate(m.estimate(), m.position()))
+            }
             // the link accepts only its key's kind of message
             _ => return,
         };
@@ -329,11 +560,37 @@ impl InLink {
         self.queue.push_back(item);
     }
 
-    fn fill(&self, msg: Msg, leaders: &mut [LeaderState], estimates: &mut [Estimate]) {
+    /// Puts a message where the step reads it: the leaders' states and the followers'
+    /// estimates, and for a simulated network the leader's φ̈ and the follower's position.
+    fn fill(
+        &self,
+        msg: Msg,
+        leaders: &mut [LeaderState],
+        estimates: &mut [Estimate],
+        network: Option<&mut SimulatedNetwork>,
+    ) {
         match (self.kind, msg) {
-            (Kind::Leader(j), Msg::Leader(s)) => leaders[j] = s,
-            (Kind::Follower(i), Msg::Estimate(e)) => estimates[i] = e,
+            (Kind::Leader(j), Msg::Leader(s, accel)) => {
+                leaders[j] = s;
+                if let Some(net) = network {
+                    net.leader_accel[j] = accel;
+                }
+            }
+            (Kind::Follower(i), Msg::Estimate(e, position)) => {
+                estimates[i] = e;
+                if let Some(net) = network {
+                    net.positions[i] = position;
+                }
+            }
             _ => {}
+        }
+    }
+
+    /// Real time on a simulated network: the step of the sender's newest usable message.
+    fn stamp(&self, net: &mut SimulatedNetwork, step: Option<u64>) {
+        match self.kind {
+            Kind::Leader(j) => net.leader_stamps[j] = step,
+            Kind::Follower(i) => net.follower_stamps[i] = step,
         }
     }
 }
@@ -368,8 +625,8 @@ fn warm_start(
             continue;
         };
         let (x1, x2) = match msg {
-            Msg::Leader(s) => (s.phi, s.phi_dot),
-            Msg::Estimate(e) => (e.xhat1, e.xhat2),
+            Msg::Leader(s, _) => (s.phi, s.phi_dot),
+            Msg::Estimate(e, _) => (e.xhat1, e.xhat2),
         };
         sum.xhat1 += x1 * e.weight;
         sum.xhat2 += x2 * e.weight;

@@ -2,7 +2,10 @@
 //! observer of the whole fleet knows — the leaders' states (computed from the scenario's paths,
 //! as the simulator does), η_d = (W ⊗ I5) φ_L, hence E_c, E_e and the hull distance — and feeds
 //! each complete step to the same [`Analysis`] as `shoal run`: same metrics, same
-//! `timeseries.csv`, same summary. It also gathers every process's end-of-run link report.
+//! `timeseries.csv`, same summary. On a graph whose edges come and go it keeps the same
+//! [`ActiveGraph`] as the simulator (from the followers' telemetered positions) for the W of each
+//! step. It also gathers every process's end-of-run link report, with what the communication
+//! model did on each edge.
 
 use crate::barrier::start_barrier;
 use crate::error::NodeError;
@@ -14,9 +17,11 @@ use crate::session::SessionError;
 use crate::stats::{LinkReport, LinkStats};
 use crate::wire::Payload;
 use shoal_core::leader::{Leader, LeaderState};
+use shoal_core::Vec3;
+use shoal_sim::comm::LinkCounts;
 use shoal_sim::run::Analysis;
 use shoal_sim::vehicle::desired_position;
-use shoal_sim::{FollowerSample, Model, RunMetrics, Sink, StepError, VehicleStep};
+use shoal_sim::{ActiveGraph, FollowerSample, Model, RunMetrics, Sink, StepError, VehicleStep};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -54,6 +59,13 @@ pub fn run_collector(
     }
     let mut reporters = followers.clone();
     reporters.push(LEADERS.to_string());
+    // the plant processes of agents that drive external plants
+    reporters.extend(
+        followers
+            .iter()
+            .map(|f| crate::plan::plant_name(f))
+            .filter(|p| plan.participants.contains_key(p)),
+    );
     for r in &reporters {
         keys_in.push(keys::key(fleet, Topic::Report, r).map_err(SessionError::from)?);
     }
@@ -68,7 +80,7 @@ pub fn run_collector(
         .collect();
     let mut report = CollectorReport::default();
     let mut reported = vec![false; reporters.len()];
-    let everyone = crate::plan::participants(&followers);
+    let everyone = plan.barrier(&followers);
     let _ready = start_barrier(
         session,
         fleet,
@@ -81,6 +93,11 @@ pub fn run_collector(
     let steps = v.simulation.steps;
     let m = v.topology.leaders();
     let w = v.weights_row_major();
+    let mut graph = ActiveGraph::new(&v.topology, v.schedule.clone(), v.range, w.clone());
+    let mut positions = vec![Vec3::zeros(); n_f];
+    // per follower, the ages its telemetry carried last (empty on the ideal network)
+    let mut last_ages: Vec<Vec<f64>> = vec![Vec::new(); n_f];
+    let mut ages = Vec::with_capacity(v.topology.edge_count());
     let mut leaders: Vec<Leader> = v
         .leaders
         .iter()
@@ -98,7 +115,8 @@ pub fn run_collector(
         .collect();
     let mut held = vec![0u64; n_f];
     let mut samples = vec![FollowerSample::default(); n_f];
-    let mut pending: BTreeMap<u64, Vec<Option<VehicleStep>>> = BTreeMap::new();
+    type Slot = Vec<Option<(VehicleStep, Vec<f64>)>>;
+    let mut pending: BTreeMap<u64, Slot> = BTreeMap::new();
     let mut analysis = Analysis::new(v, sink)?;
     let every = (steps / 200).max(1);
     let (timeout, start_unix) = match plan.clock {
@@ -109,7 +127,7 @@ pub fn run_collector(
     let mut next = 0u64;
     let mut last_progress = Instant::now();
     let mut take = |a: Arrival,
-                    pending: &mut BTreeMap<u64, Vec<Option<VehicleStep>>>,
+                    pending: &mut BTreeMap<u64, Slot>,
                     report: &mut CollectorReport,
                     reported: &mut [bool]| {
         if a.source < n_f {
@@ -117,7 +135,7 @@ pub fn run_collector(
                 telemetry_links[a.source].receive(&a.bytes, 0.0, Ages::default())
             {
                 let slot = pending.entry(t.step).or_insert_with(|| vec![None; n_f]);
-                slot[a.source] = Some(t.vehicle_step());
+                slot[a.source] = Some((t.vehicle_step(), t.link_ages.clone()));
             }
         } else if let Some(l) = report_links.get_mut(a.source - n_f) {
             if let Received::Accepted(Payload::Report(r)) =
@@ -142,7 +160,10 @@ pub fn run_collector(
             let slot = pending.remove(&next).unwrap_or_else(|| vec![None; n_f]);
             for (k, s) in slot.into_iter().enumerate() {
                 match s {
-                    Some(s) => last[k] = s,
+                    Some((s, a)) => {
+                        last[k] = s;
+                        last_ages[k] = a;
+                    }
                     None => held[k] += 1,
                 }
             }
@@ -153,11 +174,18 @@ pub fn run_collector(
                     cause,
                 })?;
             }
+            for (p, s) in positions.iter_mut().zip(&last) {
+                *p = s.eta_earth.fixed_rows::<3>(0).into_owned();
+            }
+            graph.update(next, &leader_states, &positions);
+            let w_now = graph.w();
             for (k, sample) in samples.iter_mut().enumerate() {
-                let eta_d = desired_position(&w[k * m..(k + 1) * m], &leader_states);
+                let eta_d = desired_position(&w_now[k * m..(k + 1) * m], &leader_states);
                 *sample = FollowerSample::new(&last[k], eta_d);
             }
-            analysis.step(next, t, &samples, &leader_states, &[])?;
+            ages.clear();
+            last_ages.iter().for_each(|a| ages.extend_from_slice(a));
+            analysis.step(next, t, &samples, &leader_states, &ages)?;
             if next % every == 0 {
                 progress(next, steps);
             }
@@ -211,6 +239,32 @@ pub fn run_collector(
         .filter(|(_, &r)| !r)
         .map(|(n, _)| n.clone())
         .collect();
-    let metrics = analysis.finish()?;
+    let mut metrics = analysis.finish()?;
+    if !v.ideal_network() {
+        metrics.links = shoal_sim::metrics::link_summaries(v, Some(model_counts(v, &report.links)));
+    }
     Ok((metrics, report))
+}
+
+/// Per follower, per in-edge in the graph's order: what the communication model did, from the
+/// agents' reports (zeros for an edge nobody reported).
+fn model_counts(v: &Model, reports: &[LinkReport]) -> Vec<Vec<LinkCounts>> {
+    let topo = &v.topology;
+    (0..topo.followers())
+        .map(|k| {
+            let to = &topo.follower_names()[k];
+            topo.in_edges(k)
+                .iter()
+                .map(|e| {
+                    let from = topo.name(e.from);
+                    reports
+                        .iter()
+                        .find(|r| &r.to == to && r.from == from)
+                        .and_then(|r| r.model.as_ref())
+                        .map(LinkCounts::from)
+                        .unwrap_or_default()
+                })
+                .collect()
+        })
+        .collect()
 }

@@ -1,5 +1,5 @@
-//! Key expressions: `shoal/<fleet>/leader/<name>`, `shoal/<fleet>/estimate/<name>`,
-//! `shoal/<fleet>/telemetry/<name>`.
+//! Key expressions: `shoal/<fleet>/<topic>/<name>` with the topics `leader`, `estimate`,
+//! `telemetry`, `report`, `measurement` and `command`.
 
 /// What a key carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -12,6 +12,10 @@ pub enum Topic {
     Telemetry,
     /// A process's end-of-run link statistics.
     Report,
+    /// A vehicle's measured state, for an agent with an external plant.
+    Measurement,
+    /// An agent's τ for its vehicle.
+    Command,
 }
 
 impl Topic {
@@ -21,6 +25,8 @@ impl Topic {
             Topic::Estimate => "estimate",
             Topic::Telemetry => "telemetry",
             Topic::Report => "report",
+            Topic::Measurement => "measurement",
+            Topic::Command => "command",
         }
     }
 }

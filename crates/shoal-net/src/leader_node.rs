@@ -1,5 +1,5 @@
-//! `shoal leaders`: the virtual leaders as one process, publishing each leader's φ, φ̇ under
-//! `shoal/<fleet>/leader/<name>` every step. Lock-step: step n goes out once every follower's
+//! `shoal leaders`: the virtual leaders as one process, publishing each leader's φ, φ̇ (and φ̈,
+//! when the scenario's receivers predict) under `shoal/<fleet>/leader/<name>` every step. Lock-step: step n goes out once every follower's
 //! estimate of step n − WINDOW has been heard (so nobody's queue grows without bound); real-time:
 //! at t_n on the wall clock.
 
@@ -14,7 +14,8 @@ use crate::session::SessionError;
 use crate::stats::LinkReport;
 use crate::wire::{LeaderMsg, Payload, ReportMsg};
 use shoal_core::leader::Leader;
-use shoal_sim::{Model, StepError};
+use shoal_core::Vec5;
+use shoal_sim::{LeaderAccelerations, Model, StepError};
 use std::time::Duration;
 
 /// How many steps the leaders may run ahead of the slowest follower in lock-step.
@@ -51,7 +52,7 @@ pub fn run_leaders(
         .map(|f| Link::new(f, Topic::Estimate))
         .collect();
     let mut heard: Vec<Option<u64>> = vec![None; followers.len()];
-    let everyone = crate::plan::participants(&followers);
+    let everyone = plan.barrier(&followers);
     let _ready = start_barrier(session, fleet, LEADERS, &everyone, Duration::from_secs(60))?;
 
     let mut leaders: Vec<Leader> = v
@@ -59,6 +60,7 @@ pub fn run_leaders(
         .iter()
         .map(|l| Leader::new(l.path.clone()))
         .collect();
+    let mut accel = LeaderAccelerations::new(v);
     let dt = v.simulation.dt;
     let steps = v.simulation.steps;
     for n in 0..=steps {
@@ -90,13 +92,15 @@ pub fn run_leaders(
             }
             ClockMode::RealTime { start_unix, .. } => sleep_until(start_unix + t),
         }
+        accel.update(n, t);
         for (j, (leader, out)) in leaders.iter_mut().zip(&mut outs).enumerate() {
             let state = leader.state(t).map_err(|cause| StepError {
                 vehicle: names[j].clone(),
                 t,
                 cause,
             })?;
-            out.send(Payload::Leader(LeaderMsg::new(n, t, &state)))?;
+            let phi_ddot = accel.get().get(j).copied().unwrap_or_else(Vec5::zeros);
+            out.send(Payload::Leader(LeaderMsg::new(n, t, &state, &phi_ddot)))?;
         }
     }
     // real time: the leaders listen to nobody
@@ -109,6 +113,7 @@ pub fn run_leaders(
             stats: l.stats,
             unused_steps: 0,
             latency: l.latency(),
+            model: None,
         })
         .collect();
     report_out.send(Payload::Report(ReportMsg {

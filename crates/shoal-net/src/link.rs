@@ -49,6 +49,8 @@ fn payload_topic(p: &Payload) -> Topic {
         Payload::Estimate(_) => Topic::Estimate,
         Payload::Telemetry(_) => Topic::Telemetry,
         Payload::Report(_) => Topic::Report,
+        Payload::Measurement(_) => Topic::Measurement,
+        Payload::Command(_) => Topic::Command,
     }
 }
 
@@ -58,6 +60,8 @@ fn payload_time(p: &Payload) -> f64 {
         Payload::Estimate(m) => m.t,
         Payload::Telemetry(m) => m.t,
         Payload::Report(m) => m.t,
+        Payload::Measurement(m) => m.t,
+        Payload::Command(m) => m.t,
     }
 }
 
@@ -167,6 +171,7 @@ mod tests {
                 t,
                 xhat1: [0.0; 5],
                 xhat2: [0.0; 5],
+                position: [0.0; 3],
             }),
         }
         .encode()
@@ -200,10 +205,9 @@ mod tests {
             link.receive(&msg("F9", 5, 0.1), 0.1, NONE),
             Received::Dropped
         ); // rogue
-        assert_eq!(
-            link.receive(b"\x02\x02garbage", 0.1, NONE),
-            Received::Dropped
-        );
+           // this schema's version (a one-byte varint), then garbage
+        let garbage = [&[SCHEMA_VERSION as u8, 0x02][..], b"garbage"].concat();
+        assert_eq!(link.receive(&garbage, 0.1, NONE), Received::Dropped);
         assert_eq!(
             link.receive(&vec![0u8; 100_000], 0.1, NONE),
             Received::Dropped
@@ -215,6 +219,7 @@ mod tests {
             t: 0.1,
             phi: [0.0; 5],
             phi_dot: [0.0; 5],
+            phi_ddot: [0.0; 5],
         });
         assert_eq!(
             link.receive(&leader.encode().unwrap(), 0.1, NONE),

@@ -21,6 +21,12 @@ pub fn participants(followers: &[String]) -> Vec<String> {
     all
 }
 
+/// The participant name of follower `vehicle`'s plant process (`shoal plant`), for an agent
+/// that drives a vehicle it does not simulate.
+pub fn plant_name(vehicle: &str) -> String {
+    format!("{vehicle}-plant")
+}
+
 /// How the fleet's processes keep time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
@@ -103,6 +109,19 @@ pub enum PlanError {
 }
 
 impl NetPlan {
+    /// Who takes part in the start barrier: [`participants`], and the plant processes the plan
+    /// names ([`plant_name`]).
+    pub fn barrier(&self, followers: &[String]) -> Vec<String> {
+        let mut all = participants(followers);
+        all.extend(
+            followers
+                .iter()
+                .map(|f| plant_name(f))
+                .filter(|p| self.participants.contains_key(p)),
+        );
+        all
+    }
+
     /// Parses a plan (TOML).
     pub fn from_toml(text: &str) -> Result<Self, PlanError> {
         Ok(toml::from_str(text)?)

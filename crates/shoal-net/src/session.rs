@@ -226,10 +226,27 @@ pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str) -> Value
                 expr(fleet, Topic::Estimate, f),
                 expr(fleet, Topic::Telemetry, f),
                 expr(fleet, Topic::Report, f),
+                expr(fleet, Topic::Command, f),
             ],
         }));
         subjects.push(json!({"id": format!("user-{f}"), "usernames": [f]}));
         policies.push(json!({"rules": [format!("put-{f}")], "subjects": [format!("user-{f}")]}));
+        // the vehicle's plant process alone speaks for its measurements
+        let plant = crate::plan::plant_name(f);
+        rules.push(json!({
+            "id": format!("put-{plant}"),
+            "messages": ["put"],
+            "flows": ["ingress"],
+            "permission": "allow",
+            "key_exprs": [
+                expr(fleet, Topic::Measurement, f),
+                expr(fleet, Topic::Report, &plant),
+            ],
+        }));
+        subjects.push(json!({"id": format!("user-{plant}"), "usernames": [plant]}));
+        policies.push(
+            json!({"rules": [format!("put-{plant}")], "subjects": [format!("user-{plant}")]}),
+        );
     }
     json!({
         "enabled": true,

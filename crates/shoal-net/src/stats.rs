@@ -77,4 +77,31 @@ pub struct LinkReport {
     /// One-way latency of the accepted messages (send to arrival in the receiver's callback).
     #[serde(default)]
     pub latency: Option<Latency>,
+    /// On a simulated network other than the ideal one: what the communication model did on
+    /// this edge (beside what the real network did, in `stats`).
+    #[serde(default)]
+    pub model: Option<ModelCounts>,
+}
+
+/// What the communication model did on one edge (the simulator's per-link counts).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModelCounts {
+    /// Messages the sender put on the simulated link.
+    pub sent: u64,
+    /// Messages that arrived.
+    pub delivered: u64,
+    /// Messages the loss model took.
+    pub lost: u64,
+    /// Arrived after a newer one: not used.
+    pub superseded: u64,
+    /// Steps at which a message was used.
+    pub used_steps: u64,
+    /// Steps at which the edge existed but nothing usable was held.
+    pub absent_steps: u64,
+    /// Steps at which the edge did not exist.
+    pub inactive_steps: u64,
+    /// Σ of the used messages' ages (s).
+    pub age_sum: f64,
+    /// The oldest message used (s).
+    pub age_max: f64,
 }

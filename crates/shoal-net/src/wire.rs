@@ -13,7 +13,7 @@ use crate::stats::LinkReport;
 use serde::{Deserialize, Serialize};
 
 /// The schema version this build writes and accepts.
-pub const SCHEMA_VERSION: u16 = 2;
+pub const SCHEMA_VERSION: u16 = 3;
 
 /// Messages larger than this are refused before decoding (bytes).
 pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;
@@ -29,6 +29,8 @@ pub struct LeaderMsg {
     pub phi: [f64; 5],
     /// φ̇.
     pub phi_dot: [f64; 5],
+    /// φ̈, for receivers that predict a message forward over its age (zeros otherwise).
+    pub phi_ddot: [f64; 5],
 }
 
 /// A follower's broadcast: its estimate at step `step`.
@@ -42,6 +44,9 @@ pub struct EstimateMsg {
     pub xhat1: [f64; 5],
     /// x̂2.
     pub xhat2: [f64; 5],
+    /// The sender's position (x, y, z, earth frame) at t_n: the distance a message travels
+    /// and a range-limited graph's edges depend on it.
+    pub position: [f64; 3],
 }
 
 /// A follower's telemetry at one step: what the vehicle knows of its `timeseries.csv` columns
@@ -64,12 +69,16 @@ pub struct TelemetryMsg {
     pub tau_cmd: [f64; 5],
     /// Saturated channels, bit i for channel i.
     pub saturated: u8,
-    /// True composite disturbance Q.
+    /// True composite disturbance Q (NaN: unknown, a vehicle the agent does not simulate and
+    /// that does not report it).
     pub q_true: [f64; 5],
     /// Its estimate ω3.
     pub qhat: [f64; 5],
     /// ‖γ‖.
     pub gamma_norm: f64,
+    /// On a simulated network other than the ideal one: per in-edge (the graph's order) the
+    /// age (s) of the newest message held, NaN before the first; empty otherwise.
+    pub link_ages: Vec<f64>,
 }
 
 impl TelemetryMsg {
@@ -80,14 +89,46 @@ impl TelemetryMsg {
             &self.xhat1,
             &self.tau_applied,
             &self.tau_cmd,
-            &self.q_true,
             &self.qhat,
         ]
         .iter()
         .all(|v| v.iter().all(|x| x.is_finite()))
+            // Q is NaN where nobody knows it (a vehicle the agent does not simulate)
+            && (self.q_true.iter().all(|x| x.is_finite()) || self.q_true.iter().all(|x| x.is_nan()))
             && self.t.is_finite()
             && self.gamma_norm.is_finite()
+            // NaN: nothing received yet on that edge
+            && self.link_ages.iter().all(|a| a.is_nan() || (a.is_finite() && *a >= 0.0))
     }
+}
+
+/// A vehicle's measured state at step `step`, for an agent that drives a vehicle it does not
+/// simulate (`shoal agent --plant external`): published by the vehicle (or `shoal plant`, or
+/// another simulator) under the vehicle's own name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeasurementMsg {
+    /// Step index n.
+    pub step: u64,
+    /// Time t_n (s).
+    pub t: f64,
+    /// η at t_n (earth frame: x, y, z, θ, ψ).
+    pub eta_earth: [f64; 5],
+    /// ν at t_n (body frame: u, v, w, q, r).
+    pub nu_body: [f64; 5],
+    /// The true composite disturbance Q of the step that ended at t_n, when the sender knows
+    /// it (a simulated plant; a real vehicle sends `None`).
+    pub q_true: Option<[f64; 5]>,
+}
+
+/// An agent's command to its vehicle: τ to apply from t_n on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CommandMsg {
+    /// Step index n (of the measurement it answers).
+    pub step: u64,
+    /// Time t_n (s).
+    pub t: f64,
+    /// τ = [X, Y, Z, M, N] (body frame), within the saturation bounds.
+    pub tau: [f64; 5],
 }
 
 /// A process's statistics of its incoming links, sent once at the end of a run.
@@ -110,6 +151,10 @@ pub enum Payload {
     Estimate(EstimateMsg),
     /// See [`TelemetryMsg`] (boxed: the largest payload by far).
     Telemetry(Box<TelemetryMsg>),
+    /// See [`MeasurementMsg`].
+    Measurement(MeasurementMsg),
+    /// See [`CommandMsg`].
+    Command(CommandMsg),
 }
 
 /// One message on the wire.
@@ -175,10 +220,21 @@ impl Envelope {
             postcard::from_bytes(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))?;
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         let ok = match &env.payload {
-            Payload::Leader(m) => m.t.is_finite() && finite(&m.phi) && finite(&m.phi_dot),
-            Payload::Estimate(m) => m.t.is_finite() && finite(&m.xhat1) && finite(&m.xhat2),
+            Payload::Leader(m) => {
+                m.t.is_finite() && finite(&m.phi) && finite(&m.phi_dot) && finite(&m.phi_ddot)
+            }
+            Payload::Estimate(m) => {
+                m.t.is_finite() && finite(&m.xhat1) && finite(&m.xhat2) && finite(&m.position)
+            }
             Payload::Telemetry(m) => m.finite(),
             Payload::Report(m) => m.t.is_finite(),
+            Payload::Measurement(m) => {
+                m.t.is_finite()
+                    && finite(&m.eta_earth)
+                    && finite(&m.nu_body)
+                    && m.q_true.as_ref().map_or(true, |q| finite(q))
+            }
+            Payload::Command(m) => m.t.is_finite() && finite(&m.tau),
         };
         if !ok {
             return Err(DecodeError::NonFinite);
@@ -203,6 +259,7 @@ mod tests {
                 t: 0.041,
                 xhat1: [1.0, -2.5, 3.25, 0.1, 1.2],
                 xhat2: [0.5, 0.0, -0.25, 1e-3, 0.0],
+                position: [10.0, -3.0, 2.5],
             }),
         }
     }
@@ -212,8 +269,8 @@ mod tests {
         let e = estimate_env(7);
         let bytes = e.encode().unwrap();
         assert_eq!(Envelope::decode(&bytes).unwrap(), e);
-        // 10 f64 + t = 88 bytes of numbers, plus a few bytes of header
-        assert!(bytes.len() < 110, "{} bytes", bytes.len());
+        // 13 f64 + t = 112 bytes of numbers, plus a few bytes of header
+        assert!(bytes.len() < 135, "{} bytes", bytes.len());
     }
 
     #[test]
@@ -261,5 +318,53 @@ mod tests {
                 .collect();
             let _ = Envelope::decode(&junk); // must return, whatever it returns
         }
+    }
+
+    /// The layout docs/network.md gives for other implementations (and that
+    /// examples/python/external_plant.py writes and reads), byte for byte.
+    #[test]
+    fn measurement_and_command_have_the_documented_layout() {
+        let f64s = |v: &[f64]| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
+        let eta = [1.0, -2.0, 3.5, 0.1, -0.2];
+        let nu = [0.5, 0.0, -0.25, 0.01, 0.02];
+        let env = Envelope {
+            version: SCHEMA_VERSION,
+            sender: "F3".into(),
+            incarnation: 300, // varint: 0xac 0x02
+            sent_unix: 1.5,
+            seq: 7,
+            payload: Payload::Measurement(MeasurementMsg {
+                step: 129, // varint: 0x81 0x01
+                t: 0.129,
+                eta_earth: eta,
+                nu_body: nu,
+                q_true: Some([0.0, 1.0, 2.0, 3.0, 4.0]),
+            }),
+        };
+        let mut expected = vec![SCHEMA_VERSION as u8, 2, b'F', b'3', 0xac, 0x02];
+        expected.extend(1.5f64.to_le_bytes());
+        expected.extend([7, 4, 0x81, 0x01]); // seq, variant 4, step
+        expected.extend(0.129f64.to_le_bytes());
+        expected.extend(f64s(&eta));
+        expected.extend(f64s(&nu));
+        expected.push(1); // Some
+        expected.extend(f64s(&[0.0, 1.0, 2.0, 3.0, 4.0]));
+        assert_eq!(env.encode().unwrap(), expected);
+        // a command built by hand decodes
+        let tau = [10.0, -20.0, 0.0, 1.5, -3.0];
+        let mut bytes = vec![SCHEMA_VERSION as u8, 2, b'F', b'3', 1];
+        bytes.extend(0.0f64.to_le_bytes());
+        bytes.extend([1, 5, 5]); // seq 1, variant 5, step 5
+        bytes.extend(0.005f64.to_le_bytes());
+        bytes.extend(f64s(&tau));
+        let env = Envelope::decode(&bytes).unwrap();
+        assert_eq!(
+            env.payload,
+            Payload::Command(CommandMsg {
+                step: 5,
+                t: 0.005,
+                tau
+            })
+        );
     }
 }

@@ -54,6 +54,7 @@ fn rogue(plan: &NetPlan, user: &str, followers: &[String], seconds: f64) {
                     t: 0.0,
                     xhat1: [500.0; 5],
                     xhat2: [50.0; 5],
+                    position: [500.0; 3],
                 }),
             };
             let _ = publisher.put(env.encode().unwrap()).wait();
@@ -200,6 +201,7 @@ fn a_silent_neighbour_in_lock_step_is_named_in_a_timeout() {
     );
     let drill = |name: &str| AgentOptions {
         stop_after: (name == "F2").then_some(500),
+        ..Default::default()
     };
     let out = run_fleet(&v, &p, &drill, &|_| {});
     for (name, r) in &out.agents {

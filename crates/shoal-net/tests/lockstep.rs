@@ -63,3 +63,132 @@ fn lockstep_over_zenoh_equals_shoal_run() {
     assert_eq!(net, direct, "the networked run's timeseries.csv differs");
     assert_eq!(m_net.t_end, m_direct.t_end);
 }
+
+/// The scenario file `name` of the repository, cut to `horizon` seconds.
+fn example(name: &str, horizon: f64) -> shoal_sim::Model {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(format!("{name}.toml"));
+    let mut s = Scenario::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap();
+    s.simulation.horizon = horizon;
+    s.validate().unwrap()
+}
+
+/// A CSV sink with the default columns and the messages' ages.
+fn sink_with_ages(v: &shoal_sim::Model) -> CsvSink<Vec<u8>> {
+    use shoal_sim::recorder::ColumnGroup;
+    let mut groups = ColumnGroup::DEFAULT.to_vec();
+    groups.insert(groups.len() - 1, ColumnGroup::Links);
+    CsvSink::with_columns(Vec::new(), &groups).with_senders(v.in_neighbour_names())
+}
+
+#[test]
+fn lockstep_over_zenoh_equals_shoal_run_on_tdma_switching_and_range_limited_networks() {
+    for (name, horizon) in [
+        ("acoustic", 4.0),
+        ("switching", 3.0),
+        ("range-limited", 2.0),
+    ] {
+        let v = example(name, horizon);
+        assert!(!v.ideal_network(), "{name}");
+        let dir = tempfile::tempdir().unwrap();
+        let plan = common::plan(
+            &format!("lockstep-{name}"),
+            &common::names(&v),
+            &[],
+            ClockMode::LockStep { timeout: 20.0 },
+            common::Net::Mesh,
+            false,
+            false,
+            dir.path(),
+        );
+        let mut direct = sink_with_ages(&v);
+        let m_direct = shoal_sim::run(&v, &mut direct, &mut |_, _| {}).unwrap();
+        let net = common::run_fleet_into(&v, &plan, sink_with_ages(&v));
+        let m_net = net.metrics.unwrap();
+        for (f, a) in &net.agents {
+            assert!(a.is_ok(), "{name}: {f}: {a:?}");
+        }
+        let direct = String::from_utf8(direct.into_inner()).unwrap();
+        assert!(direct.lines().next().unwrap().contains("age_"), "{name}");
+        assert_eq!(net.csv.lines().count(), direct.lines().count(), "{name}");
+        assert_eq!(
+            net.csv, direct,
+            "{name}: the networked run's timeseries.csv differs"
+        );
+        // what the model did on every edge, as the simulator counted it
+        assert_eq!(m_net.links, m_direct.links, "{name}");
+        let total = |f: fn(&shoal_sim::metrics::LinkSummary) -> u64| -> u64 {
+            m_direct.links.iter().map(f).sum()
+        };
+        // the networks are not ideal in what they did
+        match name {
+            "acoustic" => {
+                assert!(total(|l| l.lost) > 0 && total(|l| l.sent) < total(|l| l.used_steps))
+            }
+            _ => assert!(total(|l| l.inactive_steps) > 0, "{name}"),
+        }
+    }
+}
+
+#[test]
+fn lockstep_agents_driving_separate_plant_processes_equal_shoal_run() {
+    let v = example("acoustic", 3.0);
+    let followers = common::names(&v);
+    let plants: Vec<String> = followers.iter().map(|f| shoal_net::plant_name(f)).collect();
+    let extra: Vec<&str> = plants.iter().map(String::as_str).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let plan = common::plan(
+        "lockstep-plants",
+        &followers,
+        &extra,
+        ClockMode::LockStep { timeout: 20.0 },
+        common::Net::Mesh,
+        false,
+        false,
+        dir.path(),
+    );
+    let mut direct = sink_with_ages(&v);
+    shoal_sim::run(&v, &mut direct, &mut |_, _| {}).unwrap();
+    let plant_reports = std::sync::Mutex::new(Vec::new());
+    let side = |plan: &shoal_net::NetPlan| {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = followers
+                .iter()
+                .zip(&plants)
+                .map(|(f, p)| {
+                    let session = plan.options(p, &followers).unwrap().open().unwrap();
+                    let v = &v;
+                    scope.spawn(move || shoal_net::run_plant(v, f, &session, plan))
+                })
+                .collect();
+            for h in handles {
+                plant_reports.lock().unwrap().push(h.join().unwrap());
+            }
+        })
+    };
+    let external = |_: &str| shoal_net::AgentOptions {
+        external_plant: true,
+        ..Default::default()
+    };
+    let net = common::run_fleet_with(&v, &plan, &external, &side, sink_with_ages(&v));
+    for (f, a) in &net.agents {
+        let a = a.as_ref().unwrap_or_else(|e| panic!("{f}: {e}"));
+        // every step on a fresh measurement, through the measurement link
+        assert_eq!(a.plant.unwrap().controlled, 0, "lock-step counts no ticks");
+        let m = a.links.iter().find(|l| l.from.ends_with("-plant")).unwrap();
+        assert_eq!(m.stats.accepted, v.simulation.steps + 2, "{m:?}");
+    }
+    for r in plant_reports.into_inner().unwrap() {
+        let r = r.unwrap();
+        assert_eq!(r.steps, v.simulation.steps + 1);
+        assert_eq!(r.link.stats.accepted, v.simulation.steps + 1, "{r:?}");
+    }
+    net.metrics.unwrap();
+    let direct = String::from_utf8(direct.into_inner()).unwrap();
+    assert_eq!(net.csv.lines().count(), direct.lines().count());
+    assert!(
+        net.csv == direct,
+        "the time series of agents driving plant processes differs from shoal run's"
+    );
+}

@@ -12,12 +12,7 @@ static WALL_CLOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// The paper scenario at dt = 10 ms, judged over its last 10 s.
 fn paper_100hz(horizon: f64) -> Model {
-    let mut s = Scenario::paper();
-    s.simulation.dt = 0.01;
-    s.simulation.horizon = horizon;
-    s.claims.containment_after = Some(horizon - 10.0);
-    s.claims.estimation_after = Some(horizon - 10.0);
-    s.validate().unwrap()
+    common::at_100hz(Scenario::paper(), horizon)
 }
 
 /// The floor of ‖E_c‖ that dt = 10 ms implies: the in-process run's max over the last 10 s.
@@ -108,20 +103,7 @@ fn a_restarted_agent_rejoins_and_a_silent_one_is_reported() {
     let v = paper_100hz(20.0);
     let followers = names(&v);
     let dir = tempfile::tempdir().unwrap();
-    let clock = ClockMode::RealTime {
-        start_unix: unix_now() + 3.0,
-        max_age: 0.05,
-    };
-    let p = plan(
-        "rt-restart",
-        &followers,
-        &[],
-        clock,
-        Net::Mesh,
-        false,
-        false,
-        dir.path(),
-    );
+    let p = common::realtime_plan("rt-restart", &followers, &[], dir.path());
     // F3 crashes at t = 6 s and is started again (new process state, new incarnation) at
     // about 8 s; F2 goes silent for good at t = 15 s
     let drill = |name: &str| AgentOptions {
@@ -130,6 +112,7 @@ fn a_restarted_agent_rejoins_and_a_silent_one_is_reported() {
             "F2" => Some(1500),
             _ => None,
         },
+        ..Default::default()
     };
     let restarted = std::sync::Mutex::new(None);
     let side = |plan: &NetPlan| {
@@ -189,4 +172,77 @@ fn a_restarted_agent_rejoins_and_a_silent_one_is_reported() {
     }
     let held = report.held_steps.iter().find(|(n, _)| n == "F2").unwrap().1;
     assert!(held >= 490, "F2 held {held} steps");
+}
+
+#[test]
+fn realtime_100hz_over_the_acoustic_model_keeps_the_fleet_in_the_hull_and_counts_both_layers() {
+    let _one_at_a_time = WALL_CLOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/acoustic.toml");
+    let horizon = 30.0;
+    let v = common::at_100hz(
+        Scenario::from_toml(&std::fs::read_to_string(path).unwrap()).unwrap(),
+        horizon,
+    );
+    let floor = floor(&v);
+    let followers = names(&v);
+    let dir = tempfile::tempdir().unwrap();
+    let p = common::realtime_plan("rt-acoustic", &followers, &[], dir.path());
+    let out = run_fleet(&v, &p, &|_| AgentOptions::default(), &|_| {});
+    for (name, r) in &out.agents {
+        r.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+    let m = out.metrics.unwrap();
+    let report = out.report.unwrap();
+    eprintln!("in-process max ‖E_c‖ over the last 10 s at dt = 10 ms: {floor:.4}");
+    let cycle = 1.4;
+    let mut lost = 0;
+    for l in report.links.iter().filter(|l| l.to.starts_with('F')) {
+        let model = l.model.unwrap_or_else(|| panic!("no model counts: {l:?}"));
+        eprintln!(
+            "{:>3} <- {:<3} real: accepted {:5} late {:4} stale {:3} | model: sent {:3} delivered {:3} lost {:2} mean age {:.2} s",
+            l.to,
+            l.from,
+            l.stats.accepted,
+            l.stats.late,
+            l.stats.stale,
+            model.sent,
+            model.delivered,
+            model.lost,
+            model.age_sum / model.used_steps.max(1) as f64
+        );
+        // one message per TDMA cycle on the common clock (the first cycle may be cut)
+        let cycles = horizon / cycle;
+        assert!(
+            (model.sent as f64 - cycles).abs() <= 2.0,
+            "{} <- {}: {} messages in {cycles:.1} cycles",
+            l.to,
+            l.from,
+            model.sent
+        );
+        // and the real network carried a message every tick
+        assert!(l.stats.accepted > 2500, "{l:?}");
+        lost += model.lost;
+    }
+    assert!(lost > 0, "the bursty loss model dropped nothing");
+    for f in &m.followers {
+        eprintln!(
+            "{}: max ‖E_c‖ last 10 s {:.4}, max hull distance {:.2e}",
+            f.name, f.max_ec_after, f.max_hull_distance_after
+        );
+        // the in-process run of the same model at the same dt sets the floor; the real network
+        // adds about a tick to every message's age (measured 0.05–0.10 against a floor of 0.11)
+        assert!(
+            f.max_ec_after < 2.0 * floor,
+            "{}: {} ≥ 2 × {floor}",
+            f.name,
+            f.max_ec_after
+        );
+        // and inside the hull to 1 cm, the scenario's claim
+        assert!(
+            f.max_hull_distance_after < 0.01,
+            "{} left the hull: {f:?}",
+            f.name
+        );
+    }
 }

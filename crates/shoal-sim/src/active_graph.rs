@@ -96,7 +96,7 @@ pub fn active_weights(topo: &Topology, active: &[Vec<bool>], union_w: &[f64]) ->
 
 /// The active graph of a run, updated step by step.
 #[derive(Debug, Clone)]
-pub(crate) struct ActiveGraph {
+pub struct ActiveGraph {
     topology: Topology,
     schedule: Option<GraphSchedule>,
     range: Option<f64>,
@@ -111,7 +111,9 @@ pub(crate) struct ActiveGraph {
 }
 
 impl ActiveGraph {
-    pub(crate) fn new(
+    /// The union graph `topology` with its `schedule` and `range`, and the union's W
+    /// (N × M row-major); every edge exists until the first update.
+    pub fn new(
         topology: &Topology,
         schedule: Option<GraphSchedule>,
         range: Option<f64>,
@@ -134,33 +136,18 @@ impl ActiveGraph {
     }
 
     /// Whether edges come and go (a schedule or a range): otherwise every edge always exists.
-    pub(crate) fn changes(&self) -> bool {
+    pub fn changes(&self) -> bool {
         self.schedule.is_some() || self.range.is_some()
     }
 
     /// The edges at step `n`, the vehicles at `positions` (followers) and `leaders`.
-    pub(crate) fn update(&mut self, n: u64, leaders: &[LeaderState], positions: &[Vec3]) {
+    pub fn update(&mut self, n: u64, leaders: &[LeaderState], positions: &[Vec3]) {
         if !self.changes() {
             return;
         }
-        let phase = self.schedule.as_ref().map(|s| &s.active[s.phase_at(n)]);
         let mut changed = !self.started;
         for k in 0..self.topology.followers() {
-            for (idx, e) in self.topology.in_edges(k).iter().enumerate() {
-                let scheduled = phase.map_or(true, |p| p[k][idx]);
-                let in_range = self.range.map_or(true, |r| {
-                    let from = match e.from {
-                        Node::Leader(j) => leaders[j].phi.fixed_rows::<3>(0).into_owned(),
-                        Node::Follower(i) => positions[i],
-                    };
-                    (from - positions[k]).norm() <= r
-                });
-                let on = scheduled && in_range;
-                if self.active[k][idx] != on {
-                    self.active[k][idx] = on;
-                    changed = true;
-                }
-            }
+            changed |= self.update_edges_of(k, n, leaders, positions);
         }
         self.started = true;
         if changed {
@@ -181,13 +168,51 @@ impl ActiveGraph {
         }
     }
 
+    /// Follower `k`'s in-edges alone at step `n` (what a networked agent knows: its own
+    /// position and its in-neighbours'; the other entries of `positions` are not read), without
+    /// W, which needs every row.
+    pub fn update_row(&mut self, k: usize, n: u64, leaders: &[LeaderState], positions: &[Vec3]) {
+        if self.changes() {
+            self.update_edges_of(k, n, leaders, positions);
+        }
+    }
+
+    /// Whether each in-edge of follower `k` exists at step `n`: in the schedule's phase, and
+    /// its two vehicles within the range. True if some edge changed.
+    fn update_edges_of(
+        &mut self,
+        k: usize,
+        n: u64,
+        leaders: &[LeaderState],
+        positions: &[Vec3],
+    ) -> bool {
+        let phase = self.schedule.as_ref().map(|s| &s.active[s.phase_at(n)]);
+        let mut changed = false;
+        for (idx, e) in self.topology.in_edges(k).iter().enumerate() {
+            let scheduled = phase.map_or(true, |p| p[k][idx]);
+            let in_range = self.range.map_or(true, |r| {
+                let from = match e.from {
+                    Node::Leader(j) => leaders[j].phi.fixed_rows::<3>(0).into_owned(),
+                    Node::Follower(i) => positions[i],
+                };
+                (from - positions[k]).norm() <= r
+            });
+            let on = scheduled && in_range;
+            if self.active[k][idx] != on {
+                self.active[k][idx] = on;
+                changed = true;
+            }
+        }
+        changed
+    }
+
     /// Per follower, per in-edge: whether it exists now (`None`: every edge always does).
-    pub(crate) fn active(&self) -> Option<&[Vec<bool>]> {
+    pub fn active(&self) -> Option<&[Vec<bool>]> {
         self.changes().then_some(self.active.as_slice())
     }
 
     /// W of the current edges, N × M row-major.
-    pub(crate) fn w(&self) -> &[f64] {
+    pub fn w(&self) -> &[f64] {
         &self.w
     }
 }

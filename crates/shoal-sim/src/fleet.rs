@@ -104,49 +104,56 @@ struct FleetNetwork {
     follower_send: Vec<SendSchedule>,
     leader_send: Vec<SendSchedule>,
     positions: Vec<Vec3>,
-    /// The leaders' paths, when some receiver predicts their states.
-    leader_paths: Option<Vec<Arc<dyn Path>>>,
-    leader_accel: Vec<Vec5>,
+    leader_accel: LeaderAccelerations,
     graph: ActiveGraph,
 }
 
 impl FleetNetwork {
     fn new(v: &Model, w: Vec<f64>) -> Self {
-        let (n, m) = (v.followers.len(), v.leaders.len());
-        let (follower_send, leader_send, predict) = match &v.communication {
-            Some(c) => (
-                c.follower_send.clone(),
-                c.leader_send.clone(),
-                c.receiver.compensation == crate::comm::Compensation::Predict,
-            ),
-            None => (
-                vec![SendSchedule::Continuous; n],
-                vec![SendSchedule::Continuous; m],
-                false,
-            ),
-        };
+        let (follower_send, leader_send) = v.send_schedules();
         FleetNetwork {
             follower_send,
             leader_send,
-            positions: vec![Vec3::zeros(); n],
-            leader_paths: predict.then(|| v.leaders.iter().map(|l| l.path.clone()).collect()),
-            leader_accel: vec![Vec5::zeros(); if predict { m } else { 0 }],
+            positions: vec![Vec3::zeros(); v.followers.len()],
+            leader_accel: LeaderAccelerations::new(v),
             graph: ActiveGraph::new(&v.topology, v.schedule.clone(), v.range, w),
         }
     }
+}
 
-    /// φ̈ of every leader sending at step n (central difference of its exact φ̇ over ±1 ms).
-    fn leader_accelerations(&mut self, n: u64, t: f64) {
-        let Some(paths) = &self.leader_paths else {
+/// The leaders' φ̈ that their messages carry for receivers that predict (none otherwise):
+/// at each leader's sending steps, the central difference of its exact φ̇ over ±1 ms. The
+/// in-process fleet and the networked leaders use this one computation.
+#[derive(Clone)]
+pub struct LeaderAccelerations {
+    /// The leaders' paths, when some receiver predicts their states.
+    paths: Option<Vec<Arc<dyn Path>>>,
+    send: Vec<SendSchedule>,
+    accel: Vec<Vec5>,
+}
+
+impl LeaderAccelerations {
+    /// For the leaders of `v`: empty unless its receivers predict.
+    pub fn new(v: &Model) -> Self {
+        let predict = v
+            .communication
+            .as_ref()
+            .is_some_and(|c| c.receiver.compensation == crate::comm::Compensation::Predict);
+        let m = v.leaders.len();
+        LeaderAccelerations {
+            paths: predict.then(|| v.leaders.iter().map(|l| l.path.clone()).collect()),
+            send: v.send_schedules().1,
+            accel: vec![Vec5::zeros(); if predict { m } else { 0 }],
+        }
+    }
+
+    /// φ̈ of every leader sending at step n, time t (a leader not sending keeps its last).
+    pub fn update(&mut self, n: u64, t: f64) {
+        let Some(paths) = &self.paths else {
             return;
         };
         let h = 1e-3;
-        for ((accel, path), send) in self
-            .leader_accel
-            .iter_mut()
-            .zip(paths)
-            .zip(&self.leader_send)
-        {
+        for ((accel, path), send) in self.accel.iter_mut().zip(paths).zip(&self.send) {
             if !send.sends_at(n) {
                 continue;
             }
@@ -160,6 +167,11 @@ impl FleetNetwork {
                 }
             }
         }
+    }
+
+    /// Per leader, φ̈ as last updated; empty when nobody predicts.
+    pub fn get(&self) -> &[Vec5] {
+        &self.accel
     }
 }
 
@@ -336,7 +348,7 @@ impl Fleet {
                 *p = f.vehicle.position();
             }
             net.graph.update(n, &self.leader_states, &net.positions);
-            net.leader_accelerations(n, t);
+            net.leader_accel.update(n, t);
         }
         let network = self.network.as_ref().map(|net| NetworkStep {
             n,
@@ -344,10 +356,12 @@ impl Fleet {
             follower_send: &net.follower_send,
             leader_send: &net.leader_send,
             leaders: &self.leader_states,
-            leader_accel: &net.leader_accel,
+            leader_accel: net.leader_accel.get(),
             estimates: &self.estimates,
             positions: &net.positions,
             active: net.graph.active(),
+            leader_stamps: &[],
+            follower_stamps: &[],
         });
         let ctx = StepContext {
             time_parts: &self.time_parts,

@@ -20,7 +20,7 @@
 #![warn(clippy::unwrap_used, clippy::expect_used)]
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
-mod active_graph;
+pub mod active_graph;
 pub mod check;
 pub mod comm;
 pub mod compare;
@@ -40,7 +40,8 @@ pub mod scenario;
 pub mod sweep;
 pub mod vehicle;
 
-pub use fleet::{Fleet, FollowerSample, StepError};
+pub use active_graph::ActiveGraph;
+pub use fleet::{Fleet, FollowerSample, LeaderAccelerations, StepError};
 pub use metrics::{claims_table, ClaimRow, ClaimStatus, ClaimTally, RunMetrics};
 pub use model::Model;
 pub use recorder::{CsvSink, NullSink, Sink};

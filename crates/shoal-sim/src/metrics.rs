@@ -348,9 +348,11 @@ impl MetricsAccumulator {
             m.saturation[w].total += channels;
         }
         if let Some((k, ch, after)) = self.observer {
-            if t >= after {
+            // a vehicle whose true Q nobody knows (an external plant that does not say) gives
+            // no sample: the claim is then not evaluated, rather than passed on nothing
+            let err = (samples[k].vehicle.qhat[ch] - samples[k].vehicle.q_true[ch]).abs();
+            if t >= after && !err.is_nan() {
                 m.samples.observer += 1;
-                let err = (samples[k].vehicle.qhat[ch] - samples[k].vehicle.q_true[ch]).abs();
                 let e = m.observer_max_error.get_or_insert(0.0);
                 *e = e.max(err);
             }

@@ -177,6 +177,24 @@ impl Model {
             && self.communication.as_ref().map_or(true, |c| c.is_ideal())
     }
 
+    /// When each follower and each leader sends (scenario order): the communication model's
+    /// schedules, or every step.
+    pub fn send_schedules(
+        &self,
+    ) -> (
+        Vec<crate::comm::SendSchedule>,
+        Vec<crate::comm::SendSchedule>,
+    ) {
+        use crate::comm::SendSchedule::Continuous;
+        match &self.communication {
+            Some(c) => (c.follower_send.clone(), c.leader_send.clone()),
+            None => (
+                vec![Continuous; self.followers.len()],
+                vec![Continuous; self.leaders.len()],
+            ),
+        }
+    }
+
     /// Per follower, its in-neighbours' names in graph order (the `links` columns).
     pub fn in_neighbour_names(&self) -> Vec<Vec<String>> {
         (0..self.topology.followers())

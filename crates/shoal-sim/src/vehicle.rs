@@ -21,10 +21,7 @@ use std::sync::Arc;
 pub struct VehicleSim {
     name: String,
     controller: Controller,
-    plant: Plant,
-    /// The nominal model's M⁻¹ (for the true composite disturbance Q).
-    nominal_inverse_mass: Vec5,
-    disturbance: Arc<dyn DisturbanceModel>,
+    plant: PlantSim,
     leader_in: Vec<usize>,
     follower_in: Vec<usize>,
     /// How many leader and follower message slots a step's arrays must hold (1 + the largest
@@ -34,6 +31,85 @@ pub struct VehicleSim {
     output: StepOutput,
     /// The receiving end of its in-edges on a network other than the ideal one.
     inbox: Option<Inbox>,
+}
+
+/// A follower's simulated plant: its true vehicle model, the disturbance acting on it, and what
+/// the true composite disturbance Q needs (the nominal M⁻¹). [`VehicleSim`] steps one after its
+/// controller; `shoal plant` runs one alone, for an agent that drives a vehicle it does not
+/// simulate.
+pub struct PlantSim {
+    plant: Plant,
+    /// The nominal model's M⁻¹ (for the true composite disturbance Q).
+    nominal_inverse_mass: Vec5,
+    disturbance: Arc<dyn DisturbanceModel>,
+}
+
+impl PlantSim {
+    /// Follower `k`'s plant of a scenario's model, at its initial conditions.
+    pub fn new(v: &Model, k: usize) -> Self {
+        let spec = &v.followers[k];
+        PlantSim {
+            plant: Plant::new(spec.truth, spec.eta0, spec.nu0),
+            nominal_inverse_mass: spec.nominal.inverse_mass(),
+            disturbance: spec.disturbance.clone(),
+        }
+    }
+
+    /// The measurement at the start of the next step: η, ν.
+    pub fn measurement(&self) -> Measurement {
+        Measurement {
+            eta_earth: self.plant.eta_earth,
+            nu_body: self.plant.nu_body,
+        }
+    }
+
+    /// The disturbance model acting on this vehicle.
+    pub fn disturbance(&self) -> &Arc<dyn DisturbanceModel> {
+        &self.disturbance
+    }
+
+    /// One step at t under `tau_applied` (eq. (4)–(5) with the disturbance at t and the
+    /// step's ν); `attitude` is the controller's of this step's η, if it has it. Returns the
+    /// true composite disturbance Q of the step relative to the nominal B (NaN unless
+    /// `diagnostics`). `time_part`: see [`VehicleSim::step_into`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        integrator: Integrator,
+        attitude: Option<&shoal_core::kinematics::Attitude>,
+        tau_applied: &Vec5,
+        time_part: Option<&Vec5>,
+        diagnostics: bool,
+    ) -> Result<Vec5, CoreError> {
+        let nu_body = self.plant.nu_body;
+        let tau_d = match time_part {
+            Some(tp) => self.disturbance.force_with_time_part(tp, t, &nu_body),
+            None => self.disturbance.force(t, &nu_body),
+        };
+        let rates = self.plant.step_with_attitude(
+            attitude,
+            tau_applied,
+            tau_d,
+            self.disturbance.as_ref(),
+            t,
+            dt,
+            integrator,
+        )?;
+        Ok(if diagnostics {
+            composite_disturbance_from_rates(
+                &rates.attitude,
+                &nu_body,
+                &rates.nu_dot,
+                &self.nominal_inverse_mass,
+                tau_applied,
+            )
+        } else {
+            Vec5::repeat(f64::NAN)
+        })
+    }
 }
 
 /// What a vehicle knows after one step at t_n: everything of its `timeseries.csv` columns but
@@ -64,7 +140,7 @@ impl VehicleSim {
     /// Follower `k` of a scenario's model, at its initial conditions.
     pub fn new(v: &Model, k: usize) -> Self {
         let spec = &v.followers[k];
-        let (nominal, truth) = (spec.nominal, spec.truth);
+        let nominal = spec.nominal;
         let mut leader_in = Vec::new();
         let mut leader_weights = Vec::new();
         let mut follower_in = Vec::new();
@@ -95,9 +171,7 @@ impl VehicleSim {
         VehicleSim {
             name: spec.name.clone(),
             controller: Controller::new(config),
-            plant: Plant::new(truth, spec.eta0, spec.nu0),
-            nominal_inverse_mass: nominal.inverse_mass(),
-            disturbance: spec.disturbance.clone(),
+            plant: PlantSim::new(v, k),
             slots_needed: (
                 leader_in.iter().max().map_or(0, |&j| j + 1),
                 follower_in.iter().max().map_or(0, |&i| i + 1),
@@ -145,12 +219,17 @@ impl VehicleSim {
 
     /// The disturbance model acting on this vehicle.
     pub fn disturbance(&self) -> &Arc<dyn DisturbanceModel> {
-        &self.disturbance
+        self.plant.disturbance()
+    }
+
+    /// Its simulated plant's measurement (η, ν) at the start of the next step.
+    pub fn measurement(&self) -> Measurement {
+        self.plant.measurement()
     }
 
     /// Its position (x, y, z) at the start of the next step.
     pub fn position(&self) -> shoal_core::Vec3 {
-        self.plant.eta_earth.fixed_rows::<3>(0).into_owned()
+        self.plant.plant.eta_earth.fixed_rows::<3>(0).into_owned()
     }
 
     /// The estimate this vehicle broadcasts at the start of the next step.
@@ -190,6 +269,54 @@ impl VehicleSim {
         network: Option<&NetworkStep>,
         out: &mut VehicleStep,
     ) -> Result<(), CoreError> {
+        let meas = self.plant.measurement();
+        self.run_controller(&meas, leaders, followers, reference, dt, network)?;
+        let ctl = &self.output;
+        let q_true = self.plant.step(
+            t,
+            dt,
+            integrator,
+            Some(&ctl.attitude),
+            &ctl.tau_applied,
+            time_part,
+            diagnostics,
+        )?;
+        Self::write_step(&meas, ctl, diagnostics, out);
+        out.q_true = q_true;
+        Ok(())
+    }
+
+    /// The controller alone, for a vehicle this process does not simulate: one step on the
+    /// measurement `meas` (the vehicle's η, ν at t) and the messages, as in [`Self::step_into`];
+    /// writes what the vehicle knows into `out` but the true Q (NaN: only the plant knows it)
+    /// and returns the controller's output, whose `tau_applied` goes to the vehicle.
+    #[allow(clippy::too_many_arguments)]
+    pub fn control_into(
+        &mut self,
+        meas: &Measurement,
+        leaders: &[LeaderState],
+        followers: &[Estimate],
+        dt: f64,
+        network: Option<&NetworkStep>,
+        out: &mut VehicleStep,
+    ) -> Result<&StepOutput, CoreError> {
+        self.run_controller(meas, leaders, followers, None, dt, network)?;
+        Self::write_step(meas, &self.output, true, out);
+        out.q_true = Vec5::repeat(f64::NAN);
+        Ok(&self.output)
+    }
+
+    /// The controller's step into `self.output`.
+    #[inline]
+    fn run_controller(
+        &mut self,
+        meas: &Measurement,
+        leaders: &[LeaderState],
+        followers: &[Estimate],
+        reference: Option<(Vec5, Vec5)>,
+        dt: f64,
+        network: Option<&NetworkStep>,
+    ) -> Result<(), CoreError> {
         let short = |kind, got, needed: usize| {
             if got < needed {
                 Err(CoreError::InboxMismatch {
@@ -203,47 +330,28 @@ impl VehicleSim {
         };
         short("leader", leaders.len(), self.slots_needed.0)?;
         short("follower", followers.len(), self.slots_needed.1)?;
-        let meas = Measurement {
-            eta_earth: self.plant.eta_earth,
-            nu_body: self.plant.nu_body,
-        };
         match (&mut self.inbox, network) {
             (Some(inbox), Some(net)) => {
                 let own = self.controller.estimate();
                 let position = meas.eta_earth.fixed_rows::<3>(0).into_owned();
                 let (l, f) = inbox.step(net, &own, &position);
-                self.controller.step_into(
-                    &meas,
-                    l.iter(),
-                    f.iter(),
-                    reference,
-                    dt,
-                    &mut self.output,
-                )?
+                self.controller
+                    .step_into(meas, l.iter(), f.iter(), reference, dt, &mut self.output)
             }
             _ => self.controller.step_into(
-                &meas,
+                meas,
                 self.leader_in.iter().map(|&j| &leaders[j]),
                 self.follower_in.iter().map(|&i| &followers[i]),
                 reference,
                 dt,
                 &mut self.output,
-            )?,
+            ),
         }
-        let ctl = &self.output;
-        let tau_d = match time_part {
-            Some(tp) => self.disturbance.force_with_time_part(tp, t, &meas.nu_body),
-            None => self.disturbance.force(t, &meas.nu_body),
-        };
-        let rates = self.plant.step_with_attitude(
-            Some(&ctl.attitude),
-            &ctl.tau_applied,
-            tau_d,
-            self.disturbance.as_ref(),
-            t,
-            dt,
-            integrator,
-        )?;
+    }
+
+    /// What the vehicle knows of a step but the true Q.
+    #[inline]
+    fn write_step(meas: &Measurement, ctl: &StepOutput, diagnostics: bool, out: &mut VehicleStep) {
         // field by field: a struct literal is built on the stack and then copied
         out.eta_earth = meas.eta_earth;
         out.nu_body = meas.nu_body;
@@ -252,20 +360,11 @@ impl VehicleSim {
         out.tau_cmd = ctl.tau_cmd;
         out.saturated = ctl.saturated;
         out.qhat = ctl.qhat;
-        if diagnostics {
-            out.q_true = composite_disturbance_from_rates(
-                &rates.attitude,
-                &meas.nu_body,
-                &rates.nu_dot,
-                &self.nominal_inverse_mass,
-                &ctl.tau_applied,
-            );
-            out.gamma_norm = ctl.gamma.norm();
+        out.gamma_norm = if diagnostics {
+            ctl.gamma.norm()
         } else {
-            out.q_true = Vec5::repeat(f64::NAN);
-            out.gamma_norm = f64::NAN;
-        }
-        Ok(())
+            f64::NAN
+        };
     }
 }
 

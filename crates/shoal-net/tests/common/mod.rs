@@ -49,6 +49,25 @@ pub fn plan(
     .unwrap()
 }
 
+/// A real-time plan on a peer mesh without authentication, t = 0 three seconds from now,
+/// messages usable up to 50 ms old.
+pub fn realtime_plan(fleet: &str, followers: &[String], extra: &[&str], dir: &Path) -> NetPlan {
+    let clock = ClockMode::RealTime {
+        start_unix: shoal_net::unix_now() + 3.0,
+        max_age: 0.05,
+    };
+    plan(fleet, followers, extra, clock, Net::Mesh, false, false, dir)
+}
+
+/// `s` at dt = 10 ms for `horizon` seconds, its claims judged over the last 10 s.
+pub fn at_100hz(mut s: shoal_sim::Scenario, horizon: f64) -> Model {
+    s.simulation.dt = 0.01;
+    s.simulation.horizon = horizon;
+    s.claims.containment_after = Some(horizon - 10.0);
+    s.claims.estimation_after = Some(horizon - 10.0);
+    s.validate().unwrap()
+}
+
 use shoal_net::{
     run_agent_with, run_collector, run_leaders, AgentOptions, AgentReport, CollectorReport,
     NodeError,
@@ -71,6 +90,22 @@ pub fn run_fleet(
     drill: &(dyn Fn(&str) -> AgentOptions + Sync),
     side: &(dyn Fn(&NetPlan) + Sync),
 ) -> Outcome {
+    run_fleet_with(v, plan, drill, side, CsvSink::new(Vec::new()))
+}
+
+/// [`run_fleet`] without drills, writing the time series with `sink`.
+pub fn run_fleet_into(v: &Model, plan: &NetPlan, sink: CsvSink<Vec<u8>>) -> Outcome {
+    run_fleet_with(v, plan, &|_| AgentOptions::default(), &|_| {}, sink)
+}
+
+/// [`run_fleet`] writing the time series with `sink`.
+pub fn run_fleet_with(
+    v: &Model,
+    plan: &NetPlan,
+    drill: &(dyn Fn(&str) -> AgentOptions + Sync),
+    side: &(dyn Fn(&NetPlan) + Sync),
+    mut sink: CsvSink<Vec<u8>>,
+) -> Outcome {
     let followers: Vec<String> = v.follower_names();
     let open = |name: &str| plan.options(name, &followers).unwrap().open().unwrap();
     let _router = plan.participants.contains_key(ROUTER).then(|| open(ROUTER));
@@ -90,7 +125,6 @@ pub fn run_fleet(
             })
             .collect();
         let side = scope.spawn(move || side(plan));
-        let mut sink = CsvSink::new(Vec::new());
         let result = run_collector(v, &collector_session, plan, &mut sink, &mut |_, _| {});
         let _ = leaders.join().unwrap();
         let agents = agents

@@ -3,7 +3,10 @@
 //! newest received, predicted if asked — or, for an absent edge, the follower's own estimate,
 //! whose difference term in (9) is zero: the edge drops out of the sums.
 
-use super::{link_seed, CommModel, InLink, LinkCounts, Payload, ReceiverPolicy, SendSchedule};
+use super::link::{predict_estimate, predict_leader, Usable};
+use super::{
+    link_seed, CommModel, Compensation, InLink, LinkCounts, Payload, ReceiverPolicy, SendSchedule,
+};
 use shoal_core::{Estimate, LeaderState, Vec3, Vec5};
 
 /// What a step of the network needs from the whole fleet (the same for every follower).
@@ -28,6 +31,22 @@ pub struct NetworkStep<'a> {
     /// Per follower, per in-edge of the graph: whether the edge exists at this step (`None`:
     /// every edge does).
     pub active: Option<&'a [Vec<bool>]>,
+    /// Where the payloads came over a real network (a networked agent in real time): per
+    /// leader, the step its newest message was stamped with (`None`: nothing heard). Empty:
+    /// every payload is of step `n` (the simulator, lock-step).
+    pub leader_stamps: &'a [Option<u64>],
+    /// The same per follower.
+    pub follower_stamps: &'a [Option<u64>],
+}
+
+/// The stamp of sender `j`'s payload: `n` without stamps, `None` when nothing new was heard.
+#[inline]
+fn stamp_of(stamps: &[Option<u64>], j: usize, n: u64) -> Option<u64> {
+    if stamps.is_empty() {
+        Some(n)
+    } else {
+        stamps.get(j).copied().flatten()
+    }
 }
 
 /// The sender of one in-edge.
@@ -112,51 +131,75 @@ impl Inbox {
         let n = net.n;
         let active = net.active.map(|a| &a[self.follower]);
         for (idx, (sender, slot, link)) in self.edges.iter_mut().enumerate() {
-            let (sends, payload, position) = match *sender {
-                Sender::Leader(j) => (
-                    net.leader_send[j].sends_at(n),
-                    Payload::Leader {
-                        state: net.leaders[j],
-                        phi_ddot: net.leader_accel.get(j).copied().unwrap_or_else(Vec5::zeros),
-                    },
-                    net.leaders[j].phi.fixed_rows::<3>(0).into_owned(),
-                ),
-                Sender::Follower(i) => (
-                    net.follower_send[i].sends_at(n),
-                    Payload::Estimate(net.estimates[i]),
-                    net.positions[i],
-                ),
+            let (sends, stamps, j) = match *sender {
+                Sender::Leader(j) => (net.leader_send[j].sends_at(n), net.leader_stamps, j),
+                Sender::Follower(i) => (net.follower_send[i].sends_at(n), net.follower_stamps, i),
             };
-            if sends {
-                link.transmit(n, payload, (position - own_position).norm(), net.dt);
+            // a sender transmits in its slot what it has; over a real network, only a message
+            // newer than the last one it put on this link
+            let stamp = if sends { stamp_of(stamps, j, n) } else { None };
+            if let Some(stamp) = stamp.filter(|&s| link.last_sent().map_or(true, |l| s > l)) {
+                let (payload, position) = match *sender {
+                    Sender::Leader(j) => (
+                        Payload::Leader {
+                            state: net.leaders[j],
+                            phi_ddot: net.leader_accel.get(j).copied().unwrap_or_else(Vec5::zeros),
+                        },
+                        net.leaders[j].phi.fixed_rows::<3>(0).into_owned(),
+                    ),
+                    Sender::Follower(i) => (Payload::Estimate(net.estimates[i]), net.positions[i]),
+                };
+                let distance = (position - own_position).norm();
+                link.transmit_stamped(n, stamp, payload, distance, net.dt);
             }
             link.deliver(n);
             let exists = active.map_or(true, |a| a[idx]);
-            let received = if exists {
-                link.current(n, net.dt, &self.policy)
+            let usable = if exists {
+                link.usable(n, net.dt, &self.policy)
             } else {
                 link.counts.inactive_steps += 1;
-                super::Received::Absent { age: None }
+                Usable::No(None)
             };
-            let (used, age) = match received {
-                super::Received::Use { payload, age } => (Some(payload), age),
-                super::Received::Absent { age } => (None, age.unwrap_or(f64::NAN)),
+            let predict = self.policy.compensation == Compensation::Predict;
+            // the message (predicted over its age if asked), or what makes the edge's terms zero
+            self.ages[idx] = match (usable, link.latest()) {
+                (Usable::Yes(age), Some(p)) => {
+                    match (*sender, p) {
+                        (Sender::Leader(_), Payload::Leader { state, phi_ddot }) => {
+                            self.leader_msgs[*slot] = if predict {
+                                predict_leader(state, phi_ddot, age)
+                            } else {
+                                *state
+                            };
+                        }
+                        (Sender::Follower(_), Payload::Estimate(e)) => {
+                            self.follower_msgs[*slot] = if predict {
+                                predict_estimate(e, age)
+                            } else {
+                                *e
+                            };
+                        }
+                        // a link carries its sender's kind of message only
+                        _ => {}
+                    }
+                    age
+                }
+                (usable, _) => {
+                    match *sender {
+                        Sender::Leader(_) => {
+                            self.leader_msgs[*slot] = LeaderState {
+                                phi: own.xhat1,
+                                phi_dot: own.xhat2,
+                            };
+                        }
+                        Sender::Follower(_) => self.follower_msgs[*slot] = *own,
+                    }
+                    match usable {
+                        Usable::No(Some(age)) => age,
+                        _ => f64::NAN,
+                    }
+                }
             };
-            self.ages[idx] = age;
-            // the message, or what makes the edge's terms zero
-            match (*sender, used) {
-                (Sender::Leader(_), Some(Payload::Leader { state, .. })) => {
-                    self.leader_msgs[*slot] = state;
-                }
-                (Sender::Follower(_), Some(Payload::Estimate(e))) => self.follower_msgs[*slot] = e,
-                (Sender::Leader(_), _) => {
-                    self.leader_msgs[*slot] = LeaderState {
-                        phi: own.xhat1,
-                        phi_dot: own.xhat2,
-                    };
-                }
-                (Sender::Follower(_), _) => self.follower_msgs[*slot] = *own,
-            }
         }
         (&self.leader_msgs, &self.follower_msgs)
     }

@@ -26,19 +26,31 @@ impl Payload {
     /// The payload predicted `age` seconds forward with the sender's own rates.
     #[inline]
     pub fn predicted(&self, age: f64) -> Payload {
-        match *self {
-            Payload::Estimate(e) => Payload::Estimate(Estimate {
-                xhat1: e.xhat1 + e.xhat2 * age,
-                xhat2: e.xhat2,
-            }),
+        match self {
+            Payload::Estimate(e) => Payload::Estimate(predict_estimate(e, age)),
             Payload::Leader { state, phi_ddot } => Payload::Leader {
-                state: LeaderState {
-                    phi: state.phi + state.phi_dot * age + phi_ddot * (0.5 * age * age),
-                    phi_dot: state.phi_dot + phi_ddot * age,
-                },
-                phi_ddot,
+                state: predict_leader(state, phi_ddot, age),
+                phi_ddot: *phi_ddot,
             },
         }
+    }
+}
+
+/// A follower's estimate `age` seconds on: x̂1 + x̂2·age, x̂2.
+#[inline]
+pub(crate) fn predict_estimate(e: &Estimate, age: f64) -> Estimate {
+    Estimate {
+        xhat1: e.xhat1 + e.xhat2 * age,
+        xhat2: e.xhat2,
+    }
+}
+
+/// A leader's state `age` seconds on: φ + φ̇·age + ½φ̈·age², φ̇ + φ̈·age.
+#[inline]
+pub(crate) fn predict_leader(state: &LeaderState, phi_ddot: &Vec5, age: f64) -> LeaderState {
+    LeaderState {
+        phi: state.phi + state.phi_dot * age + phi_ddot * (0.5 * age * age),
+        phi_dot: state.phi_dot + phi_ddot * age,
     }
 }
 
@@ -117,6 +129,15 @@ pub enum Received {
     },
 }
 
+/// Whether a link's newest message is usable at a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Usable {
+    /// Yes, of this age (s).
+    Yes(f64),
+    /// No: nothing received (`None`), or the newest message is of this age (s), too old.
+    No(Option<f64>),
+}
+
 /// The receiving end of one directed link.
 #[derive(Debug, Clone)]
 pub struct InLink {
@@ -127,6 +148,8 @@ pub struct InLink {
     in_flight: BinaryHeap<InFlight>,
     /// The newest message received: its sending step and content.
     latest: Option<(u64, Payload)>,
+    /// The stamp of the last message put on the link.
+    last_sent: Option<u64>,
     /// What the link counted.
     pub counts: LinkCounts,
 }
@@ -140,6 +163,7 @@ impl InLink {
             bad: false,
             in_flight: BinaryHeap::with_capacity(16),
             latest: None,
+            last_sent: None,
             counts: LinkCounts::default(),
         }
     }
@@ -149,13 +173,34 @@ impl InLink {
         &self.model
     }
 
+    /// The stamp (sending step) of the last message put on the link, if any.
+    pub fn last_sent(&self) -> Option<u64> {
+        self.last_sent
+    }
+
     /// The sender transmits at step `n` over `distance` metres: the loss model decides whether
     /// the message arrives, the delay model when (`n` + round(delay / dt)). Only the draws a
     /// model needs are taken from the stream, in a fixed order: the chain's transition, the
     /// loss, the jitter.
     #[inline]
     pub fn transmit(&mut self, n: u64, payload: Payload, distance: f64, dt: f64) {
+        self.transmit_stamped(n, n, payload, distance, dt);
+    }
+
+    /// [`Self::transmit`] of a message the sender stamped at step `stamp` ≤ `n` (a real
+    /// network carried it to the receiver by step `n`): the model's delay counts from the
+    /// stamp, and it arrives no earlier than `n`.
+    #[inline]
+    pub fn transmit_stamped(
+        &mut self,
+        n: u64,
+        stamp: u64,
+        payload: Payload,
+        distance: f64,
+        dt: f64,
+    ) {
         self.counts.sent += 1;
+        self.last_sent = Some(stamp);
         if let LossModel::GilbertElliott {
             p_good_to_bad,
             p_bad_to_good,
@@ -188,8 +233,8 @@ impl InLink {
         let delay = self.model.delay.seconds(distance, jitter);
         let steps = (delay / dt).round().max(0.0) as u64;
         self.in_flight.push(InFlight {
-            arrival: n + steps,
-            stamp: n,
+            arrival: (stamp + steps).max(n),
+            stamp,
             payload,
         });
     }
@@ -210,23 +255,44 @@ impl InLink {
     /// What the receiver uses at step `n` (time step `dt`) under `policy`, counted.
     #[inline]
     pub fn current(&mut self, n: u64, dt: f64, policy: &ReceiverPolicy) -> Received {
-        let Some((stamp, payload)) = self.latest else {
+        match (self.usable(n, dt, policy), self.latest) {
+            (Usable::Yes(age), Some((_, payload))) => {
+                let payload = match policy.compensation {
+                    Compensation::Hold => payload,
+                    Compensation::Predict => payload.predicted(age),
+                };
+                Received::Use { payload, age }
+            }
+            (Usable::No(age), _) => Received::Absent { age },
+            // usable means something was received
+            (Usable::Yes(_), None) => Received::Absent { age: None },
+        }
+    }
+
+    /// Whether the newest message received is usable at step `n` under `policy` (counted),
+    /// and its age; [`Self::latest`] is then the message. What [`Self::current`] decides,
+    /// without copying the message.
+    #[inline]
+    pub fn usable(&mut self, n: u64, dt: f64, policy: &ReceiverPolicy) -> Usable {
+        let Some((stamp, _)) = &self.latest else {
             self.counts.absent_steps += 1;
-            return Received::Absent { age: None };
+            return Usable::No(None);
         };
-        let age = (n - stamp) as f64 * dt;
+        let age = n.saturating_sub(*stamp) as f64 * dt;
         if policy.max_age.is_some_and(|max| age > max) {
             self.counts.absent_steps += 1;
-            return Received::Absent { age: Some(age) };
+            return Usable::No(Some(age));
         }
         self.counts.used_steps += 1;
         self.counts.age_sum += age;
         self.counts.age_max = self.counts.age_max.max(age);
-        let payload = match policy.compensation {
-            Compensation::Hold => payload,
-            Compensation::Predict => payload.predicted(age),
-        };
-        Received::Use { payload, age }
+        Usable::Yes(age)
+    }
+
+    /// The newest message received, if any (as sent: not predicted).
+    #[inline]
+    pub fn latest(&self) -> Option<&Payload> {
+        self.latest.as_ref().map(|(_, p)| p)
     }
 
     /// Messages still on their way.

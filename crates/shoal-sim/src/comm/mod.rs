@@ -22,7 +22,7 @@ mod inbox;
 mod link;
 
 pub use inbox::{Inbox, NetworkStep};
-pub use link::{InLink, LinkCounts, Payload, Received};
+pub use link::{InLink, LinkCounts, Payload, Received, Usable};
 
 /// When a sender transmits, in whole steps of the simulation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
