@@ -26,7 +26,7 @@ use crate::mailbox::{new_incarnation, unix_now, wait_for, Arrival, Inbox, Outbox
 use crate::measurement::{MeasurementFeed, PlantCounters};
 use crate::plan::{ClockMode, NetPlan};
 use crate::session::SessionError;
-use crate::stats::{LinkReport, ModelCounts};
+use crate::stats::{Latency, LinkReport, ModelCounts};
 use crate::wire::{CommandMsg, EstimateMsg, Payload, ReportMsg, TelemetryMsg};
 use shoal_core::params::Reference;
 use shoal_core::topology::Node;
@@ -45,6 +45,9 @@ pub struct AgentReport {
     pub links: Vec<LinkReport>,
     /// With an external plant: how many ticks it controlled, held τ, zeroed τ.
     pub plant: Option<PlantCounters>,
+    /// Real time: how late its ticks started against the common clock (µs; `None` in
+    /// lock-step).
+    pub tick_lateness: Option<Latency>,
 }
 
 /// An in-neighbour: its link, and the messages not used yet (lock-step) or the latest one.
@@ -285,10 +288,12 @@ pub fn run_agent_with(
     let mut last_tau: Option<Vec5> = None;
     let mut measured_fresh = false;
     let mut last_position = me.position();
+    let mut lateness: Vec<f32> = Vec::new();
     for n in first..=sim.steps {
         let t = n as f64 * dt;
         if let ClockMode::RealTime { start_unix, .. } = plan.clock {
-            sleep_until(start_unix + t);
+            // µs, as f32: 4 bytes a tick
+            lateness.push((sleep_until(start_unix + t) * 1e6) as f32);
         }
         // the vehicle's state this step runs on: its own plant's, or the one measured
         let measured = match (feed.as_mut(), plan.clock) {
@@ -486,6 +491,7 @@ pub fn run_agent_with(
                 steps,
                 links: Vec::new(),
                 plant: None,
+                tick_lateness: None,
             });
         }
     }
@@ -510,14 +516,17 @@ pub fn run_agent_with(
         })
         .collect();
     reports.extend(feed.as_ref().map(|f| f.report(vehicle)));
+    let tick_lateness = Latency::of(&lateness);
     report_out.send(Payload::Report(ReportMsg {
         t: sim.steps as f64 * dt,
         links: reports.clone(),
+        tick_lateness,
     }))?;
     Ok(AgentReport {
         steps,
         links: reports,
         plant: feed.map(|f| f.counters),
+        tick_lateness,
     })
 }
 
@@ -692,10 +701,12 @@ fn wait_for_step(
     })
 }
 
-/// Sleeps until the given Unix time (returns at once if it has passed).
-pub(crate) fn sleep_until(unix: f64) {
+/// Sleeps until the given Unix time (returns at once if it has passed); returns how late it
+/// woke (s, ≥ 0): the tick's lateness.
+pub(crate) fn sleep_until(unix: f64) -> f64 {
     let left = unix - unix_now();
     if left > 0.0 {
         std::thread::sleep(Duration::from_secs_f64(left));
     }
+    (unix_now() - unix).max(0.0)
 }

@@ -14,7 +14,7 @@ use crate::link::{Ages, Link, Received};
 use crate::mailbox::{unix_now, Arrival, Inbox};
 use crate::plan::{ClockMode, NetPlan, COLLECTOR, LEADERS};
 use crate::session::SessionError;
-use crate::stats::{LinkReport, LinkStats};
+use crate::stats::{Latency, LinkReport, LinkStats};
 use crate::wire::Payload;
 use shoal_core::leader::{Leader, LeaderState};
 use shoal_core::Vec3;
@@ -40,6 +40,8 @@ pub struct CollectorReport {
     pub held_steps: Vec<(String, u64)>,
     /// Processes whose end-of-run report never arrived.
     pub missing_reports: Vec<String>,
+    /// Real time: per process that measured it, how late its ticks started (µs).
+    pub tick_lateness: Vec<(String, Latency)>,
 }
 
 /// Collects the run of `v`, feeding `sink`; `progress(step, steps)` as `shoal run`.
@@ -143,6 +145,11 @@ pub fn run_collector(
             {
                 reported[a.source - n_f] = true;
                 report.links.extend(r.links);
+                if let Some(l) = r.tick_lateness {
+                    report
+                        .tick_lateness
+                        .push((reporters[a.source - n_f].clone(), l));
+                }
             }
         }
     };

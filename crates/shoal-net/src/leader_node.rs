@@ -90,7 +90,9 @@ pub fn run_leaders(
                     });
                 }
             }
-            ClockMode::RealTime { start_unix, .. } => sleep_until(start_unix + t),
+            ClockMode::RealTime { start_unix, .. } => {
+                sleep_until(start_unix + t);
+            }
         }
         accel.update(n, t);
         for (j, (leader, out)) in leaders.iter_mut().zip(&mut outs).enumerate() {
@@ -119,6 +121,7 @@ pub fn run_leaders(
     report_out.send(Payload::Report(ReportMsg {
         t: steps as f64 * dt,
         links: reports.clone(),
+        tick_lateness: None,
     }))?;
     Ok(reports)
 }

@@ -187,6 +187,7 @@ pub fn run_plant_with(
     report_out.send(Payload::Report(ReportMsg {
         t: sim.steps as f64 * dt,
         links: vec![report.clone()],
+        tick_lateness: None,
     }))?;
     Ok(PlantReport {
         steps: sim.steps + 1,

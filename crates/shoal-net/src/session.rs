@@ -139,9 +139,10 @@ impl NetOptions {
                 json!(dict.display().to_string()).to_string(),
             )?;
         }
-        // the control loop's messages (leaders' states, estimates): in lock-step nothing may be
-        // lost, in real time a fresh message beats a queued one; telemetry and reports feed the
-        // outputs, so they always wait for the queue rather than vanish
+        // the control loop's messages (leaders' states, estimates, a vehicle's measurements and
+        // commands): in lock-step nothing may be lost, in real time a fresh message beats a
+        // queued one; telemetry and reports feed the outputs, so they always wait for the queue
+        // rather than vanish
         let fleet = &self.fleet;
         let congestion = if self.block_when_congested {
             "block"
@@ -152,7 +153,12 @@ impl NetOptions {
             "qos/publication",
             json!([
                 {
-                    "key_exprs": [expr(fleet, Topic::Leader, "**"), expr(fleet, Topic::Estimate, "**")],
+                    "key_exprs": [
+                        expr(fleet, Topic::Leader, "**"),
+                        expr(fleet, Topic::Estimate, "**"),
+                        expr(fleet, Topic::Measurement, "**"),
+                        expr(fleet, Topic::Command, "**"),
+                    ],
                     "config": {"congestion_control": congestion, "express": true},
                 },
                 {

@@ -9,7 +9,7 @@
 //! cannot change the protocol by accident. docs/network.md documents it for other
 //! implementations.
 
-use crate::stats::LinkReport;
+use crate::stats::{Latency, LinkReport};
 use serde::{Deserialize, Serialize};
 
 /// The schema version this build writes and accepts.
@@ -138,6 +138,9 @@ pub struct ReportMsg {
     pub t: f64,
     /// One entry per incoming link.
     pub links: Vec<LinkReport>,
+    /// Real time: how late the process's ticks started against the common clock (µs, the
+    /// `Latency` statistics of the lateness); `None` in lock-step.
+    pub tick_lateness: Option<Latency>,
 }
 
 /// What a message carries.

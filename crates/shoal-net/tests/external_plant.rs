@@ -193,3 +193,103 @@ fn lockstep_agent_whose_plant_goes_silent_fails_naming_it_and_nobody_hangs() {
         started.elapsed()
     );
 }
+
+/// Logged in as `user`, publishes on F3's measurement key, for `seconds`, measurements that
+/// claim to be F3's (far-off states, a fresh incarnation).
+fn forged_f3_measurements(plan: &NetPlan, user: &str, followers: &[String], seconds: f64) {
+    let session = plan.options(user, followers).unwrap().open().unwrap();
+    let k = key(&plan.fleet, Topic::Measurement, "F3").unwrap();
+    let publisher = session.declare_publisher(k).wait().unwrap();
+    let incarnation = new_incarnation();
+    let started = std::time::Instant::now();
+    let mut seq = 0;
+    while started.elapsed().as_secs_f64() < seconds {
+        seq += 1;
+        let env = Envelope {
+            version: SCHEMA_VERSION,
+            sender: "F3".into(),
+            incarnation,
+            sent_unix: unix_now(),
+            seq,
+            payload: Payload::Measurement(MeasurementMsg {
+                step: seq % 2000,
+                t: 0.0,
+                eta_earth: [500.0, 500.0, 500.0, 0.0, 0.0],
+                nu_body: [0.0; 5],
+                q_true: None,
+            }),
+        };
+        let _ = publisher.put(env.encode().unwrap()).wait();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn access_control_keeps_forged_measurements_of_a_vehicle_out() {
+    let _one = ONE_FLEET.lock().unwrap_or_else(|e| e.into_inner());
+    let v = paper(0.001, 1.0);
+    let followers = names(&v);
+    let dir = tempfile::tempdir().unwrap();
+    let run = |acl: bool| {
+        let p = plan(
+            &format!("acl-plant-{acl}"),
+            &followers,
+            &[&plant_name("F3")],
+            ClockMode::LockStep { timeout: 20.0 },
+            Net::Router,
+            true,
+            acl,
+            dir.path(),
+        );
+        let side = |plan: &NetPlan| {
+            std::thread::scope(|scope| {
+                let s = plan
+                    .options(&plant_name("F3"), &followers)
+                    .unwrap()
+                    .open()
+                    .unwrap();
+                let v = &v;
+                let h =
+                    scope.spawn(move || run_plant_with(v, "F3", &s, plan, PlantDrill::default()));
+                // F5's valid credentials, speaking for F3's vehicle
+                forged_f3_measurements(plan, "F5", &followers, 1.5);
+                let _ = h.join().unwrap();
+            })
+        };
+        run_fleet(&v, &p, &f3_external, &side)
+    };
+    let guarded = run(true);
+    let f3 = guarded.agents.iter().find(|(n, _)| n == "F3").unwrap();
+    let f3 = f3.1.as_ref().unwrap_or_else(|e| panic!("F3: {e}"));
+    let link = f3
+        .links
+        .iter()
+        .find(|l| l.from == plant_name("F3"))
+        .unwrap();
+    assert_eq!(link.stats.accepted, v.simulation.steps + 2, "{link:?}");
+    assert_eq!(link.stats.restarts + link.stats.out_of_order, 0, "{link:?}");
+    assert_eq!(
+        guarded.csv,
+        common::direct_csv(&v),
+        "the guarded run differs from shoal run"
+    );
+    // without the list the same forgeries reach F3's agent: the list is what kept them out
+    let open = run(false);
+    let f3 = open.agents.iter().find(|(n, _)| n == "F3").unwrap();
+    let intruded = match &f3.1 {
+        Ok(a) => a
+            .links
+            .iter()
+            .find(|l| l.from == plant_name("F3"))
+            .is_some_and(|l| {
+                l.stats.restarts + l.stats.out_of_order > 0
+                    || l.stats.accepted > v.simulation.steps + 2
+            }),
+        // the forged states may also make the vehicle fail
+        Err(_) => true,
+    };
+    assert!(
+        intruded || open.csv != common::direct_csv(&v),
+        "the forgeries never arrived"
+    );
+}

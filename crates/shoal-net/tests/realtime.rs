@@ -246,3 +246,74 @@ fn realtime_100hz_over_the_acoustic_model_keeps_the_fleet_in_the_hull_and_counts
         );
     }
 }
+
+#[test]
+fn a_neighbour_key_flooded_with_junk_at_over_10x_its_rate_costs_no_tick_and_no_containment() {
+    use zenoh::Wait;
+    let _one_at_a_time = WALL_CLOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let horizon = 20.0;
+    let v = paper_100hz(horizon);
+    let followers = names(&v);
+    let dir = tempfile::tempdir().unwrap();
+    let p = common::realtime_plan("rt-flood", &followers, &["flooder"], dir.path());
+    let sent = std::sync::atomic::AtomicU64::new(0);
+    // up to 2 000 undecodable messages a second (20 every 10 ms) on F3's estimate key, where
+    // F3 itself sends 100
+    let side = |plan: &NetPlan| {
+        let ClockMode::RealTime { start_unix, .. } = plan.clock else {
+            unreachable!()
+        };
+        let session = plan.options("flooder", &followers).unwrap().open().unwrap();
+        let k = shoal_net::keys::key(&plan.fleet, shoal_net::keys::Topic::Estimate, "F3").unwrap();
+        let publisher = session.declare_publisher(k).wait().unwrap();
+        let junk = [&[shoal_net::wire::SCHEMA_VERSION as u8][..], &[0xff; 40]].concat();
+        let wait = start_unix - unix_now();
+        std::thread::sleep(std::time::Duration::from_secs_f64(wait.max(0.0)));
+        while unix_now() < start_unix + horizon - 1.0 {
+            for _ in 0..20 {
+                let _ = publisher.put(junk.clone()).wait();
+                sent.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    };
+    let out = run_fleet(&v, &p, &|_| AgentOptions::default(), &side);
+    let sent = sent.into_inner();
+    let seconds = horizon - 1.0;
+    eprintln!("junk sent: {sent} ({:.0}/s)", sent as f64 / seconds);
+    assert!(
+        sent as f64 > 10.0 * 100.0 * seconds,
+        "only {sent} junk messages"
+    );
+    let report = out.report.unwrap();
+    for (name, r) in &out.agents {
+        let a = r.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
+        let late = a.tick_lateness.unwrap();
+        eprintln!(
+            "{name}: tick lateness p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+            late.p50_us, late.p99_us, late.max_us
+        );
+        // the tick is kept: 99 % of the ticks start within a period of their time
+        assert!(late.p99_us < 10_000.0, "{name}: {late:?}");
+    }
+    // F3's listeners counted the junk (Zenoh may drop some on the way: counted as arrived)
+    for l in report
+        .links
+        .iter()
+        .filter(|l| l.from == "F3" && l.to.starts_with('F'))
+    {
+        eprintln!(
+            "{} <- F3: malformed {}, accepted {}",
+            l.to, l.stats.malformed, l.stats.accepted
+        );
+        assert!(l.stats.malformed as f64 > 0.5 * sent as f64, "{l:?}");
+        assert!(l.stats.accepted > 1900, "{l:?}");
+    }
+    for f in &out.metrics.unwrap().followers {
+        assert!(
+            f.final_hull_distance < 1e-9,
+            "{} outside the hull: {f:?}",
+            f.name
+        );
+    }
+}
