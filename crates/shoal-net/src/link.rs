@@ -54,17 +54,6 @@ fn payload_topic(p: &Payload) -> Topic {
     }
 }
 
-fn payload_time(p: &Payload) -> f64 {
-    match p {
-        Payload::Leader(m) => m.t,
-        Payload::Estimate(m) => m.t,
-        Payload::Telemetry(m) => m.t,
-        Payload::Report(m) => m.t,
-        Payload::Measurement(m) => m.t,
-        Payload::Command(m) => m.t,
-    }
-}
-
 impl Link {
     /// A link expecting `sender`'s messages of `topic`.
     pub fn new(sender: &str, topic: Topic) -> Self {
@@ -132,13 +121,15 @@ impl Link {
                     self.stats.out_of_order += 1;
                     return Received::Dropped;
                 }
-                self.stats.lost += env.seq - last - 1;
+                // saturating: a hostile sender's sequence numbers may jump by up to 2⁶⁴ at
+                // every restart, and a counter must not wrap (or panic in a debug build)
+                self.stats.lost = self.stats.lost.saturating_add(env.seq - last - 1);
             }
             Some(_) => self.stats.restarts += 1,
             None => {}
         }
         self.last = Some((env.incarnation, env.seq));
-        let age = now - payload_time(&env.payload);
+        let age = now - env.payload.time();
         if ages.max_age.is_some_and(|max| age > max) {
             self.stats.stale += 1;
             return Received::Dropped;
@@ -148,7 +139,11 @@ impl Link {
         }
         self.stats.accepted += 1;
         if let Some(at) = arrival_unix {
-            self.latencies.push(((at - env.sent_unix) * 1e6) as f32);
+            // a send stamp far from this clock (a sender's clock set wrong) is no latency
+            let latency_us = ((at - env.sent_unix) * 1e6) as f32;
+            if latency_us.is_finite() {
+                self.latencies.push(latency_us);
+            }
         }
         Received::Accepted(env.payload)
     }
@@ -281,5 +276,39 @@ mod tests {
             link.stats.out_of_order + link.stats.duplicate + link.stats.lost,
             0
         );
+    }
+
+    /// A sender whose sequence numbers jump to the top at every restart makes the loss
+    /// counter saturate instead of wrapping (a panic in a debug build).
+    #[test]
+    fn sequence_jumps_saturate_the_loss_counter() {
+        let mut link = Link::new("F3", Topic::Estimate);
+        for incarnation in 1..=3 {
+            link.receive(&msg_of("F3", incarnation, 0, 0.0), 0.0, NONE);
+            link.receive(&msg_of("F3", incarnation, u64::MAX, 0.0), 0.0, NONE);
+        }
+        assert_eq!(link.stats.lost, u64::MAX);
+        assert_eq!(link.stats.accepted, 6);
+        assert_eq!(link.stats.restarts, 2);
+    }
+
+    /// A send stamp that makes no finite latency (a sender's clock far off) is accepted as a
+    /// message but not as a latency sample.
+    #[test]
+    fn a_far_off_send_stamp_is_no_latency_sample() {
+        let mut link = Link::new("F3", Topic::Estimate);
+        let stamped = |seq: u64, sent_unix: f64| {
+            let mut bytes = msg_of("F3", 1, seq, 0.0);
+            let mut env = Envelope::decode(&bytes).unwrap();
+            env.sent_unix = sent_unix;
+            bytes = env.encode().unwrap();
+            bytes
+        };
+        link.receive_at(&stamped(1, 1e300), 0.0, NONE, Some(10.0));
+        link.receive_at(&stamped(2, 9.999), 0.0, NONE, Some(10.0));
+        assert_eq!(link.stats.accepted, 2);
+        let l = link.latency().unwrap();
+        assert_eq!(l.count, 1);
+        assert!((l.max_us - 1000.0).abs() < 1.0, "{l:?}");
     }
 }

@@ -143,6 +143,26 @@ pub struct ReportMsg {
     pub tick_lateness: Option<Latency>,
 }
 
+impl ReportMsg {
+    /// Every number finite: the time, the tick lateness, each link's latency and ages.
+    fn finite(&self) -> bool {
+        let latency = |l: &Option<Latency>| {
+            l.as_ref().map_or(true, |l| {
+                [l.p50_us, l.p99_us, l.max_us].iter().all(|x| x.is_finite())
+            })
+        };
+        self.t.is_finite()
+            && latency(&self.tick_lateness)
+            && self.links.iter().all(|link| {
+                latency(&link.latency)
+                    && link
+                        .model
+                        .as_ref()
+                        .map_or(true, |m| m.age_sum.is_finite() && m.age_max.is_finite())
+            })
+    }
+}
+
 /// What a message carries.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Payload {
@@ -201,6 +221,20 @@ pub enum DecodeError {
     NonFinite,
 }
 
+impl Payload {
+    /// The simulated time t_n the message speaks of (s).
+    pub fn time(&self) -> f64 {
+        match self {
+            Payload::Leader(m) => m.t,
+            Payload::Estimate(m) => m.t,
+            Payload::Telemetry(m) => m.t,
+            Payload::Report(m) => m.t,
+            Payload::Measurement(m) => m.t,
+            Payload::Command(m) => m.t,
+        }
+    }
+}
+
 impl Envelope {
     /// Encodes.
     pub fn encode(&self) -> Result<Vec<u8>, EncodeError> {
@@ -230,7 +264,7 @@ impl Envelope {
                 m.t.is_finite() && finite(&m.xhat1) && finite(&m.xhat2) && finite(&m.position)
             }
             Payload::Telemetry(m) => m.finite(),
-            Payload::Report(m) => m.t.is_finite(),
+            Payload::Report(m) => m.finite(),
             Payload::Measurement(m) => {
                 m.t.is_finite()
                     && finite(&m.eta_earth)
@@ -239,7 +273,7 @@ impl Envelope {
             }
             Payload::Command(m) => m.t.is_finite() && finite(&m.tau),
         };
-        if !ok {
+        if !ok || !env.sent_unix.is_finite() {
             return Err(DecodeError::NonFinite);
         }
         Ok(env)
@@ -304,6 +338,29 @@ mod tests {
         if let Payload::Estimate(m) = &mut e.payload {
             m.xhat2[3] = f64::NAN;
         }
+        assert_eq!(
+            Envelope::decode(&e.encode().unwrap()),
+            Err(DecodeError::NonFinite)
+        );
+        // a report whose statistics hold NaN (found by fuzzing wire_decode)
+        let mut e = estimate_env(1);
+        e.payload = Payload::Report(ReportMsg {
+            t: 1.0,
+            links: vec![],
+            tick_lateness: Some(Latency {
+                count: 3,
+                p50_us: f64::NAN,
+                p99_us: 1.0,
+                max_us: 2.0,
+            }),
+        });
+        assert_eq!(
+            Envelope::decode(&e.encode().unwrap()),
+            Err(DecodeError::NonFinite)
+        );
+        // a non-finite send stamp
+        let mut e = estimate_env(1);
+        e.sent_unix = f64::INFINITY;
         assert_eq!(
             Envelope::decode(&e.encode().unwrap()),
             Err(DecodeError::NonFinite)
