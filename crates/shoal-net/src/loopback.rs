@@ -142,8 +142,25 @@ impl NetPlan {
             dictionary_file,
             access_control,
             zenoh_config: None,
+            tls: None,
             participants,
         })
+    }
+
+    /// The same plan over mutual TLS with the certificates in `dir` (`scripts/make-certs.sh`
+    /// DIR and every participant's name): every `tcp/` endpoint becomes `tls/`.
+    pub fn with_tls(mut self, dir: PathBuf) -> NetPlan {
+        let tls = |e: &mut String| {
+            if let Some(rest) = e.strip_prefix("tcp/") {
+                *e = format!("tls/{rest}");
+            }
+        };
+        for p in self.participants.values_mut() {
+            p.listen.iter_mut().for_each(tls);
+            p.connect.iter_mut().for_each(tls);
+        }
+        self.tls = Some(dir);
+        self
     }
 }
 

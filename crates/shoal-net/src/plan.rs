@@ -1,7 +1,7 @@
 //! The network plan: one file every process of a fleet reads — who listens where, who connects
 //! to whom, credentials, the clock mode (docs/network.md).
 
-use crate::session::{fleet_acl, Credentials, NetOptions};
+use crate::session::{fleet_acl, AclIdentity, Credentials, NetOptions, TlsFiles};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -81,7 +81,8 @@ pub struct NetPlan {
     /// `user:password` file checked against incoming sessions (enables authentication).
     #[serde(default)]
     pub dictionary_file: Option<PathBuf>,
-    /// Enforce the fleet's access-control list at the router (needs authentication and a
+    /// Enforce the fleet's access-control list: with `tls`, at every process on the
+    /// certificates' common names; otherwise at the router (needs authentication and a
     /// participant `router`: Zenoh's user/password authentication is one-way — the accepting
     /// side learns who connected — so only a router, which accepts every vehicle's session,
     /// knows who sent what).
@@ -90,6 +91,11 @@ pub struct NetPlan {
     /// A Zenoh configuration file (JSON5: TLS, a router, …) applied under these settings.
     #[serde(default)]
     pub zenoh_config: Option<PathBuf>,
+    /// Mutual TLS on every link: the directory of `scripts/make-certs.sh` (`ca.pem`, and
+    /// `NAME.pem` and `NAME.key` for every participant). With `access_control`, every process
+    /// enforces the fleet's list on the certificates' common names — no router needed.
+    #[serde(default)]
+    pub tls: Option<PathBuf>,
     /// By participant name: every follower, `leaders` and `collector`.
     pub participants: BTreeMap<String, Participant>,
 }
@@ -138,13 +144,15 @@ impl NetPlan {
             .participants
             .get(name)
             .ok_or_else(|| PlanError::NoParticipant(name.to_string()))?;
-        if self.access_control && self.dictionary_file.is_none() {
+        let by_certificate = self.tls.is_some();
+        if self.access_control && !by_certificate && self.dictionary_file.is_none() {
             return Err(PlanError::Invalid(
                 "access_control needs authentication: set dictionary_file".into(),
             ));
         }
         let is_router = p.role == crate::session::Role::Router;
         if self.access_control
+            && !by_certificate
             && !self
                 .participants
                 .values()
@@ -166,9 +174,20 @@ impl NetPlan {
                 password: password.clone(),
             }),
             dictionary_file: self.dictionary_file.clone(),
-            acl: (self.access_control && is_router)
-                .then(|| fleet_acl(&self.fleet, followers, LEADERS)),
+            acl: if by_certificate {
+                self.access_control.then(|| {
+                    fleet_acl(&self.fleet, followers, LEADERS, AclIdentity::CertCommonName)
+                })
+            } else {
+                (self.access_control && is_router)
+                    .then(|| fleet_acl(&self.fleet, followers, LEADERS, AclIdentity::Username))
+            },
             zenoh_config: self.zenoh_config.clone(),
+            tls: self.tls.as_ref().map(|dir| TlsFiles {
+                root_ca_certificate: dir.join("ca.pem"),
+                certificate: dir.join(format!("{name}.pem")),
+                private_key: dir.join(format!("{name}.key")),
+            }),
             block_when_congested: matches!(self.clock, ClockMode::LockStep { .. }),
         })
     }

@@ -80,10 +80,34 @@ pub struct NetOptions {
     pub acl: Option<Value>,
     /// A Zenoh configuration file (JSON5) applied first; the settings above override it.
     pub zenoh_config: Option<PathBuf>,
+    /// Mutual TLS on every link: this process's certificate and key, the fleet's authority.
+    pub tls: Option<TlsFiles>,
     /// Leaders' states and estimates wait for a full queue instead of being dropped (lock-step:
     /// nothing may be lost); telemetry and reports always wait; everything is sent at once, not
     /// batched.
     pub block_when_congested: bool,
+}
+
+/// One process's files for mutual TLS (`scripts/make-certs.sh` makes test ones).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TlsFiles {
+    /// The fleet's certificate authority (PEM).
+    pub root_ca_certificate: PathBuf,
+    /// This process's certificate (PEM; subject CN = its participant name).
+    pub certificate: PathBuf,
+    /// Its private key (PEM).
+    pub private_key: PathBuf,
+}
+
+/// Who an access-control list names as the sender of a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AclIdentity {
+    /// The user name of user/password authentication (known only to the accepting side of a
+    /// link: enforced by a router).
+    Username,
+    /// The common name of the certificate the other end of a mutual-TLS link presented (known
+    /// to both sides: enforced by every peer of a mesh).
+    CertCommonName,
 }
 
 fn list(v: &[String]) -> String {
@@ -168,6 +192,48 @@ impl NetOptions {
             ])
             .to_string(),
         )?;
+        if let Some(tls) = &self.tls {
+            if !cfg!(feature = "tls") {
+                return Err(SessionError::Config {
+                    key: "transport/link/tls".into(),
+                    message: "this build has no TLS transport (cargo feature shoal-net/tls)".into(),
+                });
+            }
+            for (file, what) in [
+                (&tls.root_ca_certificate, "root_ca_certificate"),
+                (&tls.certificate, "certificate"),
+                (&tls.private_key, "private_key"),
+            ] {
+                if !file.is_file() {
+                    return Err(SessionError::Config {
+                        key: format!("tls {what}"),
+                        message: format!("{} is not a readable file", file.display()),
+                    });
+                }
+            }
+            let path = |p: &PathBuf| json!(p.display().to_string()).to_string();
+            set(
+                "transport/link/tls/root_ca_certificate",
+                path(&tls.root_ca_certificate),
+            )?;
+            set(
+                "transport/link/tls/listen_certificate",
+                path(&tls.certificate),
+            )?;
+            set(
+                "transport/link/tls/listen_private_key",
+                path(&tls.private_key),
+            )?;
+            set(
+                "transport/link/tls/connect_certificate",
+                path(&tls.certificate),
+            )?;
+            set(
+                "transport/link/tls/connect_private_key",
+                path(&tls.private_key),
+            )?;
+            set("transport/link/tls/enable_mtls", "true".into())?;
+        }
         if let Some(acl) = &self.acl {
             set("access_control", acl.to_string())?;
         }
@@ -188,7 +254,12 @@ impl NetOptions {
 /// an incoming put on `estimate/X`, `telemetry/X` or `report/X` is accepted only from the user
 /// `X`, and on `leader/*` only from the user `leaders_user`. Enforced by every receiving session, so a
 /// rogue process — even one with valid credentials of another vehicle — cannot speak for X.
-pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str) -> Value {
+/// `by` says whether senders are named by their user names or their certificates' common names.
+pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str, by: AclIdentity) -> Value {
+    let names = match by {
+        AclIdentity::Username => "usernames",
+        AclIdentity::CertCommonName => "cert_common_names",
+    };
     let all = format!("shoal/{fleet}/**");
     let mut rules = vec![
         json!({
@@ -216,7 +287,7 @@ pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str) -> Value
     ];
     let mut subjects = vec![
         json!({"id": "anyone"}),
-        json!({"id": "user-leaders", "usernames": [leaders_user]}),
+        json!({"id": "user-leaders", names: [leaders_user]}),
     ];
     let mut policies = vec![
         json!({"rules": ["declarations", "publish-out"], "subjects": ["anyone"]}),
@@ -235,7 +306,7 @@ pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str) -> Value
                 expr(fleet, Topic::Command, f),
             ],
         }));
-        subjects.push(json!({"id": format!("user-{f}"), "usernames": [f]}));
+        subjects.push(json!({"id": format!("user-{f}"), names: [f]}));
         policies.push(json!({"rules": [format!("put-{f}")], "subjects": [format!("user-{f}")]}));
         // the vehicle's plant process alone speaks for its measurements
         let plant = crate::plan::plant_name(f);
@@ -249,7 +320,7 @@ pub fn fleet_acl(fleet: &str, followers: &[String], leaders_user: &str) -> Value
                 expr(fleet, Topic::Report, &plant),
             ],
         }));
-        subjects.push(json!({"id": format!("user-{plant}"), "usernames": [plant]}));
+        subjects.push(json!({"id": format!("user-{plant}"), names: [plant]}));
         policies.push(
             json!({"rules": [format!("put-{plant}")], "subjects": [format!("user-{plant}")]}),
         );
@@ -277,10 +348,44 @@ mod tests {
                 user: "F3".into(),
                 password: "secret".into(),
             }),
-            acl: Some(fleet_acl("paper", &["F1".into(), "F3".into()], "leaders")),
+            acl: Some(fleet_acl(
+                "paper",
+                &["F1".into(), "F3".into()],
+                "leaders",
+                AclIdentity::Username,
+            )),
             ..Default::default()
         };
         opts.config().unwrap();
+        let by_certificate = NetOptions {
+            acl: Some(fleet_acl(
+                "paper",
+                &["F1".into(), "F3".into()],
+                "leaders",
+                AclIdentity::CertCommonName,
+            )),
+            ..opts
+        };
+        by_certificate.config().unwrap();
+    }
+
+    #[test]
+    fn missing_tls_files_are_named() {
+        let opts = NetOptions {
+            fleet: "paper".into(),
+            tls: Some(TlsFiles {
+                root_ca_certificate: "/nonexistent/ca.pem".into(),
+                certificate: "/nonexistent/F3.pem".into(),
+                private_key: "/nonexistent/F3.key".into(),
+            }),
+            ..Default::default()
+        };
+        let err = opts.config().unwrap_err().to_string();
+        if cfg!(feature = "tls") {
+            assert!(err.contains("/nonexistent/ca.pem"), "{err}");
+        } else {
+            assert!(err.contains("shoal-net/tls"), "{err}");
+        }
     }
 
     #[test]
