@@ -19,6 +19,8 @@ use std::time::Instant;
 mod check;
 mod compare;
 mod cpu;
+#[cfg(feature = "live")]
+mod live;
 mod net;
 mod output;
 mod plot;
@@ -238,7 +240,101 @@ struct RunArgs {
     #[arg(long, value_name = "K")]
     sweep_seed: Option<u64>,
     #[command(flatten)]
+    live: LiveArgs,
+    /// With --live: simulated seconds per wall-clock second (the run is paced to it).
+    #[arg(long, default_value_t = 1.0, value_name = "X")]
+    live_speed: f64,
+    #[command(flatten)]
     outputs: OutputChoices,
+}
+
+/// `--live`: serve a run to Foxglove while it runs.
+#[derive(clap::Args, Clone)]
+pub(crate) struct LiveArgs {
+    /// Serve the run to Foxglove (its WebSocket protocol) while it runs: the vehicles, the
+    /// leaders and their hull as a 3-D scene, errors and inputs for plots (docs/outputs.md).
+    /// Needs a build with `--features live`.
+    #[arg(long)]
+    pub live: bool,
+    /// Where the live view listens (port 0: a free one, printed at start).
+    #[arg(long, default_value = "127.0.0.1:8765", value_name = "HOST:PORT")]
+    pub live_addr: String,
+    /// With --live: wait for a client to connect before the run starts (`shoal fleet`: before
+    /// its processes start).
+    #[arg(long)]
+    pub live_wait: bool,
+}
+
+/// A started live view (none in a build without the `live` feature).
+#[cfg(feature = "live")]
+pub(crate) type LiveHandle = live::LiveView;
+/// A started live view (none in a build without the `live` feature).
+#[cfg(not(feature = "live"))]
+pub(crate) enum LiveHandle {}
+
+/// Starts the live view `--live` asks for (paced to `speed` simulated seconds per wall-clock
+/// second, or as fast as steps come) and, with `--live-wait`, waits for a client to connect.
+#[cfg(feature = "live")]
+pub(crate) fn start_live(args: &LiveArgs, speed: Option<f64>) -> Result<Option<LiveHandle>> {
+    if !args.live {
+        return Ok(None);
+    }
+    let (host, port) = live_address(&args.live_addr)?;
+    let view = live::LiveView::start(live::LiveOptions { host, port, speed })
+        .map_err(|e| BadInput(e.to_string()))?;
+    eprintln!("shoal: live view on {}", view.url());
+    if args.live_wait {
+        eprintln!(
+            "shoal: waiting for a Foxglove client (Open connection → Foxglove WebSocket → {})",
+            view.url()
+        );
+        view.wait_for_client()
+            .context("waiting for a live view client")?;
+    }
+    Ok(Some(view))
+}
+
+/// Without the `live` feature: `--live` is refused, saying how to get it.
+#[cfg(not(feature = "live"))]
+pub(crate) fn start_live(args: &LiveArgs, _speed: Option<f64>) -> Result<Option<LiveHandle>> {
+    if args.live {
+        live_address(&args.live_addr)?;
+        return Err(BadInput(
+            "--live: this shoal was built without the live view; build it with `cargo build --release --features live`".into(),
+        )
+        .into());
+    }
+    Ok(None)
+}
+
+/// Runs `f` on `sink`, teed to the live view if there is one.
+pub(crate) fn with_live<S: shoal_sim::Sink + Send, R>(
+    view: Option<LiveHandle>,
+    sink: &mut S,
+    f: impl FnOnce(&mut (dyn shoal_sim::Sink + Send)) -> R,
+) -> R {
+    match view {
+        #[cfg(feature = "live")]
+        Some(view) => f(&mut live::LiveSink::new(sink, view)),
+        #[cfg(not(feature = "live"))]
+        Some(never) => match never {},
+        None => f(sink),
+    }
+}
+
+/// `--live-addr`: HOST:PORT.
+fn live_address(addr: &str) -> Result<(String, u16)> {
+    let bad = || {
+        BadInput(format!(
+            "--live-addr {addr:?}: expected HOST:PORT, e.g. 127.0.0.1:8765"
+        ))
+    };
+    let (host, port) = addr.rsplit_once(':').ok_or_else(bad)?;
+    let port: u16 = port.parse().map_err(|_| bad())?;
+    if host.is_empty() {
+        return Err(bad().into());
+    }
+    Ok((host.to_string(), port))
 }
 
 /// The scenario's `[simulation].integrator` and `[controller]` options, overridden from the
@@ -495,9 +591,19 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     };
     let mut sink = CsvSink::with_columns(BufWriter::with_capacity(1 << 20, file), &groups)
         .with_senders(validated.in_neighbour_names());
-    let result = shoal_sim::run(&validated, &mut sink, &mut |n, _| {
-        bar.set_position(n);
-        bar.set_message(format!("{:.1}", n as f64 * dt));
+    if args.live.live && !(args.live_speed.is_finite() && args.live_speed > 0.0) {
+        return Err(BadInput(format!(
+            "--live-speed {}: must be a positive number of simulated seconds per second",
+            args.live_speed
+        ))
+        .into());
+    }
+    let live = start_live(&args.live, Some(args.live_speed))?;
+    let result = with_live(live, &mut sink, |sink| {
+        shoal_sim::run(&validated, sink, &mut |n, _| {
+            bar.set_position(n);
+            bar.set_message(format!("{:.1}", n as f64 * dt));
+        })
     });
     bar.finish_and_clear();
     let metrics = match result {

@@ -105,6 +105,12 @@ pub struct FleetArgs {
     /// X's keys); without it the processes form a peer-to-peer mesh.
     #[arg(long)]
     access_control: bool,
+    /// Mutual TLS on every link, with the certificates in DIR (`scripts/make-certs.sh DIR
+    /// collector leaders F1 …`: ca.pem, NAME.pem, NAME.key for every process). With
+    /// --access-control every process enforces the list on the certificates' names: a peer
+    /// mesh, no router.
+    #[arg(long, value_name = "DIR")]
+    tls: Option<PathBuf>,
     /// Where the vehicles' states come from: `simulated` (each agent simulates its own) or
     /// `external` (each vehicle is a `shoal plant` process of its own, driven by its agent
     /// over the network).
@@ -117,6 +123,8 @@ pub struct FleetArgs {
     /// as participant `<vehicle>-plant` (examples/python/external_plant.py does).
     #[arg(long)]
     plant_command: Option<String>,
+    #[command(flatten)]
+    live: crate::LiveArgs,
     #[command(flatten)]
     outputs: OutputChoices,
 }
@@ -393,6 +401,8 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         })
         .collect();
 
+    // the live view first: with --live-wait the fleet's clock starts once a client is there
+    let live = crate::start_live(&args.live, None)?;
     // the plan: one port per process, passwords in a private directory that goes away with us
     let secrets = tempfile::Builder::new()
         .prefix("shoal-fleet-")
@@ -428,10 +438,44 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
             max_age: args.max_age,
         },
     };
-    let layout = if args.access_control {
+    let layout = if args.access_control && args.tls.is_none() {
         Layout::Router
     } else {
         Layout::Mesh
+    };
+    if let Some(dir) = &args.tls {
+        // every process's files, before any process starts
+        let mut missing: Vec<String> = std::iter::once("ca.pem".to_string())
+            .chain(
+                names
+                    .iter()
+                    .flat_map(|n| [format!("{n}.pem"), format!("{n}.key")]),
+            )
+            .filter(|f| !dir.join(f).is_file())
+            .collect();
+        if !missing.is_empty() {
+            missing.truncate(6);
+            return Err(BadInput(format!(
+                "--tls {}: missing {} (make them with scripts/make-certs.sh {} {})",
+                dir.display(),
+                missing.join(", "),
+                dir.display(),
+                names.join(" ")
+            ))
+            .into());
+        }
+        if args.clock == ClockArg::LockStep {
+            eprintln!(
+                "shoal fleet: warning: Zenoh's TLS links can close under lock-step traffic, which stalls the fleet (docs/network.md, \"Access control\"); real time recovers"
+            );
+        }
+    }
+    let tls_dir = match &args.tls {
+        Some(dir) => Some(
+            dir.canonicalize()
+                .with_context(|| format!("--tls {}", dir.display()))?,
+        ),
+        None => None,
     };
     let plan = NetPlan::loopback(
         &fleet_name,
@@ -443,6 +487,10 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         args.access_control,
     )
     .context("finding free loopback ports")?;
+    let plan = match tls_dir {
+        Some(dir) => plan.with_tls(dir),
+        None => plan,
+    };
     let plan_path = secrets.path().join("net.toml");
     std::fs::write(&plan_path, plan.to_toml()?).context("writing the network plan")?;
 
@@ -459,16 +507,19 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
             ClockArg::LockStep => "lock-step",
             ClockArg::RealTime => "real time",
         },
-        if args.access_control {
-            "through a router enforcing access control"
-        } else {
-            "peer-to-peer mesh on loopback"
+        match (args.access_control, args.tls.is_some()) {
+            (true, false) => "through a router enforcing access control",
+            (true, true) =>
+                "peer-to-peer mesh over mutual TLS, every process enforcing access control",
+            (false, true) => "peer-to-peer mesh over mutual TLS on loopback",
+            (false, false) => "peer-to-peer mesh on loopback",
         },
         v.simulation.horizon,
         v.simulation.dt,
     );
-    let _router = args
-        .access_control
+    let _router = plan
+        .participants
+        .contains_key(ROUTER)
         .then(|| session(&plan, ROUTER, &v))
         .transpose()?;
     let collector = session(&plan, COLLECTOR, &v)?;
@@ -531,8 +582,8 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         &crate::default_columns(&v),
     )
     .with_senders(v.in_neighbour_names());
-    let result = shoal_net::run_collector(&v, &collector, &plan, &mut sink, &mut |n, _| {
-        bar.set_position(n)
+    let result = crate::with_live(live, &mut sink, |sink| {
+        shoal_net::run_collector(&v, &collector, &plan, sink, &mut |n, _| bar.set_position(n))
     });
     bar.finish_and_clear();
     drop(sink);
@@ -567,6 +618,7 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     let network = serde_json::json!({
         "clock": match args.clock { ClockArg::LockStep => "lock_step", ClockArg::RealTime => "real_time" },
         "access_control": args.access_control,
+        "tls": args.tls.is_some(),
         "processes": followers.len() * if external { 2 } else { 1 } + 1,
         "plants": if external { "external" } else { "simulated" },
         "steps_per_second": (v.simulation.steps + 1) as f64 / wall,

@@ -275,3 +275,22 @@ fn lockstep_agents_driving_shoal_plant_processes_equal_shoal_run() {
         assert_eq!(accepted, expected, "{row}");
     }
 }
+
+/// `--tls DIR` without the certificates of every process says which are missing and how to
+/// make them, before any process starts.
+#[test]
+fn tls_without_certificates_names_the_missing_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_shoal"))
+        .args(["fleet", "--horizon", "1", "--no-figures", "-q", "--tls"])
+        .arg(dir.path())
+        .arg("--out")
+        .arg(dir.path().join("r"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("missing ca.pem, collector.pem"), "{err}");
+    assert!(err.contains("scripts/make-certs.sh"), "{err}");
+    assert!(!dir.path().join("r").exists());
+}
