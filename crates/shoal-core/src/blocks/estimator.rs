@@ -81,3 +81,78 @@ impl Estimator {
         self.estimate.xhat2 += rates.xhat2_dot * dt;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: [f64; 5]) -> Vec5 {
+        Vec5::from_column_slice(&x)
+    }
+
+    /// One step of (9) on a weighted graph, computed by hand: two follower in-neighbours
+    /// (weights 3 and 0.25) and two leaders (0.5 and 2), five channels. The numbers are chosen
+    /// so that every channel's sign depends on the weights and on which side of each
+    /// difference the estimate stands: a weight divided instead of multiplied, a difference
+    /// or a sum with its sign turned, δ1 and δ2 exchanged, or the two sums exchanged changes
+    /// at least one component of the result.
+    #[test]
+    fn a_step_on_a_weighted_graph_matches_the_hand_computation() {
+        let mut est = Estimator::new(2.0, 5.0);
+        est.estimate = Estimate {
+            xhat1: v([3.0, -1.0, 2.0, 1.0, -2.0]),
+            xhat2: v([1.0, 3.0, 1.0, 3.0, 1.0]),
+        };
+        let f1 = Estimate {
+            xhat1: v([0.0, -1.0, -2.0, 1.0, -2.0]),
+            xhat2: v([0.0, -2.0, -1.0, 3.0, 1.0]),
+        };
+        let f2 = Estimate {
+            xhat1: v([-2.0, 3.0, 1.0, -1.0, 1.0]),
+            xhat2: v([3.0, 3.0, -2.0, -2.0, 3.0]),
+        };
+        let l1 = LeaderState {
+            phi: v([1.0, 1.0, 3.0, 1.0, 0.0]),
+            phi_dot: v([-2.0, 2.0, 0.0, -2.0, -2.0]),
+        };
+        let l2 = LeaderState {
+            phi: v([2.0, 0.0, 3.0, 2.0, 0.0]),
+            phi_dot: v([0.0, -1.0, 3.0, -2.0, 2.0]),
+        };
+        let rates = est.rates(
+            [(0.5, &l1), (2.0, &l2)].into_iter(),
+            [(3.0, &f1), (0.25, &f2)].into_iter(),
+        );
+        // Σ a (x̂1 − x̂1,i) + Σ a (x̂1 − φ), channel 0: 3·(3−0) + 0.25·(3+2) + 0.5·(3−1) +
+        // 2·(3−2) = 13.25; all channels: [13.25, −4, 9.75, −1.5, −5.75], signs [+ − + − −]
+        // x̂̇1 = x̂2 − δ1 sgn(·) = [1−2, 3+2, 1−2, 3+2, 1+2]
+        assert_eq!(rates.xhat1_dot, v([-1.0, 5.0, -1.0, 5.0, 3.0]));
+        // Σ a (x̂2 − x̂2,i) + Σ a (x̂2 − φ̇): [6, 23.5, 3.25, 13.75, −1], signs [+ + + + −]
+        // x̂̇2 = −δ2 sgn(·)
+        assert_eq!(rates.xhat2_dot, v([-5.0, -5.0, -5.0, -5.0, 5.0]));
+
+        // explicit Euler over dt = 0.25 (exact in binary)
+        est.advance(&rates, 0.25);
+        assert_eq!(est.estimate.xhat1, v([2.75, 0.25, 1.75, 2.25, -1.25]));
+        assert_eq!(est.estimate.xhat2, v([-0.25, 1.75, -0.25, 1.75, 2.25]));
+    }
+
+    /// On consensus — the estimate equal to every neighbour's message — the switching terms
+    /// vanish (sgn 0 = 0): x̂̇1 = x̂2, x̂̇2 = 0.
+    #[test]
+    fn at_consensus_the_switching_terms_vanish() {
+        let mut est = Estimator::new(2.0, 5.0);
+        let at = Estimate {
+            xhat1: v([1.0, -2.0, 0.5, 0.1, 3.0]),
+            xhat2: v([0.2, 0.0, -0.3, 0.0, 1.0]),
+        };
+        est.estimate = at;
+        let leader = LeaderState {
+            phi: at.xhat1,
+            phi_dot: at.xhat2,
+        };
+        let rates = est.rates([(2.0, &leader)].into_iter(), [(0.5, &at)].into_iter());
+        assert_eq!(rates.xhat1_dot, at.xhat2);
+        assert_eq!(rates.xhat2_dot, Vec5::zeros());
+    }
+}
