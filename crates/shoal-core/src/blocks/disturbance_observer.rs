@@ -113,4 +113,35 @@ mod tests {
         assert!(t_conv < 8.0, "took {t_conv} s");
         assert!(max_err_late < 0.02, "error after 8 s: {max_err_late}");
     }
+
+    /// One step of (26) computed by hand, every channel different: diag C = [4, 9, 1, 16,
+    /// 1/4] (square roots exact), β1 = 2, β2 = 3, ω1 − x2 = [4, −1, 1/4, 9, −16].
+    #[test]
+    fn one_step_matches_the_hand_computation() {
+        let c = Vec5::new(4.0, 9.0, 1.0, 16.0, 0.25);
+        let mut obs = DisturbanceObserver::new(2.0, 3.0, c, ObserverVariant::SuperTwisting);
+        let x2 = Vec5::new(0.0, 1.0, 0.0, 1.0, 16.0);
+        obs.omega1 = Vec5::new(4.0, 0.0, 0.25, 10.0, 0.0);
+        obs.omega3 = Vec5::new(1.0, -1.0, 0.5, 2.0, -3.0);
+        // ω2 = −β1 C^½ sig^½(ω1 − x2) + ω3 = −2·[2·2, 3·(−1), 1·½, 4·3, ½·(−4)] + ω3
+        assert_eq!(obs.omega2(&x2), Vec5::new(-7.0, 5.0, -0.5, -22.0, 1.0));
+        let b_tau = Vec5::new(0.5, 1.0, -1.0, 2.0, 0.0);
+        assert_eq!(obs.output(), obs.omega3);
+        obs.advance(&x2, &b_tau, 0.5);
+        // ω̇1 = ω2 + Bτ = [−6.5, 6, −1.5, −20, 1]
+        assert_eq!(obs.omega1, Vec5::new(0.75, 3.0, -0.5, 0.0, 0.5));
+        // ω3 − ω2 = [8, −6, 1, 24, −4]: ω̇3 = −β2 C sgn(·) = [−12, 27, −3, −48, ¾]
+        assert_eq!(obs.omega3, Vec5::new(-5.0, 12.5, -1.0, -22.0, -2.625));
+    }
+
+    /// Switched off, the observer outputs zero and its state never moves.
+    #[test]
+    fn off_outputs_zero_and_stands_still() {
+        let mut obs = DisturbanceObserver::new(2.0, 3.0, Vec5::repeat(4.0), ObserverVariant::Off);
+        obs.omega3 = Vec5::repeat(1.5);
+        let before = obs;
+        obs.advance(&Vec5::repeat(2.0), &Vec5::repeat(-1.0), 0.1);
+        assert_eq!(obs, before);
+        assert_eq!(obs.output(), Vec5::zeros());
+    }
 }
