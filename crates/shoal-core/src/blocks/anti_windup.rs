@@ -165,4 +165,53 @@ mod tests {
         aux.advance(&dtau, || 10.0, 1e-3);
         assert!(aux.gamma.norm() > 1e3 * b, "‖γ‖ = {}", aux.gamma.norm());
     }
+
+    /// (35) as printed, computed by hand on the ball's edge (‖γ‖ = b = 3: the form is active
+    /// from ‖γ‖ ≥ b on): H4 = diag[1, 2, 3, ½, 1], γ = [1, 2, 0, −2, 0], Δτ = [2, 0, −1, 1, 4]
+    /// (½‖Δτ‖² = 11), e2ᵀBΔτ = −7, so S = |−7| + 11 = 18 and S/‖γ‖² = 2.
+    #[test]
+    fn paper_rate_matches_the_hand_computation_from_the_ball_on() {
+        let h4 = Vec5::new(1.0, 2.0, 3.0, 0.5, 1.0);
+        let mut aux = AuxiliarySystem::new(h4, 3.0, AuxiliaryVariant::Paper);
+        aux.gamma = Vec5::new(1.0, 2.0, 0.0, -2.0, 0.0);
+        let dtau = Vec5::new(2.0, 0.0, -1.0, 1.0, 4.0);
+        // −H4γ − 2γ + Δτ = −[1, 4, 0, −1, 0] − [2, 4, 0, −4, 0] + [2, 0, −1, 1, 4]
+        let want = Vec5::new(-1.0, -8.0, -1.0, 6.0, 4.0);
+        assert_eq!(aux.rate_paper(&dtau, || -7.0), want);
+        aux.advance(&dtau, || -7.0, 0.5);
+        assert_eq!(aux.gamma, Vec5::new(0.5, -2.0, -0.5, 1.0, 2.0));
+        // inside the ball the form stands still and never asks for e2ᵀBΔτ
+        let mut inside = AuxiliarySystem::new(h4, 3.0, AuxiliaryVariant::Paper);
+        inside.gamma = Vec5::new(1.0, 2.0, 0.0, -1.9, 0.0);
+        inside.advance(&dtau, || panic!("e2ᵀBΔτ asked for inside the ball"), 0.5);
+        assert_eq!(inside.gamma, Vec5::new(1.0, 2.0, 0.0, -1.9, 0.0));
+    }
+
+    /// The bounded form against its two stages, with S computed by hand: the linear step
+    /// γ + dt(Δτ − H4γ), then ‖γ‖² lowered by 2S·dt without turning γ.
+    #[test]
+    fn bounded_step_lowers_the_squared_norm_by_two_s_dt() {
+        let h4 = Vec5::new(1.0, 2.0, 3.0, 0.5, 1.0);
+        let mut aux = AuxiliarySystem::new(h4, 1.0, AuxiliaryVariant::Bounded);
+        aux.gamma = Vec5::new(4.0, 4.0, 0.0, -4.0, 2.0);
+        let dtau = Vec5::new(2.0, 0.0, -1.0, 1.0, 4.0);
+        aux.advance(&dtau, || -7.0, 0.25);
+        // linear: γ + ¼([2, 0, −1, 1, 4] − [4, 8, 0, −2, 2]) = [3.5, 2, −¼, −3.25, 2.5], of
+        // squared norm 33.125; S = 7 + 11 = 18, so ‖γ‖² = 33.125 − 2·18·¼ = 24.125
+        let linear = Vec5::new(3.5, 2.0, -0.25, -3.25, 2.5);
+        assert!(
+            (aux.gamma.norm_squared() - 24.125).abs() < 1e-12,
+            "{}",
+            aux.gamma
+        );
+        let turned = (aux.gamma.normalize() - linear.normalize()).norm();
+        assert!(turned < 1e-15, "γ turned by {turned}");
+        // a step that would cross the ball stops on it
+        aux.advance(&dtau, || 1e6, 0.25);
+        assert!(
+            (aux.gamma.norm() - 1.0).abs() < 1e-15,
+            "{}",
+            aux.gamma.norm()
+        );
+    }
 }
