@@ -380,4 +380,95 @@ mod tests {
         let err = (plant.eta_earth - target).norm();
         assert!(err < 0.02, "‖η − φ‖ = {err} after 30 s");
     }
+
+    /// One step wires the blocks as the equations say, checked from the outside with each
+    /// block's own formula: e1 against the broadcast estimate (19), e2 against the repaired
+    /// α = −H1 e1 + x̂2 (21, 22), τ = sat(τ_s) (3), the estimator advanced by (9) on the weighted
+    /// inbox, the observer (26) fed with x2 = J(η)ν and B·τ of the *applied* τ, and the
+    /// auxiliary system (35) with Δτ = τ − τ_s and e2ᵀBΔτ.
+    #[test]
+    fn one_step_wires_the_blocks_as_the_equations_say() {
+        use crate::blocks::control_law::saturate;
+        use crate::params::{AlphaFeedforward, AuxiliaryVariant, E2Reference};
+        let mut params = ControllerParams::paper();
+        params.alpha_feedforward = AlphaFeedforward::Xhat2;
+        params.e2_reference = E2Reference::Alpha;
+        params.auxiliary = AuxiliaryVariant::Bounded;
+        let nominal = Preset::PaperFit.params();
+        let mut c = Controller::new(ControllerConfig {
+            params: params.clone(),
+            nominal,
+            leader_weights: vec![1.0, 2.0],
+            follower_weights: vec![0.5],
+        });
+        let leaders = [
+            LeaderState {
+                phi: Vec5::new(10.0, 4.0, -3.0, 0.0, 0.3),
+                phi_dot: Vec5::new(0.6, 0.2, -0.25, 0.0, 0.01),
+            },
+            LeaderState {
+                phi: Vec5::new(-6.0, 1.0, 2.0, 0.0, 0.2),
+                phi_dot: Vec5::new(0.6, -0.1, -0.25, 0.0, 0.0),
+            },
+        ];
+        let neighbour = Estimate {
+            xhat1: Vec5::new(2.0, 3.0, -1.0, 0.05, 0.25),
+            xhat2: Vec5::new(0.5, 0.1, -0.2, 0.0, 0.02),
+        };
+        c.warm_start(Estimate {
+            xhat1: Vec5::new(1.0, 2.5, -0.5, 0.02, 0.2),
+            xhat2: Vec5::new(0.4, 0.0, -0.1, 0.0, 0.01),
+        });
+        let inv_mass = nominal.inverse_mass();
+        let dt = 1e-3;
+        let mut previous: Option<(StepOutput, Vec5, Attitude)> = None;
+        for n in 0..3 {
+            // far from its estimate, so that inputs saturate and Δτ ≠ 0
+            let meas = Measurement {
+                eta_earth: Vec5::new(30.0 + n as f64, -12.0, 8.0, 0.2, 0.7),
+                nu_body: Vec5::new(1.0, 0.3, -0.2, 0.05, -0.1),
+            };
+            let observer_before = *c.observer();
+            let out = c.step(&meas, &leaders, &[neighbour], dt).unwrap();
+            let att = Attitude::of(&meas.eta_earth).unwrap();
+            let x2 = att.apply(&meas.nu_body);
+            assert_eq!(out.e1, meas.eta_earth - out.estimate.xhat1);
+            let alpha = -params.h1.component_mul(&out.e1) + out.estimate.xhat2;
+            assert_eq!(out.e2, x2 - alpha);
+            assert_eq!(out.tau_applied, saturate(&out.tau_cmd, &params.tau_max));
+            assert!(out.saturated.iter().any(|s| *s), "no channel saturated");
+            // (9) from the broadcast estimate on the weighted inbox
+            let mut est = Estimator::new(params.delta1, params.delta2);
+            est.estimate = out.estimate;
+            let rates = est.rates(
+                [(1.0, &leaders[0]), (2.0, &leaders[1])].into_iter(),
+                [(0.5, &neighbour)].into_iter(),
+            );
+            est.advance(&rates, dt);
+            assert_eq!(c.estimate(), est.estimate);
+            // (26) on x2 and B τ_applied
+            let mut obs = observer_before;
+            obs.advance(
+                &x2,
+                &att.apply(&out.tau_applied.component_mul(&inv_mass)),
+                dt,
+            );
+            assert_eq!(*c.observer(), obs);
+            // (35): the γ this step used is last step's γ advanced with last step's Δτ
+            if let Some((prev, prev_e2, prev_att)) = previous {
+                let dtau = prev.tau_applied - prev.tau_cmd;
+                assert!(dtau.norm() > 0.0);
+                let mut aux = AuxiliarySystem::new(params.h4, params.b, params.auxiliary);
+                aux.gamma = prev.gamma;
+                aux.advance(
+                    &dtau,
+                    || prev_e2.dot(&prev_att.apply(&dtau.component_mul(&inv_mass))),
+                    dt,
+                );
+                assert_eq!(out.gamma, aux.gamma);
+                assert!(out.gamma.norm() > 0.0);
+            }
+            previous = Some((out, out.e2, att));
+        }
+    }
 }
