@@ -166,4 +166,52 @@ mod tests {
         td.initialise(&Vec5::zeros());
         assert_eq!(td.alpha_d, a0, "initialise is a no-op after the first call");
     }
+
+    /// Two Euler steps of (24) by hand, ε_d = 2 and dt = ½ (ε_d·dt = 1, where the discrete
+    /// filter settles on a constant input in two steps): from α_d = [1, 2, 3, 4, 5], α_t = 0,
+    /// driven by α = [3, 2, 1, 4, 9].
+    #[test]
+    fn two_steps_match_the_hand_computation() {
+        let mut td = TrackingDifferentiator::new(2.0);
+        td.initialise(&Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0));
+        let alpha = Vec5::new(3.0, 2.0, 1.0, 4.0, 9.0);
+        // α̇_t = −4 (α_d − α) − 4 α_t = [8, 0, −8, 0, 16]; α_d moves with the old α_t = 0
+        td.advance(&alpha, 0.5);
+        assert_eq!(td.alpha_d, Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0));
+        assert_eq!(td.alpha_t, Vec5::new(4.0, 0.0, -4.0, 0.0, 8.0));
+        // α̇_t = [8, 0, −8, 0, 16] − 4·[4, 0, −4, 0, 8] = −[8, 0, −8, 0, 16]
+        td.advance(&alpha, 0.5);
+        assert_eq!(td.alpha_d, alpha);
+        assert_eq!(td.alpha_t, Vec5::zeros());
+    }
+
+    /// The α̇ that enters (34): the filter's α_t, or (α_n − α_{n−1})/dt (0 at the first step)
+    /// in the ablation, whose filter still runs for α_d.
+    #[test]
+    fn the_derivative_comes_from_the_chosen_source() {
+        let a0 = Vec5::repeat(1.0);
+        let a1 = Vec5::new(1.5, 1.0, 0.0, 2.0, -1.0);
+        let a2 = Vec5::new(2.0, 1.0, 0.0, 2.0, -3.0);
+        for source in [
+            AlphaDerivative::TrackingDifferentiator,
+            AlphaDerivative::BackwardDifference,
+        ] {
+            let mut d = Differentiator::new(2.0, source);
+            // each step as the controller runs it: rates from α_n, then advance
+            assert_eq!(d.rates(&a0, 0.5).alpha_dot, Vec5::zeros());
+            d.advance(&a0, 0.5);
+            d.rates(&a1, 0.5);
+            d.advance(&a1, 0.5);
+            let filter_rate = d.filter().alpha_t;
+            assert_ne!(filter_rate, Vec5::zeros(), "the filter did not run");
+            let r = d.rates(&a2, 0.5);
+            assert_eq!(r.alpha_d, d.filter().alpha_d);
+            let want = match source {
+                AlphaDerivative::TrackingDifferentiator => filter_rate,
+                // (α_2 − α_1)/dt
+                AlphaDerivative::BackwardDifference => Vec5::new(1.0, 0.0, 0.0, 0.0, -4.0),
+            };
+            assert_eq!(r.alpha_dot, want);
+        }
+    }
 }
