@@ -221,7 +221,16 @@ fn unwritable_output_is_a_clear_error() {
         dir.path(),
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("file"), "{}", stderr(&o));
+    // says what it could not do and why (the path's own "file" proves nothing)
+    let err = stderr(&o);
+    assert!(err.contains("cannot create the output's parent"), "{err}");
+    assert!(err.contains("File exists"), "{err}");
+    // and leaves nothing behind
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, ["file"], "{left:?}");
 }
 
 #[test]
