@@ -294,6 +294,32 @@ mod tests {
         }
     }
 
+    /// A warm-started estimator starts from the given state: with its one leader exactly where
+    /// the estimate says (every difference of (9) zero), a step only integrates x̂̇1 = x̂2.
+    #[test]
+    fn a_warm_start_replaces_the_estimators_state() {
+        let mut c = Controller::new(config(1, 0));
+        let est = Estimate {
+            xhat1: Vec5::new(3.0, -2.0, 1.0, 0.0, 0.5),
+            xhat2: Vec5::new(0.5, 0.25, -1.0, 0.0, 0.0),
+        };
+        c.warm_start(est);
+        assert_eq!(c.estimate(), est);
+        let leader = LeaderState {
+            phi: est.xhat1,
+            phi_dot: est.xhat2,
+        };
+        c.step(&Measurement::default(), &[leader], &[], 0.5)
+            .unwrap();
+        assert_eq!(
+            c.estimate(),
+            Estimate {
+                xhat1: est.xhat1 + est.xhat2 * 0.5,
+                xhat2: est.xhat2,
+            }
+        );
+    }
+
     #[test]
     fn wrong_inbox_is_an_error() {
         let mut c = Controller::new(config(2, 1));

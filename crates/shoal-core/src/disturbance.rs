@@ -146,6 +146,95 @@ mod tests {
             assert!((split - Disturbance::force(&d, t, &nu)).abs().max() < 1e-15);
         }
     }
+
+    /// At t = 10 s with T_cos = 30/π and T_sin = 60/π, cos(t/T_cos) = cos(π/3) = ½ and
+    /// sin(t/T_sin) = sin(π/6) = ½, so with scale 2: τ_d = 2 (a sgn ν + ½ b + ½ c).
+    fn scaled_model() -> (Disturbance, f64, Vec5, Vec5) {
+        let d = Disturbance::SignCosSin(SignCosSin {
+            scale: 2.0,
+            sign_amp: Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0),
+            cos_amp: Vec5::new(2.0, 0.0, -2.0, 4.0, 1.0),
+            cos_period: 30.0 / std::f64::consts::PI,
+            sin_amp: Vec5::new(0.0, 6.0, 2.0, -2.0, 1.0),
+            sin_period: 60.0 / std::f64::consts::PI,
+        });
+        let nu = Vec5::new(0.5, -3.0, 0.0, 1.0, -0.1);
+        // 2 (a sgn ν) = 2 [1, −2, 0, 4, −5]; 2 · ½ (b + c) = [2, 6, 0, 2, 2]
+        let want = Vec5::new(4.0, 2.0, 0.0, 10.0, -8.0);
+        (d, 10.0, nu, want)
+    }
+
+    #[test]
+    fn a_scaled_model_matches_the_hand_computation_every_way_it_is_evaluated() {
+        let (d, t, nu, want) = scaled_model();
+        let close = |v: Vec5| (v - want).abs().max() < 1e-12;
+        assert!(close(Disturbance::force(&d, t, &nu)), "{}", d.force(t, &nu));
+        assert!(close(DisturbanceModel::force(&d, t, &nu)));
+        let tp = DisturbanceModel::time_part(&d, t).unwrap();
+        // the time part alone: 2 · ½ (b + c)
+        assert!(
+            (tp - Vec5::new(2.0, 6.0, 0.0, 2.0, 2.0)).abs().max() < 1e-12,
+            "{tp}"
+        );
+        assert!(close(d.force_with_time_part(&tp, t, &nu)));
+        // the model without any part
+        assert_eq!(
+            DisturbanceModel::time_part(&Disturbance::None, t),
+            Some(Vec5::zeros())
+        );
+        assert_eq!(
+            Disturbance::None.force_with_time_part(&Vec5::repeat(1.0), t, &nu),
+            Vec5::zeros()
+        );
+    }
+
+    #[test]
+    fn a_scaled_disturbance_scales_every_evaluation_and_shares_the_time_part() {
+        let (d, t, nu, want) = scaled_model();
+        let scaled = ScaledDisturbance {
+            factor: 3.0,
+            inner: std::sync::Arc::new(d),
+        };
+        let close = |v: Vec5| (v - want * 3.0).abs().max() < 1e-11;
+        assert!(close(scaled.force(t, &nu)), "{}", scaled.force(t, &nu));
+        // the time part is the inner model's, shared by every vehicle; the factor is applied
+        // with the vehicle's own part
+        let tp = scaled.time_part(t).unwrap();
+        assert_eq!(Some(tp), DisturbanceModel::time_part(&d, t));
+        assert!(close(scaled.force_with_time_part(&tp, t, &nu)));
+    }
+
+    /// A model that gives only τ_d(t, ν) has no time part, and its split evaluation is its force.
+    #[test]
+    fn a_model_without_a_time_part_is_evaluated_whole() {
+        #[derive(Debug)]
+        struct Ramp;
+        impl DisturbanceModel for Ramp {
+            fn force(&self, t: f64, nu_body: &Vec5) -> Vec5 {
+                nu_body * t
+            }
+        }
+        let nu = Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0);
+        assert_eq!(Ramp.time_part(2.0), None);
+        assert_eq!(
+            Ramp.force_with_time_part(&Vec5::repeat(9.0), 2.0, &nu),
+            nu * 2.0
+        );
+    }
+
+    /// A scenario's sgn/cos/sin model without `scale` is the unscaled one.
+    #[test]
+    fn scale_defaults_to_one() {
+        let d: Disturbance = serde_json::from_str(
+            r#"{"model": "sign_cos_sin", "sign_amp": [1, 1, 1, 1, 1], "cos_amp": [0, 0, 0, 0, 0],
+                "cos_period": 60, "sin_amp": [0, 0, 0, 0, 0], "sin_period": 70}"#,
+        )
+        .unwrap();
+        let Disturbance::SignCosSin(p) = d else {
+            panic!("{d:?}")
+        };
+        assert_eq!(p.scale, 1.0);
+    }
 }
 
 /// Another model scaled by a constant factor (Monte Carlo studies draw the factor).

@@ -107,4 +107,32 @@ mod tests {
             }
         }
     }
+
+    /// The kinds are the stable names a sweep's `failure` column and its counts use.
+    #[test]
+    fn every_kind_has_its_stable_name() {
+        let kinds = [
+            (CoreError::SingularPitch { theta: 1.6 }, "singular_pitch"),
+            (
+                CoreError::NonFinite {
+                    quantity: "nu_body",
+                    value: f64::NAN,
+                },
+                "non_finite",
+            ),
+            (
+                CoreError::InboxMismatch {
+                    kind: "leader",
+                    got: 1,
+                    expected: 2,
+                },
+                "inbox_mismatch",
+            ),
+            (CoreError::MissingReference, "missing_reference"),
+            (CoreError::VerticalLeader { t: 3.0 }, "vertical_leader"),
+        ];
+        for (e, name) in kinds {
+            assert_eq!(e.kind(), name, "{e}");
+        }
+    }
 }

@@ -202,6 +202,16 @@ fn affine_min_norm(q: impl Fn(usize) -> Vec3, set: &[usize]) -> Option<[f64; MAX
 mod tests {
     use super::*;
 
+    /// Uniform numbers in [−1, 1) from a xorshift generator: the same on every machine.
+    fn uniform(mut s: u64) -> impl FnMut() -> f64 {
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
     fn tetra() -> Vec<Vec3> {
         vec![
             Vec3::new(0.0, 0.0, 0.0),
@@ -272,13 +282,7 @@ mod tests {
         // The nearest point y is built as a convex combination (so it lies in the hull); it is
         // optimal iff the plane through y normal to x − y supports the hull (no point beyond it).
         // Also no random supporting plane may separate x from the hull by more than the distance.
-        let mut s = 0x2545_f491_4f6c_dd1du64;
-        let mut rnd = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(0x2545_f491_4f6c_dd1d);
         for _case in 0..200 {
             let n = 1 + (rnd().abs() * 8.0) as usize;
             let pts: Vec<Vec3> = (0..n).map(|_| Vec3::new(rnd(), rnd(), rnd())).collect();
@@ -308,5 +312,82 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The exact nearest point of conv(points) by brute force, independent of Wolfe's method:
+    /// x inside a tetrahedron of four of the points is at distance 0; otherwise the nearest point
+    /// lies in a vertex, an edge or a triangle of the points, and is the projection of x on the
+    /// affine hull of that subset whose barycentric weights are all ≥ 0.
+    fn brute_force_nearest(x: &Vec3, pts: &[Vec3]) -> Vec3 {
+        use nalgebra::{Matrix2, Matrix3, Vector2};
+        let n = pts.len();
+        let mut best = (f64::INFINITY, pts[0]);
+        let mut consider = |y: Vec3| {
+            let d = (x - y).norm();
+            if d < best.0 {
+                best = (d, y);
+            }
+        };
+        for i in 0..n {
+            consider(pts[i]);
+            for j in i + 1..n {
+                let e = pts[j] - pts[i];
+                if e.norm_squared() > 1e-20 {
+                    let t = (x - pts[i]).dot(&e) / e.norm_squared();
+                    if (0.0..=1.0).contains(&t) {
+                        consider(pts[i] + e * t);
+                    }
+                }
+                for k in j + 1..n {
+                    let (a, b) = (pts[j] - pts[i], pts[k] - pts[i]);
+                    let g = Matrix2::new(a.dot(&a), a.dot(&b), a.dot(&b), b.dot(&b));
+                    let r = Vector2::new((x - pts[i]).dot(&a), (x - pts[i]).dot(&b));
+                    if g.determinant().abs() > 1e-12 * g.norm_squared() {
+                        let st = g.try_inverse().unwrap() * r;
+                        if st[0] >= 0.0 && st[1] >= 0.0 && st[0] + st[1] <= 1.0 {
+                            consider(pts[i] + a * st[0] + b * st[1]);
+                        }
+                    }
+                    for l in k + 1..n {
+                        let m = Matrix3::from_columns(&[a, b, pts[l] - pts[i]]);
+                        if let Some(inv) = m.try_inverse() {
+                            let w = inv * (x - pts[i]);
+                            if w.iter().all(|&v| v >= 0.0) && w.sum() <= 1.0 {
+                                consider(*x);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        best.1
+    }
+
+    /// Wolfe's method against the brute force on random clouds of 1 to 8 points, the query
+    /// point inside, near and far: the same nearest point and distance to 1e-9, and a nearest
+    /// point that is a convex combination (the weights Wolfe's minor cycle keeps ≥ 0).
+    #[test]
+    fn nearest_point_equals_the_brute_force_on_random_clouds() {
+        let mut rnd = uniform(0x9e37_79b9_7f4a_7c15);
+        let mut outside = 0;
+        for case in 0..2000 {
+            let n = 1 + case % 8;
+            let pts: Vec<Vec3> = (0..n).map(|_| Vec3::new(rnd(), rnd(), rnd())).collect();
+            let reach = [0.5, 1.5, 4.0][case % 3];
+            let x = Vec3::new(rnd(), rnd(), rnd()) * reach;
+            let r = distance_to_hull(&x, &pts).unwrap();
+            let want = brute_force_nearest(&x, &pts);
+            assert!(
+                (r.nearest - want).norm() < 1e-9,
+                "case {case}: nearest {} where the brute force finds {want} ({pts:?}, x = {x})",
+                r.nearest
+            );
+            assert!(((x - want).norm() - r.distance).abs() < 1e-9, "case {case}");
+            outside += usize::from(r.distance > 1e-6);
+        }
+        assert!(
+            outside > 1000 && outside < 2000,
+            "{outside} of 2000 outside"
+        );
     }
 }

@@ -200,6 +200,61 @@ mod tests {
         Vec5::new(1.0, -2.0, 3.0, theta, psi)
     }
 
+    /// J at θ = π/6, ψ = π/3 by hand: sθ = ½, cθ = √3/2, sψ = √3/2, cψ = ½.
+    #[test]
+    fn j_matches_the_hand_computation() {
+        let r3 = 3f64.sqrt();
+        let a = Attitude::of(&eta(
+            std::f64::consts::FRAC_PI_6,
+            std::f64::consts::FRAC_PI_3,
+        ))
+        .unwrap();
+        let close = |x: (f64, f64), y: (f64, f64)| (x.0 - y.0).abs() + (x.1 - y.1).abs() < 1e-15;
+        assert!(close(a.sin_cos_theta(), (0.5, r3 / 2.0)));
+        assert!(close(a.sin_cos_psi(), (r3 / 2.0, 0.5)));
+        #[rustfmt::skip]
+        let j1 = Matrix3::new(
+            r3 / 4.0, -r3 / 2.0, 0.25,
+            0.75,      0.5,      r3 / 4.0,
+            -0.5,      0.0,      r3 / 2.0,
+        );
+        assert!((a.j1() - j1).abs().max() < 1e-15, "{}", a.j1());
+        let j = a.j();
+        assert!((j[(3, 3)] - 1.0).abs() + (j[(4, 4)] - 2.0 / r3).abs() < 1e-15);
+        // ν = [1, 2, 3, 4, 5]: η̇ = [J1 (1, 2, 3), 4, 5 / cθ]
+        let nu = Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0);
+        let want = Vec5::new(
+            r3 / 4.0 - r3 + 0.75,
+            0.75 + 1.0 + 3.0 * r3 / 4.0,
+            -0.5 + 1.5 * r3,
+            4.0,
+            10.0 / r3,
+        );
+        assert!(
+            (a.apply(&nu) - want).abs().max() < 1e-14,
+            "{}",
+            a.apply(&nu)
+        );
+    }
+
+    /// An attitude belongs to exactly the (θ, ψ) it was computed from, bit for bit; position
+    /// does not matter.
+    #[test]
+    fn an_attitude_is_of_its_own_angles_only() {
+        let e = eta(0.3, -1.2);
+        let a = Attitude::of(&e).unwrap();
+        assert!(a.is_of(&e));
+        let mut moved = e;
+        moved[0] += 5.0;
+        assert!(a.is_of(&moved), "position is not part of the attitude");
+        for k in [3, 4] {
+            let mut other = e;
+            other[k] = f64::from_bits(other[k].to_bits() + 1);
+            assert!(!a.is_of(&other), "component {k} one ulp away");
+        }
+        assert!(Attitude::default().is_of(&Vec5::zeros()));
+    }
+
     #[test]
     fn j1_is_orthogonal_with_unit_determinant() {
         for &(th, ps) in &[

@@ -209,6 +209,47 @@ mod tests {
         assert!(errs[1] < 1e-9, "RK4 error {}", errs[1]);
     }
 
+    /// Global error of a coupled 5-DOF run (constant thrust in every channel, the paper's smooth
+    /// time-dependent disturbance, pitch and yaw turning) against a run at dt/64.
+    fn global_error(integrator: Integrator, dt: f64) -> f64 {
+        let run = |integ: Integrator, h: f64| {
+            let mut p = Plant::new(
+                Preset::PaperFit.params(),
+                Vec5::new(1.0, -2.0, 3.0, 0.1, 0.4),
+                Vec5::new(0.5, -0.2, 0.1, 0.02, -0.1),
+            );
+            let tau = Vec5::new(120.0, -40.0, 30.0, 1.0, -20.0);
+            // smooth in t and ν: the paper's cos/sin parts, faster, and no sgn(ν) part (a
+            // velocity crossing zero under sgn would cut every integrator to order 1)
+            let dist = Disturbance::SignCosSin(crate::disturbance::SignCosSin {
+                scale: 1.0,
+                sign_amp: Vec5::zeros(),
+                cos_amp: Vec5::new(6.0, 2.0, 6.0, 0.5, 0.5),
+                cos_period: 0.7,
+                sin_amp: Vec5::new(7.0, 3.0, 8.0, 0.5, 0.2),
+                sin_period: 0.9,
+            });
+            let steps = (4.0 / h).round() as usize;
+            for n in 0..steps {
+                p.step(&tau, &dist, n as f64 * h, h, integ).unwrap();
+            }
+            (p.eta_earth, p.nu_body)
+        };
+        let (eta_ref, nu_ref) = run(Integrator::Rk4, dt / 64.0);
+        let (eta, nu) = run(integrator, dt);
+        (eta - eta_ref).norm() + (nu - nu_ref).norm()
+    }
+
+    #[test]
+    fn integrators_converge_at_their_order_on_a_coupled_run() {
+        // halving dt divides the global error by 2 for Euler (order 1) and by 16 for RK4
+        // (order 4); a stage weighted wrongly or evaluated at the wrong time drops the order
+        let euler = global_error(Integrator::Euler, 0.02) / global_error(Integrator::Euler, 0.01);
+        assert!((1.8..2.2).contains(&euler), "Euler error ratio {euler}");
+        let rk4 = global_error(Integrator::Rk4, 0.08) / global_error(Integrator::Rk4, 0.04);
+        assert!((13.0..19.0).contains(&rk4), "RK4 error ratio {rk4}");
+    }
+
     #[test]
     fn a_shared_attitude_is_used_only_when_it_is_the_plants_own() {
         let mut start = surge_only();

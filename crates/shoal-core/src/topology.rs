@@ -532,7 +532,7 @@ mod tests {
     }
 
     #[test]
-    fn weights_are_stochastic_on_a_cyclic_weighted_graph() {
+    fn weights_on_a_cyclic_weighted_graph_match_the_hand_solution() {
         // A ring of followers with one leader feeding F1 and another feeding F3.
         let n = 6;
         let mut edges: Vec<Vec<InEdge>> = (0..n)
@@ -555,9 +555,18 @@ mod tests {
             .unwrap()
             .containment_weights()
             .unwrap();
-        for k in 0..n {
-            assert!(w.row(k).min() >= 0.0);
-            assert!((w.row(k).sum() - 1.0).abs() < 1e-12);
+        // By hand, with p_k the share of L0 in row k: F1 hears only F0 and F3…F5 only their
+        // predecessor, so W1 = W0 and W5 = W4 = W3 = W2; F0 (degree 0.5 + 2) gives
+        // p0 = (0.5 p2 + 2)/2.5, F2 (degree 2.5 + 0.3) gives p2 = 2.5 p0/2.8; so p0 = 22.4/23
+        // and p2 = 20/23.
+        let (p0, p2) = (22.4 / 23.0, 20.0 / 23.0);
+        for (k, p) in [p0, p0, p2, p2, p2, p2].into_iter().enumerate() {
+            assert!((w[(k, 0)] - p).abs() < 1e-12, "W[{k},0] = {}", w[(k, 0)]);
+            assert!(
+                (w[(k, 1)] - (1.0 - p)).abs() < 1e-12,
+                "W[{k},1] = {}",
+                w[(k, 1)]
+            );
         }
     }
 }

@@ -1,9 +1,11 @@
-//! The bounded auxiliary system along a saturated closed-loop run: it keeps the inequality of the
-//! paper's proof outside the ball, γᵀγ̇ ≤ −(λmin(H4) − ½)‖γ‖² − |e2ᵀBΔτ| (for the γ̇ of (35)
-//! that it integrates there); a step never throws γ across the ball; it leaves the ball only on
-//! saturated steps; and it stays finite. (docs/anti-windup.md)
+//! The bounded auxiliary system along a saturated closed-loop run. Every step the controller
+//! takes is redone here by hand: the linear part γ + dt(Δτ − H4γ) of (35), then, outside the
+//! ball, ‖γ‖² lowered by 2S·dt with S = |e2ᵀBΔτ| + ½‖Δτ‖² computed from the step's own outputs,
+//! down to the ball at most, without turning γ. With λmin(H4) > ½ (the proof's condition) the
+//! bounded form never ends a step outside the ball (docs/anti-windup.md), so along the run
+//! ‖γ‖ ≤ b at every step, the radial step acts on every saturated step and always lands on the
+//! sphere; its partial branch (‖γ‖² − 2S·dt > b²) is pinned by the hand tests of the block.
 
-use shoal_core::blocks::anti_windup::AuxiliarySystem;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement};
 use shoal_core::disturbance::Disturbance;
 use shoal_core::kinematics::Attitude;
@@ -14,15 +16,17 @@ use shoal_core::vehicle::Preset;
 use shoal_core::Vec5;
 
 #[test]
-fn bounded_auxiliary_system_keeps_the_proof_inequality_along_a_saturated_run() {
+fn bounded_auxiliary_system_steps_as_its_formula_along_a_saturated_run() {
     let b = 0.5;
     let gains = ControllerParams {
         b,
         tau_max: Vec5::repeat(60.0),
+        // every channel its own H4 (all above ½): with an isotropic H4 the radial step onto
+        // the ball would hide the H4 term, which only turns γ there
+        h4: Vec5::new(1.0, 2.0, 3.0, 1.5, 0.8),
         auxiliary: AuxiliaryVariant::Bounded,
         ..ControllerParams::paper()
     };
-    let lambda_h4 = gains.h4.min();
     let nominal = Preset::PaperFit.params();
     let mut ctl = Controller::new(ControllerConfig {
         params: gains.clone(),
@@ -37,9 +41,7 @@ fn bounded_auxiliary_system_keeps_the_proof_inequality_along_a_saturated_run() {
     );
     let dist = Disturbance::paper();
     let dt = 1e-3;
-    let (mut outside_checked, mut discrete_checked, mut saturated_steps) = (0, 0, 0);
-    let mut prev: Option<(f64, bool)> = None; // (‖γ‖ used last step, saturated last step)
-    let mut prev_outside: Option<(Vec5, f64)> = None; // (γ_{n−1}, ‖Δτ_{n−1}‖) when on/outside
+    let (mut landed_on_ball, mut inside, mut saturated_steps) = (0, 0, 0);
     for n in 0..60_000 {
         let t = n as f64 * dt;
         let leader = LeaderState {
@@ -51,49 +53,49 @@ fn bounded_auxiliary_system_keeps_the_proof_inequality_along_a_saturated_run() {
             nu_body: plant.nu_body,
         };
         let out = ctl.step(&meas, &[leader], &[], dt).unwrap();
-        let gamma = out.gamma;
+        let gamma = out.gamma; // the γ that entered (34) this step
+        let gamma_next = ctl.gamma(); // after (35)
+        saturated_steps += usize::from(out.saturated.iter().any(|&s| s));
         assert!(
-            gamma.iter().all(|v| v.is_finite()),
-            "γ not finite at step {n}"
+            gamma_next.norm() <= b * (1.0 + 1e-12),
+            "step {n}: ‖γ‖ = {} left the ball of radius {b}",
+            gamma_next.norm()
         );
-        let saturated = out.saturated.iter().any(|&s| s);
-        saturated_steps += usize::from(saturated);
-        // leaving the ball needs saturation on the step that produced γ
-        if let Some((g_prev, sat_prev)) = prev {
-            if g_prev <= b && gamma.norm() > b * (1.0 + 1e-9) {
-                assert!(sat_prev, "γ left the ball at step {n} without saturation");
-            }
-        }
-        // a step from on/outside the ball never throws γ across it: it keeps its side and
-        // grows by at most the drive dt‖Δτ‖
-        if let Some((g_prev, dtau_prev_norm)) = prev_outside {
-            assert!(
-                gamma.dot(&g_prev) > 0.0,
-                "γ jumped across the ball at step {n}"
-            );
-            assert!(
-                gamma.norm() <= g_prev.norm().max(b) + dt * dtau_prev_norm + 1e-12,
-                "γ grew faster than its drive at step {n}"
-            );
-            discrete_checked += 1;
-        }
+
         let delta_tau = out.tau_applied - out.tau_cmd;
         let att = Attitude::of(&meas.eta_earth).unwrap();
         let e2_b_dtau = out.e2.dot(&nominal.b_apply(&att, &delta_tau));
-        prev_outside = (gamma.norm() >= b * (1.0 - 1e-9)).then_some((gamma, delta_tau.norm()));
-        if gamma.norm() >= b {
-            let mut aux = AuxiliarySystem::new(gains.h4, gains.b, AuxiliaryVariant::Bounded);
-            aux.gamma = gamma;
-            let rate = aux.rate_outside(&delta_tau, e2_b_dtau);
-            let rhs = -(lambda_h4 - 0.5) * gamma.norm_squared() - e2_b_dtau.abs();
-            let lhs = gamma.dot(&rate);
-            assert!(
-                lhs <= rhs + 1e-9 * (1.0 + rhs.abs()),
-                "step {n}: γᵀγ̇ = {lhs} > {rhs}"
-            );
-            outside_checked += 1;
+        let mut linear = [0.0; 5];
+        for i in 0..5 {
+            linear[i] = gamma[i] + dt * (delta_tau[i] - gains.h4[i] * gamma[i]);
         }
-        prev = Some((gamma.norm(), saturated));
+        let linear_r2: f64 = linear.iter().map(|v| v * v).sum();
+        if linear_r2 > b * b {
+            let dtau_sq: f64 = delta_tau.iter().map(|v| v * v).sum();
+            let s = e2_b_dtau.abs() + 0.5 * dtau_sq;
+            let expected_r2 = (linear_r2 - 2.0 * s * dt).max(b * b);
+            assert!(
+                (gamma_next.norm_squared() - expected_r2).abs() <= 1e-12 * expected_r2,
+                "step {n}: ‖γₙ₊₁‖² = {} where max(‖γ'‖² − 2S·dt, b²) gives {expected_r2}",
+                gamma_next.norm_squared()
+            );
+            landed_on_ball += usize::from(expected_r2 == b * b);
+            let cos = gamma_next
+                .iter()
+                .zip(&linear)
+                .map(|(a, l)| a * l)
+                .sum::<f64>()
+                / (gamma_next.norm() * linear_r2.sqrt());
+            assert!(cos > 1.0 - 1e-12, "step {n}: the radial step turned γ");
+        } else {
+            inside += 1;
+            for i in 0..5 {
+                assert!(
+                    (gamma_next[i] - linear[i]).abs() <= 1e-12 * (1.0 + linear[i].abs()),
+                    "step {n}: inside the ball γ must follow −H4γ + Δτ (channel {i})"
+                );
+            }
+        }
         plant
             .step(&out.tau_applied, &dist, t, dt, Integrator::Euler)
             .unwrap();
@@ -103,11 +105,8 @@ fn bounded_auxiliary_system_keeps_the_proof_inequality_along_a_saturated_run() {
         "the run must saturate: {saturated_steps} steps"
     );
     assert!(
-        outside_checked > 100,
-        "too few steps on or outside the ball: {outside_checked}"
-    );
-    assert!(
-        discrete_checked > 10,
-        "too few discrete checks: {discrete_checked} (outside {outside_checked})"
+        landed_on_ball > 1000,
+        "the radial step must act: it landed γ on the ball on {landed_on_ball} steps \
+         ({inside} steps inside)"
     );
 }

@@ -96,14 +96,6 @@ impl AuxiliarySystem {
         }
         self.gamma = g;
     }
-
-    /// γ̇ of (35) in continuous time outside the ball (for checking the proof's inequality).
-    pub fn rate_outside(&self, delta_tau: &Vec5, e2_b_dtau: f64) -> Vec5 {
-        let g2 = self.gamma.norm_squared();
-        -self.h4.component_mul(&self.gamma)
-            - self.gamma * ((e2_b_dtau.abs() + 0.5 * delta_tau.norm_squared()) / g2)
-            + delta_tau
-    }
 }
 
 #[cfg(test)]
@@ -212,6 +204,71 @@ mod tests {
             (aux.gamma.norm() - 1.0).abs() < 1e-15,
             "{}",
             aux.gamma.norm()
+        );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+        /// With c = 1 − dt·λmin(H4), a bounded step from ‖γ‖ = ρ ≤ b ends at
+        /// ‖γ'‖² − 2S·dt ≤ ρ²c² + 2dt·c·ρ‖Δτ‖ + (dt² − dt)‖Δτ‖² ≤ ρ²c²/(1 − dt) (the maximum
+        /// over ‖Δτ‖, using S ≥ ½‖Δτ‖²), which is ≤ b² when 2λmin(H4) − 1 ≥ λmin(H4)²·dt: under
+        /// the proof's condition λmin(H4) > ½ the bounded form never ends a step outside the
+        /// ball, whatever Δτ and e2ᵀBΔτ.
+        #[test]
+        fn bounded_form_never_ends_outside_the_ball_when_h4_exceeds_one_half(
+            h4 in proptest::collection::vec(0.5f64..20.0, 5),
+            dt in 1e-4f64..2e-2,
+            b in 1e-3f64..10.0,
+            dir in proptest::collection::vec(-1.0f64..1.0, 5),
+            rho in 0.0f64..=1.0,
+            dtau in proptest::collection::vec(-1e4f64..1e4, 5),
+            dtau_scale in -8i32..4,
+            e2_b_dtau in -1e6f64..1e6,
+        ) {
+            let h4 = Vec5::from_iterator(h4);
+            let h = h4.min();
+            proptest::prop_assume!(2.0 * h - 1.0 >= h * h * dt);
+            let dir = Vec5::from_iterator(dir);
+            proptest::prop_assume!(dir.norm() > 1e-3);
+            let mut aux = AuxiliarySystem::new(h4, b, AuxiliaryVariant::Bounded);
+            aux.gamma = dir.normalize() * (rho * b);
+            let dtau = Vec5::from_iterator(dtau) * 10f64.powi(dtau_scale);
+            aux.advance(&dtau, || e2_b_dtau, dt);
+            proptest::prop_assert!(
+                aux.gamma.norm() <= b * (1.0 + 1e-12),
+                "‖γ‖ = {} > b = {b}", aux.gamma.norm()
+            );
+        }
+    }
+
+    /// With b = 0 there is no ball: the bounded form is the plain anti-windup filter
+    /// γ̇ = −H4γ + Δτ, without the radial term.
+    #[test]
+    fn bounded_form_without_a_ball_is_the_plain_filter() {
+        let mut aux = AuxiliarySystem::new(Vec5::repeat(2.0), 0.0, AuxiliaryVariant::Bounded);
+        aux.gamma = Vec5::new(1.0, 0.0, -1.0, 0.0, 0.0);
+        aux.advance(&Vec5::new(4.0, 2.0, 0.0, 0.0, -2.0), || 100.0, 0.25);
+        // γ + ¼(Δτ − 2γ) = [1, 0, −1, 0, 0] + ¼[2, 2, 2, 0, −2]
+        assert_eq!(aux.gamma, Vec5::new(1.5, 0.5, -0.5, 0.0, -0.5));
+    }
+
+    /// Below λmin(H4) = ½ the bound fails and the partial radial branch is reached: from
+    /// γ = b·e1 with H4 = 0.1·I, Δτ = x·e1 at the worst x = c·b/(1 − dt) (c = 1 − 0.1·dt) and
+    /// e2ᵀBΔτ = 0, the step ends at ‖γ‖² = b²c²/(1 − dt) > b², above the ball.
+    #[test]
+    fn below_one_half_a_bounded_step_can_end_outside_the_ball() {
+        let (b, dt) = (2.0, 0.01);
+        let c = 1.0 - 0.1 * dt;
+        let x = c * b / (1.0 - dt);
+        let mut aux = AuxiliarySystem::new(Vec5::repeat(0.1), b, AuxiliaryVariant::Bounded);
+        aux.gamma = Vec5::new(b, 0.0, 0.0, 0.0, 0.0);
+        aux.advance(&Vec5::new(x, 0.0, 0.0, 0.0, 0.0), || 0.0, dt);
+        let want = b * b * c * c / (1.0 - dt);
+        assert!(want > b * b);
+        assert!(
+            (aux.gamma.norm_squared() - want).abs() < 1e-12 * want,
+            "‖γ‖² = {} where {want} is expected",
+            aux.gamma.norm_squared()
         );
     }
 }

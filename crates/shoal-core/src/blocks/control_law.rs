@@ -117,4 +117,41 @@ mod tests {
         }
         assert_eq!(saturate(&Vec5::repeat(f64::INFINITY), &tau_max), tau_max);
     }
+
+    /// The bracket of (34) by hand, every input and gain different: H2 = diag[1, 2, 3, 4, 5],
+    /// H3 = diag[½, 1, 2, 4, 8].
+    #[test]
+    fn bracket_matches_the_hand_computation() {
+        let law = ControlLaw::new(
+            Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0),
+            Vec5::new(0.5, 1.0, 2.0, 4.0, 8.0),
+            Vec5::repeat(10.0),
+        );
+        let x = LawInputs {
+            e1: Vec5::new(1.0, -1.0, 2.0, 0.0, 0.5),
+            e2: Vec5::new(1.0, 1.0, -1.0, 0.5, 0.0),
+            omega3: Vec5::new(0.25, 0.0, 1.0, -2.0, 1.0),
+            alpha_dot: Vec5::new(4.0, 3.0, 2.0, 1.0, 0.0),
+            gamma: Vec5::new(2.0, -1.0, 0.5, 0.25, 1.0),
+        };
+        // −H2e2 = [−1, −2, 3, −2, 0]; −e1 = [−1, 1, −2, 0, −½]; −ω3 = [−¼, 0, −1, 2, −1];
+        // α_t = [4, 3, 2, 1, 0]; H3γ = [1, −1, 1, 1, 8]
+        assert_eq!(law.bracket_earth(&x), Vec5::new(2.75, 1.0, 3.0, 2.0, 6.5));
+        assert_eq!(law.tau_max(), &Vec5::repeat(10.0));
+    }
+
+    /// A command exactly at the bound is not saturated: sat is the identity there and Δτ = 0.
+    #[test]
+    fn a_command_at_the_bound_is_not_saturated() {
+        let tau_max = Vec5::new(300.0, 300.0, 150.0, 50.0, 1.0);
+        let cmd = Vec5::new(300.0, -300.0, 150.1, -49.0, 1.0);
+        assert_eq!(
+            saturated_channels(&cmd, &tau_max),
+            [false, false, true, false, false]
+        );
+        assert_eq!(
+            saturate(&cmd, &tau_max),
+            Vec5::new(300.0, -300.0, 150.0, -49.0, 1.0)
+        );
+    }
 }

@@ -185,6 +185,20 @@ mod tests {
         assert_eq!(td.alpha_t, Vec5::zeros());
     }
 
+    /// A step of (24) by hand with ε_d = 4 (ε_d² = 16 and 2ε_d = 8 tell every gain apart) and a
+    /// rate already moving: α_d = 0, α_t = [1, −2, 0, ½, 3], α = [1, 0, −1, 2, ½], dt = ⅛.
+    #[test]
+    fn a_step_with_a_moving_rate_matches_the_hand_computation() {
+        let mut td = TrackingDifferentiator::new(4.0);
+        td.initialise(&Vec5::zeros());
+        td.alpha_t = Vec5::new(1.0, -2.0, 0.0, 0.5, 3.0);
+        td.advance(&Vec5::new(1.0, 0.0, -1.0, 2.0, 0.5), 0.125);
+        // α̇_t = −16 (0 − α) − 8 α_t = [16, 0, −16, 32, 8] − [8, −16, 0, 4, 24]
+        //      = [8, 16, −16, 28, −16]; α_d moves with the old α_t
+        assert_eq!(td.alpha_d, Vec5::new(0.125, -0.25, 0.0, 0.0625, 0.375));
+        assert_eq!(td.alpha_t, Vec5::new(2.0, 0.0, -2.0, 4.0, 1.0));
+    }
+
     /// The α̇ that enters (34): the filter's α_t, or (α_n − α_{n−1})/dt (0 at the first step)
     /// in the ablation, whose filter still runs for α_d.
     #[test]
