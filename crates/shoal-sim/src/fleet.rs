@@ -73,6 +73,19 @@ struct Follower {
     error: Option<StepError>,
 }
 
+/// Where a [`Fleet`] computes its leaders' states and its disturbances' time parts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LeaderFeedChoice {
+    /// Ahead on a second thread when the machine has an idle core ([`Fleet::has_idle_core`]),
+    /// inline otherwise.
+    #[default]
+    Auto,
+    /// On the stepping thread, one step at a time.
+    Inline,
+    /// Ahead on a producer thread, in chunks, even on one core.
+    Ahead,
+}
+
 /// The whole fleet of one run.
 pub struct Fleet {
     leader_names: Vec<String>,
@@ -87,6 +100,8 @@ pub struct Fleet {
     /// Centralised-reference baseline: every controller is given η_d, η̇_d.
     centralised: bool,
     parallel: bool,
+    /// Where the leaders are computed: chosen at the first step, or forced.
+    leader_feed: LeaderFeedChoice,
     /// Per step, the time parts of the distinct disturbance models (`Follower::dist_group`).
     time_parts: Vec<Option<Vec5>>,
     step_index: u64,
@@ -223,6 +238,7 @@ impl Fleet {
             dt: v.simulation.dt,
             centralised: v.controller.reference == shoal_core::params::Reference::Centralised,
             parallel: true,
+            leader_feed: LeaderFeedChoice::Auto,
             step_index: 0,
             leader_states: vec![LeaderState::default(); m],
             estimates: vec![Estimate::default(); n],
@@ -305,11 +321,29 @@ impl Fleet {
         self.parallel && small && cores >= 2 && !in_pool
     }
 
+    /// Forces where the leaders' states and the disturbances' time parts are computed, or leaves
+    /// it to the fleet ([`LeaderFeedChoice::Auto`], the default). Effective from the first step
+    /// on; the results are bit-identical either way.
+    pub fn set_leader_feed(&mut self, choice: LeaderFeedChoice) {
+        self.leader_feed = choice;
+    }
+
+    /// True when the leaders are being computed ahead on another thread (known from the first
+    /// step on).
+    pub fn leaders_computed_ahead(&self) -> bool {
+        matches!(self.leaders, LeaderFeed::Ahead(_))
+    }
+
     /// Before the first step: a fleet too small for parallel follower stepping, with parallelism
     /// on, a second core and not itself running inside a parallel job, computes its leaders
-    /// ahead on that core.
+    /// ahead on that core (unless [`Self::set_leader_feed`] forced the choice).
     fn choose_leader_feed(&mut self) {
-        if self.has_idle_core() {
+        let ahead = match self.leader_feed {
+            LeaderFeedChoice::Auto => self.has_idle_core(),
+            LeaderFeedChoice::Inline => false,
+            LeaderFeedChoice::Ahead => true,
+        };
+        if ahead {
             let none = LeaderFeed::Inline(TimeInputs::default());
             let feed = std::mem::replace(&mut self.leaders, none);
             self.leaders = match feed {

@@ -41,7 +41,7 @@ pub mod sweep;
 pub mod vehicle;
 
 pub use active_graph::ActiveGraph;
-pub use fleet::{Fleet, FollowerSample, LeaderAccelerations, StepError};
+pub use fleet::{Fleet, FollowerSample, LeaderAccelerations, LeaderFeedChoice, StepError};
 pub use metrics::{claims_table, ClaimRow, ClaimStatus, ClaimTally, RunMetrics};
 pub use model::Model;
 pub use recorder::{CsvSink, NullSink, Sink};

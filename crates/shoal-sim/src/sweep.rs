@@ -574,7 +574,10 @@ mod tests {
     #[test]
     fn a_failed_run_names_its_vehicle_time_and_kind_and_the_summary_counts_them() {
         // the shipped sweep's seeds 10-15 over 7 s: in five a follower pitches over (J2's
-        // singularity at θ = 90°, which stops the run), seed 15 runs to the end
+        // singularity at θ = 90°, which stops the run), seed 15 runs to the end. Regression pin:
+        // "five of six" is this program's own output on these draws (no external reference);
+        // it holds the draws and the dynamics still, while what this test proves is that each
+        // failed row names its vehicle, time and kind and that the summary counts them
         let mut s =
             Scenario::from_toml(include_str!("../../../scenarios/paper-sweep.toml")).unwrap();
         s.simulation.horizon = 7.0;

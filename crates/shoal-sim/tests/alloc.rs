@@ -1,6 +1,7 @@
-//! No allocation in the step loop: after a warm-up, stepping a fleet allocates nothing, and
-//! neither does the run loop's analysis (metrics, hull distances, CSV rows), inline or on the
-//! recorder thread.
+//! No allocation in the step loop: after a warm-up, stepping a fleet below the parallel threshold
+//! allocates nothing, a larger one only rayon's queue blocks (one per 63 steps, whatever its
+//! size), and the run loop's analysis (metrics, hull distances, CSV rows) nothing, inline or on
+//! the recorder thread.
 //! (One test alone in its binary: the counting allocator sees every thread of the process, and
 //! with a second test the harness's main thread would be printing the first one's result while
 //! the second is counting.)
@@ -52,6 +53,22 @@ fn stepping_allocates_nothing() {
             horizon: 10.0,
             mean_in_degree: 2.5,
         }),
+        // above the parallel threshold the followers are stepped by rayon's pool: the same
+        // allocations (one per 63 steps) at twice and eight times the threshold
+        random_fleet(&FleetSpec {
+            followers: 2 * Fleet::PARALLEL_THRESHOLD,
+            leaders: 6,
+            seed: 5,
+            horizon: 10.0,
+            mean_in_degree: 2.5,
+        }),
+        random_fleet(&FleetSpec {
+            followers: 8 * Fleet::PARALLEL_THRESHOLD,
+            leaders: 6,
+            seed: 7,
+            horizon: 10.0,
+            mean_in_degree: 2.5,
+        }),
     ];
     for s in fleets {
         let v = s.validate().unwrap();
@@ -66,13 +83,19 @@ fn stepping_allocates_nothing() {
             fleet.step().unwrap();
         }
         let after = ALLOCATIONS.load(Ordering::Relaxed);
-        assert_eq!(
-            after - before,
-            0,
-            "{}: {} allocations in 2000 steps",
-            s.name,
-            after - before
-        );
+        let made = after - before;
+        if v.topology.followers() < Fleet::PARALLEL_THRESHOLD {
+            assert_eq!(made, 0, "{}: {made} allocations in 2000 steps", s.name);
+        } else {
+            // A step on rayon's pool is entered from outside it: one job pushed on the pool's
+            // injector queue, which allocates one block per 63 pushes (freed as the queue moves
+            // on). That is the whole allocation of a parallel step, whatever the fleet's size.
+            assert!(
+                (1..=2000 / 63 + 2).contains(&made),
+                "{}: {made} allocations in 2000 steps, where rayon's injector makes one per 63",
+                s.name
+            );
+        }
     }
 }
 

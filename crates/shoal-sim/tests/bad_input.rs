@@ -1,4 +1,5 @@
-//! One test per class of bad input: the error names the culprit (and, for values, its line).
+//! One test per class of bad input: the error names the culprit and where it is written — the
+//! line and column of the offending value or key, computed here from the edited text.
 
 use shoal_sim::{Scenario, PAPER_TOML};
 
@@ -15,6 +16,25 @@ fn error_of(from: &str, to: &str) -> String {
     }
 }
 
+/// "line L, column C" of `value` inside the replacement `to` of [`error_of`]`(from, to)`, in the
+/// edited text (1-based, columns in characters).
+fn at(from: &str, to: &str, value: &str) -> String {
+    let start = PAPER_TOML.find(from).expect("the edit applies");
+    let offset = start + to.find(value).expect("the value is in the replacement");
+    let edited = PAPER_TOML.replacen(from, to, 1);
+    let before = &edited[..offset];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().unwrap().chars().count() + 1;
+    format!("line {line}, column {column}")
+}
+
+/// The error of [`error_of`]`(from, to)`, which must name `needles` and the place of `value`.
+fn assert_located(from: &str, to: &str, value: &str, needles: &[&str]) {
+    let msg = error_of(from, to);
+    assert_mentions(&msg, needles);
+    assert_mentions(&msg, &[&at(from, to, value)]);
+}
+
 fn line_of(needle: &str) -> usize {
     PAPER_TOML.lines().position(|l| l.contains(needle)).unwrap() + 1
 }
@@ -27,24 +47,20 @@ fn assert_mentions(msg: &str, needles: &[&str]) {
 
 #[test]
 fn unknown_or_misspelt_field() {
-    let msg = error_of("eps_d = 8.0", "eps_dd = 8.0");
-    assert_mentions(
-        &msg,
-        &["eps_dd", &format!("line {}", line_of("eps_d = 8.0"))],
-    );
-    let msg = error_of("[disturbance]\nmodel", "[disturbance]\nmodle = 1\nmodel");
-    assert_mentions(&msg, &["modle"]);
+    assert_located("eps_d = 8.0", "eps_dd = 8.0", "eps_dd", &["eps_dd"]);
+    // in a table read by its `model` tag, the TOML reader places an unknown key at the table
+    let (from, to) = ("[disturbance]\nmodel", "[disturbance]\nmodle = 1\nmodel");
+    assert_located(from, to, "[disturbance]", &["modle"]);
 }
 
 #[test]
 fn wrong_type() {
-    let msg = error_of("dt = 0.001", "dt = \"fast\"");
-    assert_mentions(&msg, &["dt", &format!("line {}", line_of("dt = 0.001"))]);
-    let msg = error_of(
+    assert_located("dt = 0.001", "dt = \"fast\"", "\"fast\"", &["dt"]);
+    let (from, to) = (
         "eta0 = [1.0, 0.5, -8.5, 0.0, 0.0]",
         "eta0 = [1.0, 0.5, -8.5]",
     );
-    assert_mentions(&msg, &["eta0"]);
+    assert_located(from, to, "[1.0", &["eta0"]);
 }
 
 #[test]
@@ -60,30 +76,50 @@ fn missing_required_field() {
 
 #[test]
 fn duplicate_name() {
-    let msg = error_of("name = \"F4\"", "name = \"F2\"");
-    assert_mentions(&msg, &["duplicate name \"F2\""]);
-    let msg = error_of("name = \"L9\"", "name = \"L8\"");
-    assert_mentions(&msg, &["duplicate name \"L8\""]);
+    let (from, to) = ("name = \"F4\"", "name = \"F2\"");
+    assert_located(from, to, "\"F2\"", &["duplicate name \"F2\""]);
+    let (from, to) = ("name = \"L9\"", "name = \"L8\"");
+    assert_located(from, to, "\"L8\"", &["duplicate name \"L8\""]);
 }
 
 #[test]
 fn edge_naming_an_unknown_vehicle() {
-    let msg = error_of("\"F4 <- F3, L8\"", "\"F4 <- F3, L88\"");
-    assert_mentions(&msg, &["graph.edges[3]", "unknown vehicle \"L88\"", "line"]);
-    let msg = error_of("\"F4 <- F3, L8\"", "\"F44 <- F3, L8\"");
-    assert_mentions(&msg, &["unknown vehicle \"F44\""]);
+    let (from, to) = ("\"F4 <- F3, L8\"", "\"F4 <- F3, L88\"");
+    assert_located(
+        from,
+        to,
+        "\"F4",
+        &["graph.edges[3]", "unknown vehicle \"L88\""],
+    );
+    let (from, to) = ("\"F4 <- F3, L8\"", "\"F44 <- F3, L8\"");
+    assert_located(from, to, "\"F44", &["unknown vehicle \"F44\""]);
 }
 
 #[test]
 fn self_loop() {
-    let msg = error_of("\"F4 <- F3, L8\"", "\"F4 <- F3, F4, L8\"");
-    assert_mentions(&msg, &["self-loop on F4"]);
+    let (from, to) = ("\"F4 <- F3, L8\"", "\"F4 <- F3, F4, L8\"");
+    assert_located(from, to, "\"F4", &["self-loop on F4"]);
+}
+
+#[test]
+fn duplicate_edge_or_bad_weight() {
+    let (from, to) = ("\"F4 <- F3, L8\"", "\"F4 <- F3, L8, F3*2\"");
+    assert_located(
+        from,
+        to,
+        "\"F4",
+        &["graph.edges[3]", "duplicate edge F4 <- F3"],
+    );
+    let (from, to) = ("\"F4 <- F3, L8\"", "\"F4 <- F3*0, L8\"");
+    assert_located(from, to, "\"F4", &["graph.edges[3]", "weight 0"]);
+    let (from, to) = ("\"F4 <- F3, L8\"", "\"F4 <- F3*inf, L8\"");
+    assert_located(from, to, "\"F4", &["graph.edges[3]", "positive and finite"]);
 }
 
 #[test]
 fn edge_into_a_leader() {
-    let msg = error_of("\"F4 <- F3, L8\",", "\"F4 <- F3, L8\",\n  \"L7 <- F1\",");
-    assert_mentions(&msg, &["L7 is a leader", "graph.edges[4]", "line"]);
+    let (from, to) = ("\"F4 <- F3, L8\",", "\"F4 <- F3, L8\",\n  \"L7 <- F1\",");
+    assert_located(from, to, "\"L7", &["L7 is a leader", "graph.edges[4]"]);
 }
 
 #[test]
@@ -105,65 +141,91 @@ fn non_positive_dt_or_horizon() {
         &error_of("dt = 0.001", "dt = 0.0"),
         &["simulation.dt", "> 0", &dt_line],
     );
-    assert_mentions(&error_of("dt = 0.001", "dt = -0.001"), &["simulation.dt"]);
-    assert_mentions(
-        &error_of("horizon = 550.0", "horizon = 0.0"),
+    assert_located("dt = 0.001", "dt = -0.001", "-0.001", &["simulation.dt"]);
+    assert_located(
+        "horizon = 550.0",
+        "horizon = 0.0",
+        "0.0",
         &["simulation.horizon"],
     );
-    assert_mentions(
-        &error_of("record_every = 0.1", "record_every = 0.00015"),
+    assert_located(
+        "record_every = 0.1",
+        "record_every = 0.00015",
+        "0.00015",
         &["simulation.record_every", "multiple of dt"],
     );
 }
 
 #[test]
 fn non_positive_gains() {
-    assert_mentions(
-        &error_of("beta2 = 2.0", "beta2 = 0.0"),
+    assert_located(
+        "beta2 = 2.0",
+        "beta2 = 0.0",
+        "0.0",
         &["controller.beta2", "> 0"],
     );
-    assert_mentions(
-        &error_of("h1 = 5.0", "h1 = [5.0, 5.0, -1.0, 5.0, 5.0]"),
+    assert_located(
+        "h1 = 5.0",
+        "h1 = [5.0, 5.0, -1.0, 5.0, 5.0]",
+        "-1.0",
         &["controller.h1[2]"],
     );
-    assert_mentions(
-        &error_of("tau_max = 300.0", "tau_max = -300.0"),
+    assert_located(
+        "tau_max = 300.0",
+        "tau_max = -300.0",
+        "-300.0",
         &["controller.tau_max"],
     );
-    assert_mentions(
-        &error_of("delta1 = 5.0", "delta1 = -5.0"),
-        &["controller.delta1", "line"],
+    assert_located(
+        "delta1 = 5.0",
+        "delta1 = -5.0",
+        "-5.0",
+        &["controller.delta1"],
     );
 }
 
 #[test]
 fn expression_that_does_not_parse_or_uses_an_unknown_variable() {
-    let bad_parse = error_of("x = { offset = 21.0, rate = 0.6 }", "x = \"0.6*t + (21\"");
-    assert_mentions(&bad_parse, &["leaders[L8].x", "cannot parse", "line"]);
-    let unknown = error_of("x = { offset = 21.0, rate = 0.6 }", "x = \"0.6*s + 21\"");
-    assert_mentions(&unknown, &["leaders[L8].x", "unknown variable \"s\""]);
-    let dist = error_of(
+    let from = "x = { offset = 21.0, rate = 0.6 }";
+    let to = "x = \"0.6*t + (21\"";
+    assert_located(from, to, "\"0.6", &["leaders[L8].x", "cannot parse"]);
+    let to = "x = \"0.6*s + 21\"";
+    assert_located(
+        from,
+        to,
+        "\"0.6",
+        &["leaders[L8].x", "unknown variable \"s\""],
+    );
+    let (from, to) = (
         "model = \"paper\"",
         "model = \"formula\"\nu = \"sin(t) + x\"",
     );
-    assert_mentions(&dist, &["disturbance.u", "unknown variable \"x\""]);
+    assert_located(
+        from,
+        to,
+        "\"sin",
+        &["disturbance.u", "unknown variable \"x\""],
+    );
 }
 
 #[test]
 fn nan_or_infinite_numbers() {
-    assert_mentions(
-        &error_of("delta1 = 5.0", "delta1 = nan"),
+    assert_located(
+        "delta1 = 5.0",
+        "delta1 = nan",
+        "nan",
         &["controller.delta1", "finite"],
     );
-    assert_mentions(
-        &error_of(
-            "eta0 = [-5.0, -2.0, 0.5, 0.0, 0.0]",
-            "eta0 = [-5.0, inf, 0.5, 0.0, 0.0]",
-        ),
+    assert_located(
+        "eta0 = [-5.0, -2.0, 0.5, 0.0, 0.0]",
+        "eta0 = [-5.0, inf, 0.5, 0.0, 0.0]",
+        "inf",
         &["followers[F1].eta0[1]", "finite"],
     );
-    assert_mentions(
-        &error_of("x = { rate = 0.6 }", "x = { rate = -inf }"),
+    assert_located(
+        "x = { rate = 0.6 }",
+        "x = { rate = -inf }",
+        "-inf",
         &["leaders[L6].x.rate", "finite"],
     );
 }
@@ -188,78 +250,94 @@ fn nan_or_infinite_numbers_in_claims() {
         &["claims.saturation_share_reference[1]", "finite", &at],
     );
     let observer = "observer = { follower = \"F3\", channel = \"x\", after = 20.0, bound = 0.02 }";
-    for (from, to, field) in [
-        ("after = 20.0", "after = nan", "claims.observer.after"),
-        ("bound = 0.02", "bound = -inf", "claims.observer.bound"),
+    for (from, to, value, field) in [
+        (
+            "after = 20.0",
+            "after = nan",
+            "nan",
+            "claims.observer.after",
+        ),
+        (
+            "bound = 0.02",
+            "bound = -inf",
+            "-inf",
+            "claims.observer.bound",
+        ),
     ] {
-        let msg = error_of(observer, &observer.replace(from, to));
-        let at = format!("line {}", line_of(observer));
-        assert_mentions(&msg, &[field, &at]);
+        assert_located(observer, &observer.replace(from, to), value, &[field]);
     }
-    for (from, to, field) in [
+    for (from, to, value, field) in [
         (
             "containment_bound = 0.01",
             "containment_bound = inf",
+            "inf",
             "claims.containment_bound",
         ),
         (
             "estimation_after = 6.0",
             "estimation_after = nan",
+            "nan",
             "claims.estimation_after",
         ),
         (
             "ec0_tolerance = 1e-4",
             "ec0_tolerance = nan",
+            "nan",
             "claims.ec0_tolerance",
         ),
         (
             "settle_tolerance = 0.02",
             "settle_tolerance = inf",
+            "inf",
             "claims.settle_tolerance",
         ),
+        // a fault of the list as a whole ("strictly increasing"): the place of the list
         (
             "saturation_windows = [0.0, 5.0, 20.0]",
             "saturation_windows = [0.0, nan, 20.0]",
+            "[0.0",
             "claims.saturation_windows",
         ),
     ] {
-        let msg = error_of(from, to);
-        assert_mentions(&msg, &[field, &format!("line {}", line_of(from))]);
+        assert_located(from, to, value, &[field]);
     }
     // a share outside [0, 1] is no share
-    let msg = error_of(reference, "saturation_share_reference = [0.45, 1.5, 0.0]");
-    assert_mentions(&msg, &["claims.saturation_share_reference[1]", "at most 1"]);
+    let to = "saturation_share_reference = [0.45, 1.5, 0.0]";
+    assert_located(
+        reference,
+        to,
+        "1.5",
+        &["claims.saturation_share_reference[1]", "at most 1"],
+    );
 }
 
 #[test]
 fn initial_pitch_at_or_beyond_90_degrees() {
-    let msg = error_of(
-        "eta0 = [1.0, 0.5, -8.5, 0.0, 0.0]",
-        "eta0 = [1.0, 0.5, -8.5, 1.5707963267948966, 0.0]",
-    );
-    assert_mentions(&msg, &["followers[F3].eta0", "90°", "line"]);
-    let msg = error_of(
-        "eta0 = [1.0, 0.5, -8.5, 0.0, 0.0]",
-        "eta0 = [1.0, 0.5, -8.5, -2.0, 0.0]",
-    );
-    assert_mentions(&msg, &["followers[F3].eta0"]);
+    let from = "eta0 = [1.0, 0.5, -8.5, 0.0, 0.0]";
+    let to = "eta0 = [1.0, 0.5, -8.5, 1.5707963267948966, 0.0]";
+    assert_located(from, to, "1.57", &["followers[F3].eta0", "90°"]);
+    let to = "eta0 = [1.0, 0.5, -8.5, -2.0, 0.0]";
+    assert_located(from, to, "-2.0", &["followers[F3].eta0"]);
 }
 
 #[test]
 fn unknown_vehicle_model_and_preset() {
-    assert_mentions(
-        &error_of("vehicle = \"auv\"", "vehicle = \"sub\""),
+    assert_located(
+        "vehicle = \"auv\"",
+        "vehicle = \"sub\"",
+        "\"sub\"",
         &["followers[F1].vehicle", "unknown vehicle \"sub\""],
     );
-    assert_mentions(
-        &error_of("preset = \"paper_fit\"", "preset = \"torpedo\""),
+    assert_located(
+        "preset = \"paper_fit\"",
+        "preset = \"torpedo\"",
+        "\"torpedo\"",
         &["torpedo"],
     );
-    assert_mentions(
-        &error_of(
-            "preset = \"paper_fit\"",
-            "preset = \"paper_fit\"\nmunk_sign = 0.5",
-        ),
+    assert_located(
+        "preset = \"paper_fit\"",
+        "preset = \"paper_fit\"\nmunk_sign = 0.5",
+        "0.5",
         &["vehicles.auv.munk_sign"],
     );
 }
@@ -270,6 +348,7 @@ fn vertical_leader_is_rejected_before_the_run() {
         "x = { rate = 0.6 }\ny = { amplitude = 280.0, period = 1120.0 }",
         "x = 0\ny = 0",
     );
+    // a property of the whole path, not of one value: named, without a place
     assert_mentions(&msg, &["leaders[L6]", "vertical"]);
 }
 

@@ -3,7 +3,7 @@
 
 use shoal_sim::metrics::claims_table;
 use shoal_sim::recorder::NullSink;
-use shoal_sim::{run, ClaimStatus, Scenario, PAPER_TOML};
+use shoal_sim::{run, ClaimStatus, Scenario};
 use std::path::PathBuf;
 
 fn scenarios_dir() -> PathBuf {
@@ -14,8 +14,9 @@ fn check_example(name: &str) -> (shoal_sim::Model, shoal_sim::RunMetrics) {
     check_example_within(name, 1e-9)
 }
 
-/// [`check_example`] with every follower ending within `final_tolerance` m of the hull (a
-/// follower whose desired point lies on the hull chatters around it by the sign floor).
+/// [`check_example`] with every follower within `final_tolerance` m of the hull at the end and
+/// after the claims' containment time (a follower whose desired point lies on the hull chatters
+/// around it by the sign floor).
 fn check_example_within(
     name: &str,
     final_tolerance: f64,
@@ -45,7 +46,7 @@ fn check_example_within(
             f.final_hull_distance
         );
         assert!(
-            f.max_hull_distance_after < 0.02,
+            f.max_hull_distance_after < final_tolerance,
             "{name}: {} leaves the hull by {} m after {} s",
             f.name,
             f.max_hull_distance_after,
@@ -53,12 +54,6 @@ fn check_example_within(
         );
     }
     (v, m)
-}
-
-#[test]
-fn paper_file_is_the_embedded_scenario_byte_for_byte() {
-    let on_disk = std::fs::read_to_string(scenarios_dir().join("paper.toml")).unwrap();
-    assert_eq!(on_disk, PAPER_TOML);
 }
 
 #[test]

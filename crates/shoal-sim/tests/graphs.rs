@@ -1,6 +1,8 @@
 //! Property test over random directed graphs: the validator accepts exactly the graphs in which
-//! every follower is reachable from a leader (Assumption 1), and then W = −L2⁻¹L1 ≥ 0 with unit
-//! row sums.
+//! every follower is reachable from a leader (Assumption 1), and then the containment weights
+//! W = −L1⁻¹L2 equal an independent dense LU solve built here from the edge list (so a weight
+//! misapplied, a dropped edge or a wrong sign in the code under test shows), with W ≥ 0 and unit
+//! row sums checked on that independent solution.
 
 use proptest::prelude::*;
 use shoal_sim::Scenario;
@@ -61,6 +63,26 @@ fn all_reachable(n: usize, adj: &[Vec<(bool, usize, f64)>]) -> bool {
     }
 }
 
+/// W = −L1⁻¹L2 by nalgebra's dense LU, with L1 (n×n) and L2 (n×m) the blocks of the Laplacian
+/// written out from the adjacency: L1[k][k] = in-degree, L1[k][i] = −a_ki, L2[k][j] = −b_kj.
+fn weights_by_lu(n: usize, m: usize, adj: &[Vec<(bool, usize, f64)>]) -> nalgebra::DMatrix<f64> {
+    let mut l1 = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let mut l2 = nalgebra::DMatrix::<f64>::zeros(n, m);
+    for (k, row) in adj.iter().enumerate() {
+        for &(is_leader, i, w) in row {
+            l1[(k, k)] += w;
+            if is_leader {
+                l2[(k, i)] -= w;
+            } else {
+                l1[(k, i)] -= w;
+            }
+        }
+    }
+    l1.lu()
+        .solve(&(-l2))
+        .expect("L1 is nonsingular when every follower is reachable")
+}
+
 fn scenario(n: usize, m: usize, adj: &[Vec<(bool, usize, f64)>]) -> Scenario {
     let mut s = Scenario::paper();
     s.simulation.horizon = 1.0;
@@ -107,11 +129,17 @@ proptest! {
             Ok(v) => {
                 prop_assert!(expected, "accepted a graph with an unreachable follower: {:?}", s.graph.edges);
                 let w = v.topology.containment_weights().unwrap();
+                let lu = weights_by_lu(n, m, &adj);
                 for k in 0..n {
                     for j in 0..m {
-                        prop_assert!(w[(k, j)] >= -1e-12, "W[{k},{j}] = {}", w[(k, j)]);
+                        prop_assert!(
+                            (w[(k, j)] - lu[(k, j)]).abs() < 1e-9,
+                            "W[{k},{j}] = {} where the LU solve gives {} ({:?})",
+                            w[(k, j)], lu[(k, j)], s.graph.edges
+                        );
+                        prop_assert!(lu[(k, j)] >= -1e-12, "W[{k},{j}] = {}", lu[(k, j)]);
                     }
-                    prop_assert!((w.row(k).sum() - 1.0).abs() < 1e-9);
+                    prop_assert!((lu.row(k).sum() - 1.0).abs() < 1e-9);
                 }
             }
             Err(e) => {

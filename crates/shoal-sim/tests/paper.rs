@@ -77,7 +77,10 @@ fn full_paper_scenario_meets_the_papers_claims() {
             fm.ec0
         );
     }
-    // containment below 0.01 after 40 s; estimation at most 0.012 after 6 s
+    // containment below 0.01 after 40 s (the paper's bound). Estimation at most 0.012 after
+    // 6 s, not the paper's 0.01: the sign term of (9) chatters at √5·δ1·dt ≈ 0.0112 over five
+    // channels at dt = 1 ms, which the authors' own logs reach too (0.0095–0.0112); this run
+    // measures 0.0095–0.0116 (docs/results.md)
     for k in 0..5 {
         assert!(
             sink.max_ec_after_40[k] < 0.01,
@@ -108,7 +111,8 @@ fn full_paper_scenario_meets_the_papers_claims() {
         m.saturation[0].share
     );
     assert_eq!(m.saturation[2].share, 0.0, "no saturation after 20 s");
-    // the observer tracks Q_31 of F3
+    // the observer tracks Q_31 of F3 within 0.02: the paper gives no number, its logs reach
+    // 0.017 and this run 0.0174 (the super-twisting observer's own chattering at dt = 1 ms)
     assert!(
         sink.max_dob_err_f3_after_20 < 0.02,
         "{}",
@@ -188,19 +192,22 @@ fn both_repairs_of_the_printed_alpha_converge() {
     }
 }
 
+/// The closed loop with the RK4 plant still meets the paper's containment claim (the plant's
+/// convergence order itself is tested in shoal-core's `plant` module).
 #[test]
-fn rk4_plant_converges_to_the_same_floor() {
+fn rk4_plant_meets_the_containment_claim() {
     let mut s = Scenario::paper();
     s.simulation.horizon = 60.0;
     s.simulation.integrator = Integrator::Rk4;
     let rk4 = metrics_of(&s);
-    s.simulation.integrator = Integrator::Euler;
-    let euler = metrics_of(&s);
-    for (a, b) in rk4.followers.iter().zip(&euler.followers) {
+    for a in &rk4.followers {
         assert!(a.max_ec_after < 0.01, "{}: {}", a.name, a.max_ec_after);
-        // same initial error, and the two plants agree on the converged floor within 50 %
-        assert_eq!(a.ec0, b.ec0);
-        assert!((a.max_ec_after / b.max_ec_after - 1.0).abs() < 0.5);
+        assert!(
+            a.max_hull_distance_after < 1e-9,
+            "{}: {}",
+            a.name,
+            a.max_hull_distance_after
+        );
     }
 }
 

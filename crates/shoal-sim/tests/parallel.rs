@@ -1,6 +1,6 @@
 //! The parallel fleet step equals the serial one bit for bit.
 
-use shoal_sim::fleet::Fleet;
+use shoal_sim::fleet::{Fleet, LeaderFeedChoice};
 use shoal_sim::gen::{random_fleet, FleetSpec};
 
 #[test]
@@ -52,19 +52,24 @@ fn parallel_fleet_step_is_bit_identical_to_serial() {
 }
 
 /// A small fleet computes its time-only inputs (leader states, disturbance time parts) ahead on a
-/// second core (`Fleet::has_idle_core`); with parallelism off they are computed inline. Both
+/// second core (`Fleet::has_idle_core`), otherwise inline; both feeds, forced here so that the
+/// test compares the two on any machine,
 /// must give the same states and samples (whose q_true holds the time parts), bit for bit,
 /// across the producer's chunk boundaries (every 2048 steps for the paper's four leaders).
 #[test]
 fn time_inputs_computed_ahead_equal_inline_bit_for_bit() {
     let v = shoal_sim::Scenario::paper().validate().unwrap();
     let mut inline = Fleet::new(&v);
-    inline.set_parallel(false);
+    inline.set_leader_feed(LeaderFeedChoice::Inline);
     let mut ahead = Fleet::new(&v);
-    ahead.set_parallel(true);
+    // forced: on a one-core machine the fleet would choose inline and compare inline with inline
+    ahead.set_leader_feed(LeaderFeedChoice::Ahead);
     for n in 0..7000 {
         inline.step().unwrap();
         ahead.step().unwrap();
+        if n == 0 {
+            assert!(ahead.leaders_computed_ahead() && !inline.leaders_computed_ahead());
+        }
         for (a, b) in inline.leader_states().iter().zip(ahead.leader_states()) {
             for (x, y) in a
                 .phi
@@ -96,9 +101,9 @@ fn a_failing_leader_stops_both_feeds_at_the_same_step() {
         Err(e) => panic!("{e}\n{text}"),
     };
     let mut errors = Vec::new();
-    for parallel in [false, true] {
+    for feed in [LeaderFeedChoice::Inline, LeaderFeedChoice::Ahead] {
         let mut fleet = Fleet::new(&v);
-        fleet.set_parallel(parallel);
+        fleet.set_leader_feed(feed);
         let mut failed = None;
         for n in 0..3000 {
             if let Err(e) = fleet.step() {
@@ -106,6 +111,10 @@ fn a_failing_leader_stops_both_feeds_at_the_same_step() {
                 break;
             }
         }
+        assert_eq!(
+            fleet.leaders_computed_ahead(),
+            feed == LeaderFeedChoice::Ahead
+        );
         errors.push(failed.expect("the leader must fail"));
     }
     assert_eq!(errors[0], errors[1]);

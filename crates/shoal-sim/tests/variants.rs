@@ -49,22 +49,42 @@ fn no_observer_keeps_omega3_at_zero() {
     assert!(q_seen > 0.1, "the disturbance it ignores is real: {q_seen}");
 }
 
+/// The centralised baseline hands every controller η_d = (W ⊗ I5) φ_L instead of its estimate:
+/// the reference each vehicle reports equals the combination of the recorded leaders' states with
+/// the weights of Fig. 3 worked out here by hand (F3 hears all four leaders, F2 ← F3, L6, L9,
+/// F1 ← F2, L6, F4 ← F3, L8, F5 ← F4, L9, unit weights).
 #[test]
-fn centralised_reference_has_zero_estimation_error() {
+fn centralised_reference_is_the_hand_computed_combination_of_the_leaders() {
+    let w: [[f64; 4]; 5] = [
+        [17.0 / 24.0, 1.0 / 24.0, 1.0 / 24.0, 5.0 / 24.0],
+        [5.0 / 12.0, 1.0 / 12.0, 1.0 / 12.0, 5.0 / 12.0],
+        [0.25, 0.25, 0.25, 0.25],
+        [1.0 / 8.0, 1.0 / 8.0, 5.0 / 8.0, 1.0 / 8.0],
+        [1.0 / 16.0, 1.0 / 16.0, 5.0 / 16.0, 9.0 / 16.0],
+    ];
     let mut s = Scenario::paper();
     s.controller.reference = Reference::Centralised;
-    let mut max_ec: f64 = 0.0;
+    let (mut max_ec, mut steps) = (0.0f64, 0);
     every_step(s, 10.0, |st| {
-        for f in st.followers {
-            assert_eq!(
-                f.ee.norm(),
-                0.0,
-                "E_e must be identically 0 at t = {}",
+        steps += 1;
+        for (k, f) in st.followers.iter().enumerate() {
+            let mut eta_d = shoal_core::Vec5::zeros();
+            for (j, l) in st.leaders.iter().enumerate() {
+                eta_d += l.phi * w[k][j];
+            }
+            let off = (f.vehicle.xhat1 - eta_d).abs().max();
+            assert!(
+                off < 1e-12 * (1.0 + eta_d.abs().max()),
+                "F{}: reference {} ≠ η_d {} at t = {}",
+                k + 1,
+                f.vehicle.xhat1,
+                eta_d,
                 st.t
             );
             max_ec = max_ec.max(f.ec.norm());
         }
     });
+    assert_eq!(steps, 10_001);
     assert!(max_ec > 1.0, "the followers still have to travel: {max_ec}");
 }
 
@@ -85,39 +105,36 @@ fn no_aux_keeps_gamma_at_zero_while_saturated() {
     );
 }
 
+/// With the paper's H4 = I (λmin > ½) the bounded form never ends a step outside the ball
+/// (docs/anti-windup.md), engages from γ = 0 under saturation, and sits on the ball while the
+/// saturation lasts; the printed form, from the same start, never moves (the paper's defect:
+/// from γ(0) = 0 it is the same run as `off`, which the block's unit tests tell apart).
 #[test]
-fn bounded_aux_leaves_the_ball_only_while_saturated_and_stays_finite() {
-    let mut s = scenario_file("tight-thrust");
-    s.controller.auxiliary = AuxiliaryVariant::Bounded;
+fn bounded_aux_engages_and_stays_in_the_ball_where_the_printed_form_is_inert() {
+    let s = scenario_file("tight-thrust");
     let b = s.controller.b;
-    let n = s.followers.len();
-    let mut prev: Vec<(f64, bool)> = vec![(0.0, false); n];
-    let mut engaged = 0;
-    every_step(s, 60.0, |st| {
+    let mut bounded = s.clone();
+    bounded.controller.auxiliary = AuxiliaryVariant::Bounded;
+    let (mut engaged, mut on_ball, mut saturated) = (0, 0, 0);
+    every_step(bounded, 20.0, |st| {
         for (k, f) in st.followers.iter().enumerate() {
-            assert!(f.vehicle.gamma_norm.is_finite());
-            let (g_prev, sat_prev) = prev[k];
-            if g_prev <= b && f.vehicle.gamma_norm > b * (1.0 + 1e-9) {
-                assert!(
-                    sat_prev,
-                    "follower {k} left the ball unsaturated at t = {}",
-                    st.t
-                );
-            }
-            engaged += usize::from(f.vehicle.gamma_norm > 0.0);
-            prev[k] = (f.vehicle.gamma_norm, f.vehicle.saturated.iter().any(|&x| x));
+            let g = f.vehicle.gamma_norm;
+            assert!(
+                g <= b * (1.0 + 1e-12),
+                "follower {k}: ‖γ‖ = {g} outside the ball at t = {}",
+                st.t
+            );
+            engaged += usize::from(g > 0.0);
+            on_ball += usize::from(g >= b * (1.0 - 1e-9));
+            saturated += usize::from(f.vehicle.saturated.iter().any(|&x| x));
         }
     });
     assert!(
-        engaged > 1000,
-        "the bounded form must engage from γ = 0: {engaged} steps"
+        engaged > 1000 && on_ball > 100 && saturated > 1000,
+        "the bounded form must engage and reach the ball: {engaged} steps engaged, {on_ball} \
+         on the ball, {saturated} saturated"
     );
-}
-
-#[test]
-fn paper_aux_stays_inert_under_saturation() {
-    let s = scenario_file("tight-thrust");
-    let mut paper = s.clone();
+    let mut paper = s;
     paper.controller.auxiliary = AuxiliaryVariant::Paper;
     every_step(paper, 20.0, |st| {
         assert!(st.followers.iter().all(|f| f.vehicle.gamma_norm == 0.0));

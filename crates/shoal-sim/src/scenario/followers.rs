@@ -56,7 +56,7 @@ pub(crate) fn resolve(
         check_vec(&field("nu0"), &nu0, Domain::Finite)?;
         if eta0[3].cos() < shoal_core::kinematics::MIN_COS_PITCH {
             return Err(invalid(
-                field("eta0"),
+                format!("{}[3]", field("eta0")),
                 format!(
                     "initial pitch θ = {}° must satisfy |θ| < 90°",
                     eta0[3].to_degrees()

@@ -106,6 +106,28 @@ fn parse_edges(
                     ))
                 }
             };
+            // the structural faults the topology would also refuse, named here with their line
+            if node == Node::Follower(k) {
+                return Err(invalid(
+                    &field,
+                    format!("{line:?}: self-loop on {to}: a follower cannot receive from itself"),
+                ));
+            }
+            if in_edges[k].iter().any(|e| e.from == node) {
+                return Err(invalid(
+                    &field,
+                    format!("{line:?}: duplicate edge {to} <- {name}"),
+                ));
+            }
+            if !(weight.is_finite() && weight > 0.0) {
+                return Err(invalid(
+                    &field,
+                    format!(
+                        "{line:?}: edge {to} <- {name} has weight {weight}; weights must be \
+                         positive and finite"
+                    ),
+                ));
+            }
             in_edges[k].push(InEdge { from: node, weight });
         }
     }

@@ -150,14 +150,16 @@ impl Scenario {
     /// Names: unique across leaders and followers, usable in edge lines; at least one of each.
     fn check_names(&self) -> Result<(), ScenarioError> {
         let mut seen: HashMap<&str, &str> = HashMap::new();
-        for (kind, name) in self
+        for (kind, index, name) in self
             .leaders
             .iter()
-            .map(|l| ("leaders", l.name.as_str()))
+            .enumerate()
+            .map(|(i, l)| ("leaders", i, l.name.as_str()))
             .chain(
                 self.followers
                     .iter()
-                    .map(|f| ("followers", f.name.as_str())),
+                    .enumerate()
+                    .map(|(i, f)| ("followers", i, f.name.as_str())),
             )
         {
             if name.is_empty() || name.contains(['<', ',', '*']) || name.trim() != name {
@@ -167,8 +169,9 @@ impl Scenario {
                 ));
             }
             if let Some(prev) = seen.insert(name, kind) {
+                // by index: the name would point at its first use, not at the duplicate
                 return Err(invalid(
-                    format!("{kind}[{name}].name"),
+                    format!("{kind}[{index}].name"),
                     format!("duplicate name {name:?} (already used in {prev})"),
                 ));
             }
