@@ -502,7 +502,9 @@ fn a_sweep_seed_runs_as_its_row_of_the_sweep_with_every_output() {
         "saturated share"
     );
 
-    // a seed whose follower pitches over fails as its sweep row says: exit 1, named
+    // a seed whose follower pitches over fails, named: exit 1 and the vehicle and time in the
+    // message. Regression pin: 3.777 s is this program's own output for seed 11 (the library's
+    // sweep test checks the failure fields against the sweep's rows)
     let o = shoal(
         &[
             "run",
@@ -659,4 +661,96 @@ fn robustness_writes_its_grid_and_limits_and_rejects_bad_axes_before_running() {
             "nothing written for {flag}"
         );
     }
+}
+
+/// `shoal run` in `dir` with extra environment and, when `one_cpu`, pinned to CPU 0 with taskset
+/// (util-linux): the outputs' timeseries.csv and summary metrics.
+fn run_pinned(dir: &Path, args: &[&str], env: &[(&str, &str)], one_cpu: bool) -> (String, String) {
+    let out = args[args.iter().position(|&a| a == "--out").unwrap() + 1];
+    let mut cmd = if one_cpu {
+        let mut c = Command::new("taskset");
+        c.args(["-c", "0", env!("CARGO_BIN_EXE_shoal")]);
+        c
+    } else {
+        Command::new(env!("CARGO_BIN_EXE_shoal"))
+    };
+    let o = cmd
+        .args(args)
+        .envs(env.iter().copied())
+        .current_dir(dir)
+        .output()
+        .expect("taskset (util-linux) and shoal run");
+    assert!(o.status.success(), "{args:?} {env:?}: {}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.join(out).join("timeseries.csv")).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join(out).join("summary.json")).unwrap())
+            .unwrap();
+    (csv, summary["metrics"].to_string())
+}
+
+/// The threads a run uses change nothing: on one CPU the leaders and the recorded rows are
+/// computed inline, on two they are computed on the second core; a fleet above the parallel
+/// threshold is stepped by 1 or 2 rayon threads. Every output is the same byte for byte.
+#[test]
+fn a_run_is_the_same_byte_for_byte_on_one_cpu_or_two_and_any_thread_count() {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert!(
+        cpus >= 2,
+        "not evaluated: this machine offers {cpus} CPU, the test compares one with two"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    // the paper scenario: inline (one CPU) against the second core's feed and recorder
+    let args = |out: &'static str| ["run", "--horizon", "20", "--no-figures", "-q", "--out", out];
+    let two = run_pinned(dir.path(), &args("two"), &[], false);
+    let one = run_pinned(dir.path(), &args("one"), &[], true);
+    assert_eq!(two.0.lines().count(), 202);
+    assert!(
+        two.0 == one.0,
+        "timeseries.csv differs between one CPU and two"
+    );
+    assert_eq!(
+        two.1, one.1,
+        "summary metrics differ between one CPU and two"
+    );
+    // a generated fleet of 300 followers (above the parallel threshold of 256)
+    let o = shoal(
+        &[
+            "gen",
+            "fleet",
+            "--followers",
+            "300",
+            "--leaders",
+            "5",
+            "--seed",
+            "4",
+            "--horizon",
+            "2",
+            "-o",
+            "big.toml",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let args = |out: &'static str| ["run", "big.toml", "--no-figures", "-q", "--out", out];
+    let t1 = run_pinned(
+        dir.path(),
+        &args("t1"),
+        &[("RAYON_NUM_THREADS", "1")],
+        false,
+    );
+    let t2 = run_pinned(
+        dir.path(),
+        &args("t2"),
+        &[("RAYON_NUM_THREADS", "2")],
+        false,
+    );
+    let pinned = run_pinned(dir.path(), &args("p1"), &[], true);
+    assert!(t1.0.lines().count() > 10);
+    assert!(
+        t1.0 == t2.0,
+        "timeseries.csv differs between 1 and 2 rayon threads"
+    );
+    assert!(t1.0 == pinned.0, "timeseries.csv differs on one CPU");
+    assert_eq!(t1.1, t2.1);
+    assert_eq!(t1.1, pinned.1);
 }

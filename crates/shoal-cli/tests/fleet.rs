@@ -83,23 +83,72 @@ fn lockstep_fleet_of_processes_equals_shoal_run_over_60_s() {
     assert_ok(&net);
     let run = shoal(&[&["run", "--out", "run"][..], &args].concat(), dir.path());
     assert_ok(&run);
-    let (h_net, net_rows) = read_csv(&dir.path().join("net/timeseries.csv"));
-    let (h_run, run_rows) = read_csv(&dir.path().join("run/timeseries.csv"));
-    assert_eq!(h_net, h_run);
-    assert_eq!(net_rows.len(), run_rows.len());
-    assert_eq!(net_rows.len(), 601, "60 s at 10 Hz, both ends");
-    let mut worst: f64 = 0.0;
-    for (a, b) in net_rows.iter().zip(&run_rows) {
-        for ((x, y), col) in a.iter().zip(b).zip(&h_net) {
-            let d = (x - y).abs();
-            assert!(d <= 1e-9, "column {col}: {x} vs {y}");
-            worst = worst.max(d);
+    // byte for byte, as docs/network.md says; on a difference, name the first column that differs
+    let net_text = std::fs::read_to_string(dir.path().join("net/timeseries.csv")).unwrap();
+    let run_text = std::fs::read_to_string(dir.path().join("run/timeseries.csv")).unwrap();
+    assert_eq!(
+        net_text.lines().count(),
+        602,
+        "60 s at 10 Hz, both ends, and the header"
+    );
+    if net_text != run_text {
+        let (h, net_rows) = read_csv(&dir.path().join("net/timeseries.csv"));
+        let (_, run_rows) = read_csv(&dir.path().join("run/timeseries.csv"));
+        for (n, (a, b)) in net_rows.iter().zip(&run_rows).enumerate() {
+            for ((x, y), col) in a.iter().zip(b).zip(&h) {
+                assert_eq!(
+                    x.to_bits(),
+                    y.to_bits(),
+                    "row {n}, column {col}: {x} vs {y}"
+                );
+            }
+        }
+        panic!("timeseries.csv differs in its text, not in its numbers");
+    }
+    // the network's own report: each of the 13 edges of Fig. 3 delivered every one of the 60 001
+    // steps' messages, once, in order, none late, stale, lost or malformed
+    let links = std::fs::read_to_string(dir.path().join("net/links.csv")).unwrap();
+    let mut lines = links.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|&h| h == name).unwrap();
+    let edges = [
+        ("F1", "F2"),
+        ("F1", "L6"),
+        ("F2", "F3"),
+        ("F2", "L6"),
+        ("F2", "L9"),
+        ("F3", "L6"),
+        ("F3", "L7"),
+        ("F3", "L8"),
+        ("F3", "L9"),
+        ("F4", "F3"),
+        ("F4", "L8"),
+        ("F5", "F4"),
+        ("F5", "L9"),
+    ];
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    for (to, from) in edges {
+        let found: Vec<&Vec<&str>> = rows
+            .iter()
+            .filter(|r| r[col("to")] == to && r[col("from")] == from)
+            .collect();
+        assert_eq!(found.len(), 1, "{to} <- {from} in\n{links}");
+        let r = found[0];
+        assert_eq!(r[col("accepted")], "60001", "{to} <- {from}: {links}");
+        for bad in [
+            "late",
+            "stale",
+            "lost",
+            "malformed",
+            "duplicate",
+            "out_of_order",
+            "restarts",
+        ] {
+            assert_eq!(r[col(bad)], "0", "{to} <- {from}: {bad} in\n{links}");
         }
     }
-    eprintln!("largest difference over every column: {worst:e}");
-    // the network's own report: every link of the lock-step run delivered every step
-    let links = std::fs::read_to_string(dir.path().join("net/links.csv")).unwrap();
-    assert!(links.lines().count() > 5, "{links}");
+    let follower_rows = rows.iter().filter(|r| r[col("to")] != "leaders").count();
+    assert_eq!(follower_rows, edges.len(), "{links}");
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("net/summary.json")).unwrap(),
     )

@@ -61,7 +61,9 @@ fn lockstep_over_zenoh_equals_shoal_run() {
     let net = String::from_utf8(csv).unwrap();
     assert_eq!(net.lines().count(), direct.lines().count());
     assert_eq!(net, direct, "the networked run's timeseries.csv differs");
-    assert_eq!(m_net.t_end, m_direct.t_end);
+    // every metric, bit for bit (Debug prints each f64 exactly, NaN of an empty window included)
+    assert_eq!(m_net.steps, 3001);
+    assert_eq!(format!("{m_net:?}"), format!("{m_direct:?}"));
 }
 
 /// The scenario file `name` of the repository, cut to `horizon` seconds.
@@ -118,6 +120,8 @@ fn lockstep_over_zenoh_equals_shoal_run_on_tdma_switching_and_range_limited_netw
         );
         // what the model did on every edge, as the simulator counted it
         assert_eq!(m_net.links, m_direct.links, "{name}");
+        // and every other metric, bit for bit
+        assert_eq!(format!("{m_net:?}"), format!("{m_direct:?}"), "{name}");
         let total = |f: fn(&shoal_sim::metrics::LinkSummary) -> u64| -> u64 {
             m_direct.links.iter().map(f).sum()
         };
