@@ -222,6 +222,65 @@ mod tests {
         }
     }
 
+    /// A path curving on every axis (each a rate plus a sine: ẍ, ÿ, z̈ all non-zero) against
+    /// central differences of its position and of φ, and φ at one time by hand.
+    #[test]
+    fn a_path_curving_in_three_dimensions_has_the_rates_of_its_finite_differences() {
+        let axis = |offset, rate, amplitude, omega, phase| SineAxis {
+            offset,
+            rate,
+            amplitude,
+            omega,
+            phase,
+        };
+        let path = SinePath {
+            x: axis(1.0, 0.8, 3.0, 0.2, 0.3),
+            y: axis(-2.0, 0.4, 5.0, 0.13, 1.1),
+            z: axis(4.0, -0.3, 2.0, 0.31, -0.4),
+        };
+        for &t in &[0.0, 3.7, 12.5, 40.0] {
+            let h = 1e-4;
+            let (sp, s0, sm) = (path.sample(t + h), path.sample(t), path.sample(t - h));
+            assert!(
+                ((sp.p - sm.p) / (2.0 * h) - s0.v).abs().max() < 1e-7,
+                "ṗ at {t}"
+            );
+            assert!(
+                ((sp.v - sm.v) / (2.0 * h) - s0.a).abs().max() < 1e-8,
+                "p̈ at {t}"
+            );
+            assert!(
+                s0.a.iter().all(|&a| a.abs() > 1e-3),
+                "curving on every axis at {t}"
+            );
+            let st = |t| leader_state(&path.sample(t), t, None).unwrap();
+            let fd = (st(t + h).phi - st(t - h).phi) / (2.0 * h);
+            let err = (fd - st(t).phi_dot).abs().max();
+            assert!(err < 1e-7, "φ̇ vs finite difference: {err} at t = {t}");
+            // φ itself: position, θ = arctan(ż/√(ẋ² + ẏ²)), ψ = atan2(ẏ, ẋ)
+            let v = s0.v;
+            let want = Vec5::new(
+                s0.p.x,
+                s0.p.y,
+                s0.p.z,
+                (v.z / (v.x * v.x + v.y * v.y).sqrt()).atan(),
+                v.y.atan2(v.x),
+            );
+            assert_eq!(st(t).phi, want, "φ at {t}");
+            assert_eq!(
+                st(t).phi_dot.fixed_rows::<3>(0),
+                v,
+                "φ̇'s velocity part at {t}"
+            );
+        }
+        // x(t) = 1 + 0.8t + 3 sin(0.2t + 0.3) at t = 0 by hand
+        let (x, vx, ax) = path.x.eval(0.0);
+        let (s, c) = 0.3f64.sin_cos();
+        assert!((x - (1.0 + 3.0 * s)).abs() < 1e-15);
+        assert!((vx - (0.8 + 0.6 * c)).abs() < 1e-15);
+        assert!((ax + 0.12 * s).abs() < 1e-15);
+    }
+
     #[test]
     fn paper_leader_attitude_at_start() {
         let st = leader_state(&SinePath::paper_leaders()[0].sample(0.0), 0.0, None).unwrap();

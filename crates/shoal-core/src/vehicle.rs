@@ -183,6 +183,66 @@ pub fn composite_disturbance_from_rates(
 mod tests {
     use super::*;
 
+    /// Every row of (6) by hand, masses and damping all different: M = diag[2, 3, 5, 7, 11],
+    /// D = diag[1, 2, 3, 4, 5], k_θ = 6, ν = [1, 2, 3, ½, ¼], sin θ = ½.
+    #[test]
+    fn every_row_of_the_model_matches_the_hand_computation() {
+        let p = VehicleParams {
+            mass: Vec5::new(2.0, 3.0, 5.0, 7.0, 11.0),
+            damping: Vec5::new(1.0, 2.0, 3.0, 4.0, 5.0),
+            k_theta: 6.0,
+            munk_sign: 1.0,
+        };
+        let nu = Vec5::new(1.0, 2.0, 3.0, 0.5, 0.25);
+        // −m22 v r + m33 w q + d11 u = −1.5 + 7.5 + 1;  m11 u r + d22 v = 0.5 + 4;
+        // −m11 u q + d33 w = −1 + 9;  −(m33 − m11) u w + d55 q + k_θ sin θ = −9 + 2 + 3;
+        // −(m11 − m22) u v + d66 r = 2 + 1.25
+        let want = Vec5::new(7.0, 4.5, 8.0, -4.0, 3.25);
+        assert_eq!(p.hydro_and_restoring_sin_theta(0.5, &nu), want);
+        let flipped = VehicleParams {
+            munk_sign: -1.0,
+            ..p
+        };
+        assert_eq!(flipped.hydro_and_restoring_sin_theta(0.5, &nu)[3], 14.0);
+        let eta = Vec5::new(0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_6, 0.7);
+        assert!((p.hydro_and_restoring(&eta, &nu) - want).abs().max() < 1e-14);
+        // ν̇ = M⁻¹(τ + τ_d − …) with τ + τ_d = 10 on every channel
+        let f = Vec5::repeat(10.0);
+        let nu_dot = Vec5::new(1.5, 5.5 / 3.0, 0.4, 2.0, 6.75 / 11.0);
+        assert!((p.nu_dot(&eta, &nu, &f) - nu_dot).abs().max() < 1e-14);
+        let att = Attitude::of(&eta).unwrap();
+        let at = p.nu_dot_at(&att, &nu, &f, &p.inverse_mass());
+        assert!((at - nu_dot).abs().max() < 1e-14);
+        assert_eq!(
+            p.inverse_mass(),
+            Vec5::new(0.5, 1.0 / 3.0, 0.2, 1.0 / 7.0, 1.0 / 11.0)
+        );
+        // B τ = J M⁻¹ τ
+        let tau = Vec5::new(2.0, 3.0, 5.0, 7.0, 11.0);
+        assert!(
+            (p.b_apply(&att, &tau) - att.apply(&Vec5::repeat(1.0)))
+                .abs()
+                .max()
+                < 1e-15
+        );
+    }
+
+    /// Presets by the names scenario files use; a vehicle table without `munk_sign` has +1.
+    #[test]
+    fn preset_names_and_the_default_munk_sign() {
+        assert_eq!(Preset::DoPan.name(), "do_pan");
+        assert_eq!(Preset::PaperFit.name(), "paper_fit");
+        for p in Preset::ALL {
+            let parsed: Preset = serde_json::from_str(&format!("\"{}\"", p.name())).unwrap();
+            assert_eq!(parsed, p);
+        }
+        let v: VehicleParams = serde_json::from_str(
+            r#"{"mass": [1, 1, 1, 1, 1], "damping": [1, 1, 1, 1, 1], "k_theta": 0}"#,
+        )
+        .unwrap();
+        assert_eq!(v.munk_sign, 1.0);
+    }
+
     #[test]
     fn presets_match_spec_table() {
         let p = Preset::PaperFit.params();

@@ -209,7 +209,7 @@ mod tests {
 
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
-        /// With c = 1 − dt·λmin(H4), a bounded step from ‖γ‖ = ρ ≤ b ends at
+        /// With c = 1 − dt·λmin(H4) and dt·λmax(H4) ≤ 1, a bounded step from ‖γ‖ = ρ ≤ b ends at
         /// ‖γ'‖² − 2S·dt ≤ ρ²c² + 2dt·c·ρ‖Δτ‖ + (dt² − dt)‖Δτ‖² ≤ ρ²c²/(1 − dt) (the maximum
         /// over ‖Δτ‖, using S ≥ ½‖Δτ‖²), which is ≤ b² when 2λmin(H4) − 1 ≥ λmin(H4)²·dt: under
         /// the proof's condition λmin(H4) > ½ the bounded form never ends a step outside the
@@ -227,7 +227,7 @@ mod tests {
         ) {
             let h4 = Vec5::from_iterator(h4);
             let h = h4.min();
-            proptest::prop_assume!(2.0 * h - 1.0 >= h * h * dt);
+            proptest::prop_assume!(2.0 * h - 1.0 >= h * h * dt && h4.max() * dt <= 1.0);
             let dir = Vec5::from_iterator(dir);
             proptest::prop_assume!(dir.norm() > 1e-3);
             let mut aux = AuxiliarySystem::new(h4, b, AuxiliaryVariant::Bounded);
