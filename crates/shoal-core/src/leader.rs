@@ -273,12 +273,36 @@ mod tests {
                 "φ̇'s velocity part at {t}"
             );
         }
-        // x(t) = 1 + 0.8t + 3 sin(0.2t + 0.3) at t = 0 by hand
-        let (x, vx, ax) = path.x.eval(0.0);
-        let (s, c) = 0.3f64.sin_cos();
-        assert!((x - (1.0 + 3.0 * s)).abs() < 1e-15);
+        // x(t) = 1 + 0.8t + 3 sin(0.2t + 0.3) at t = 2 by hand
+        let (x, vx, ax) = path.x.eval(2.0);
+        let (s, c) = 0.7f64.sin_cos();
+        assert!((x - (2.6 + 3.0 * s)).abs() < 1e-14);
         assert!((vx - (0.8 + 0.6 * c)).abs() < 1e-15);
         assert!((ax + 0.12 * s).abs() < 1e-15);
+    }
+
+    /// Table 2 at t = 0 and t = 280 s (y at its crest, 280 sin(π/2)):
+    /// (a, b, c) = (0, 0, 11), (0, 14√3, −31), (21, −7√3, −31), (−21, −7√3, −31).
+    #[test]
+    fn paper_leaders_are_table_2() {
+        let r3 = 3f64.sqrt();
+        let offsets = [
+            (0.0, 0.0, 11.0),
+            (0.0, 14.0 * r3, -31.0),
+            (21.0, -7.0 * r3, -31.0),
+            (-21.0, -7.0 * r3, -31.0),
+        ];
+        for (path, (a, b, c)) in SinePath::paper_leaders().iter().zip(offsets) {
+            assert!((path.sample(0.0).p - Vec3::new(a, b, c)).abs().max() < 1e-12);
+            let at = path.sample(280.0);
+            let want = Vec3::new(0.6 * 280.0 + a, 280.0 + b, -0.25 * 280.0 + c);
+            assert!((at.p - want).abs().max() < 1e-9, "{} vs {want}", at.p);
+            assert!(
+                (at.v - Vec3::new(0.6, 0.0, -0.25)).abs().max() < 1e-12,
+                "{}",
+                at.v
+            );
+        }
     }
 
     #[test]

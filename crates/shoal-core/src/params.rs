@@ -308,6 +308,39 @@ mod tests {
         }
     }
 
+    /// The printed scheme differs from the defaults in exactly its three printed forms.
+    #[test]
+    fn the_paper_literal_set_is_the_printed_scheme() {
+        let literal = ControllerParams::paper_literal();
+        assert_eq!(literal.alpha_feedforward, AlphaFeedforward::Raw);
+        assert_eq!(literal.e2_reference, E2Reference::Alpha);
+        assert_eq!(literal.auxiliary, AuxiliaryVariant::Paper);
+        let back_to_defaults = ControllerParams {
+            alpha_feedforward: AlphaFeedforward::default(),
+            e2_reference: E2Reference::default(),
+            auxiliary: AuxiliaryVariant::default(),
+            ..literal
+        };
+        assert_eq!(back_to_defaults, ControllerParams::paper());
+        assert_ne!(AlphaFeedforward::default(), AlphaFeedforward::Raw);
+    }
+
+    /// Integers, negative integers and decimals all read as a diagonal; a wrong type says what
+    /// was expected.
+    #[test]
+    fn a_diagonal_gain_reads_every_kind_of_number() {
+        for (text, v) in [("5", 5.0), ("-3", -3.0), ("2.5", 2.5)] {
+            let one: One = serde_json::from_str(&format!("{{\"g\": {text}}}")).unwrap();
+            assert_eq!(one.g, Vec5::repeat(v), "{text}");
+        }
+        let err = serde_json::from_str::<One>(r#"{"g": "x"}"#).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("a number or an array of five numbers"),
+            "{err}"
+        );
+    }
+
     #[test]
     fn numbers_name_every_gain_as_a_scenario_file_does() {
         let p = ControllerParams::paper();

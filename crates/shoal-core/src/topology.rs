@@ -506,6 +506,45 @@ mod tests {
     }
 
     #[test]
+    fn fig3_names_edges_and_counts() {
+        let t = Topology::paper_fig3();
+        assert_eq!(t.follower_names(), names("F", 5).as_slice());
+        let leaders: Vec<String> = (6..=9).map(|i| format!("L{i}")).collect();
+        assert_eq!(t.leader_names(), leaders.as_slice());
+        assert_eq!(
+            (t.name(Node::Follower(2)), t.name(Node::Leader(1))),
+            ("F3", "L7")
+        );
+        assert_eq!(t.edge_count(), 13);
+        let f3: Vec<Node> = t.in_edges(2).iter().map(|e| e.from).collect();
+        let all_leaders: Vec<Node> = (0..4).map(Node::Leader).collect();
+        assert_eq!(f3, all_leaders);
+        assert_eq!(t.in_edges(4)[0].from, Node::Follower(3));
+    }
+
+    /// Gauss–Seidel sweeps the followers outward from the leaders (each row then reads rows
+    /// already updated in the same sweep), the unreachable ones last: here only F3 hears a
+    /// leader, F1 ← F3, F2 ← F1 and F5 ← F2, F4 hears nobody.
+    #[test]
+    fn followers_are_swept_breadth_first_from_the_leaders() {
+        let e = |from| InEdge { from, weight: 1.0 };
+        let t = Topology::structural(
+            names("F", 5),
+            names("L", 1),
+            vec![
+                vec![e(Node::Follower(2))],
+                vec![e(Node::Follower(0))],
+                vec![e(Node::Leader(0))],
+                vec![],
+                vec![e(Node::Follower(1))],
+            ],
+        )
+        .unwrap();
+        assert_eq!(t.bfs_order(), vec![2, 0, 1, 4, 3]);
+        assert_eq!(t.unreachable_followers(), vec![3]);
+    }
+
+    #[test]
     fn structural_errors_name_the_culprit() {
         let e = |from| InEdge { from, weight: 1.0 };
         let self_loop = Topology::new(
@@ -529,6 +568,35 @@ mod tests {
             }]],
         );
         assert!(matches!(bad_w, Err(TopologyError::BadWeight { .. })));
+        for weight in [0.0, -1.0, f64::INFINITY] {
+            let bad = Topology::new(
+                names("F", 1),
+                names("L", 1),
+                vec![vec![InEdge {
+                    from: Node::Leader(0),
+                    weight,
+                }]],
+            );
+            assert!(
+                matches!(bad, Err(TopologyError::BadWeight { weight: w, .. }) if w == weight),
+                "weight {weight}"
+            );
+        }
+        // nodes that do not exist, and graphs without followers or leaders
+        for from in [Node::Follower(1), Node::Leader(1)] {
+            let missing = Topology::new(names("F", 1), names("L", 1), vec![vec![e(from)]]);
+            assert_eq!(
+                missing.unwrap_err(),
+                TopologyError::NoSuchNode { to: 0, from }
+            );
+        }
+        for (f, l, rows) in [(0, 1, 0), (1, 0, 1), (2, 1, 1)] {
+            let empty = Topology::new(names("F", f), names("L", l), vec![vec![]; rows]);
+            assert!(
+                matches!(empty, Err(TopologyError::Empty { .. })),
+                "{f} followers, {l} leaders, {rows} rows: {empty:?}"
+            );
+        }
     }
 
     #[test]

@@ -153,5 +153,12 @@ mod tests {
             saturate(&cmd, &tau_max),
             Vec5::new(300.0, -300.0, 150.0, -49.0, 1.0)
         );
+        // the law's own methods use its bounds
+        let law = ControlLaw::new(Vec5::repeat(1.0), Vec5::repeat(1.0), tau_max);
+        assert_eq!(
+            law.saturated_channels(&cmd),
+            [false, false, true, false, false]
+        );
+        assert_eq!(law.saturate(&cmd), saturate(&cmd, &tau_max));
     }
 }
