@@ -100,6 +100,36 @@ pub struct Topology {
     in_edges: Vec<Vec<InEdge>>,
 }
 
+/// The checks of one edge into follower `k` given the edges it already has: no self-loop, no
+/// duplicate, a positive finite weight. `name` names a node. [`Topology::structural`] runs it on
+/// every edge; a scenario reader runs it as it reads each edge, to name the line.
+pub fn check_in_edge(
+    k: usize,
+    edge: &InEdge,
+    earlier: &[InEdge],
+    name: impl Fn(Node) -> String,
+) -> Result<(), TopologyError> {
+    if edge.from == Node::Follower(k) {
+        return Err(TopologyError::SelfLoop {
+            name: name(edge.from),
+        });
+    }
+    if !(edge.weight.is_finite() && edge.weight > 0.0) {
+        return Err(TopologyError::BadWeight {
+            to: name(Node::Follower(k)),
+            from: name(edge.from),
+            weight: edge.weight,
+        });
+    }
+    if earlier.iter().any(|p| p.from == edge.from) {
+        return Err(TopologyError::DuplicateEdge {
+            to: name(Node::Follower(k)),
+            from: name(edge.from),
+        });
+    }
+    Ok(())
+}
+
 impl Topology {
     /// Builds and validates a graph. `in_edges[k]` lists what follower k receives from.
     /// Checks: no self-loop, no duplicate edge, positive weights, and Assumption 1.
@@ -157,26 +187,9 @@ impl Topology {
                             from: e.from,
                         })
                     }
-                    Node::Follower(i) if i == k => {
-                        return Err(TopologyError::SelfLoop {
-                            name: topo.follower_names[k].clone(),
-                        })
-                    }
                     _ => {}
                 }
-                if !(e.weight.is_finite() && e.weight > 0.0) {
-                    return Err(TopologyError::BadWeight {
-                        to: topo.follower_names[k].clone(),
-                        from: topo.name(e.from).to_string(),
-                        weight: e.weight,
-                    });
-                }
-                if edges[..idx].iter().any(|p| p.from == e.from) {
-                    return Err(TopologyError::DuplicateEdge {
-                        to: topo.follower_names[k].clone(),
-                        from: topo.name(e.from).to_string(),
-                    });
-                }
+                check_in_edge(k, e, &edges[..idx], |node| topo.name(node).to_string())?;
             }
         }
         Ok(topo)

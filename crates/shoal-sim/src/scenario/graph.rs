@@ -106,29 +106,15 @@ fn parse_edges(
                     ))
                 }
             };
-            // the structural faults the topology would also refuse, named here with their line
-            if node == Node::Follower(k) {
-                return Err(invalid(
-                    &field,
-                    format!("{line:?}: self-loop on {to}: a follower cannot receive from itself"),
-                ));
-            }
-            if in_edges[k].iter().any(|e| e.from == node) {
-                return Err(invalid(
-                    &field,
-                    format!("{line:?}: duplicate edge {to} <- {name}"),
-                ));
-            }
-            if !(weight.is_finite() && weight > 0.0) {
-                return Err(invalid(
-                    &field,
-                    format!(
-                        "{line:?}: edge {to} <- {name} has weight {weight}; weights must be \
-                         positive and finite"
-                    ),
-                ));
-            }
-            in_edges[k].push(InEdge { from: node, weight });
+            // the topology's own checks of an edge, here where its line is known
+            let edge = InEdge { from: node, weight };
+            let node_name = |n: Node| match n {
+                Node::Follower(i) => followers[i].name.clone(),
+                Node::Leader(j) => leaders[j].name.clone(),
+            };
+            shoal_core::topology::check_in_edge(k, &edge, &in_edges[k], node_name)
+                .map_err(|e| invalid(&field, format!("{line:?}: {e}")))?;
+            in_edges[k].push(edge);
         }
     }
     Ok(in_edges)
