@@ -5,8 +5,21 @@ use anyhow::Result;
 use std::process::ExitCode;
 
 pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
-    let loaded = load(args.file.as_deref())?;
-    let v = loaded.validate()?;
+    let mut loaded = load(args.file.as_deref())?;
+    args.controller.apply(&mut loaded.scenario);
+    let mut v = loaded.validate()?;
+    if let Some(seed) = args.sweep_seed {
+        let spec = shoal_sim::sweep::validate_spec(&loaded.scenario)
+            .map_err(|e| BadInput(format!("in scenario {}: --sweep-seed: {e}", loaded.source)))?;
+        let (seeded, model, draws) = shoal_sim::sweep::seed_scenario(&loaded.scenario, &spec, seed)
+            .map_err(|e| BadInput(format!("in scenario {}: {e}", loaded.source)))?;
+        println!(
+            "sweep seed {seed}: start offsets up to {:.3} m, disturbance ×{:.4}, true masses ×{:.4}",
+            draws.max_initial_offset, draws.disturbance_scale, draws.mass_scale
+        );
+        loaded.scenario = seeded;
+        v = model;
+    }
     let s = &loaded.scenario;
     println!("scenario {:?}: {}", s.name, s.description);
     let sim = &v.simulation;
@@ -16,9 +29,10 @@ pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
     );
     let c = &v.controller;
     println!(
-        "controller: alpha_feedforward {:?}, e2_reference {:?}, auxiliary {:?}, observer {:?}, \
-         alpha_derivative {:?}, reference {:?}",
+        "controller: alpha_feedforward {:?}, virtual_control {:?}, e2_reference {:?}, auxiliary {:?}, \
+         observer {:?}, alpha_derivative {:?}, reference {:?}",
         c.alpha_feedforward,
+        c.virtual_control,
         c.e2_reference,
         c.auxiliary,
         c.observer,
@@ -92,23 +106,78 @@ pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
         5f64.sqrt() * d1 * sim.dt,
         sim.dt
     );
+    let pitch_warnings = pitch_report(&v);
     let violated = conds.iter().filter(|c| !c.holds).count();
-    if violated == 0 {
+    if violated == 0 && pitch_warnings == 0 {
         println!("{}: valid; every condition holds", loaded.source);
         return Ok(ExitCode::SUCCESS);
     }
     if args.strict {
-        return Err(BadInput(format!(
-            "{}: {violated} theorem condition(s) violated (--strict)",
-            loaded.source
-        ))
-        .into());
+        let mut what = Vec::new();
+        if violated > 0 {
+            what.push(format!("{violated} theorem condition(s) violated"));
+        }
+        if pitch_warnings > 0 {
+            what.push(format!(
+                "{pitch_warnings} follower(s) short of pitch authority"
+            ));
+        }
+        return Err(BadInput(format!("{}: {} (--strict)", loaded.source, what.join(", "))).into());
     }
-    eprintln!(
-        "warning: {}: {violated} theorem condition(s) violated; the paper's guarantees do not apply",
-        loaded.source
-    );
+    if violated > 0 {
+        eprintln!(
+            "warning: {}: {violated} theorem condition(s) violated; the paper's guarantees do not apply",
+            loaded.source
+        );
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Prints every follower's pitch authority and warns for each one that may pitch over;
+/// returns how many may.
+fn pitch_report(v: &shoal_sim::Model) -> usize {
+    let all = shoal_sim::check::pitch_authority(v);
+    if all.is_empty() {
+        println!("pitch authority: not evaluated (no sample of the horizon gives every leader an attitude)");
+        return 0;
+    }
+    println!(
+        "pitch authority (τ_max,q against the Munk, restoring, damping and disturbance moments of the true plant along η_d; virtual control {:?}):",
+        v.controller.virtual_control
+    );
+    let mut short = 0;
+    for p in &all {
+        let limit = if p.chase_bounded { " (the bound)" } else { "" };
+        let start = if p.behind > 0.0 {
+            format!("{:.2} m behind", p.behind)
+        } else {
+            format!("{:.2} m ahead of", -p.behind)
+        };
+        println!(
+            "  {:<6} needs up to {:.0} of {:.0} N·m (t = {:.1} s): margin {:.0} N·m, spent by {:.2} m/s more surge; starts {start} its desired point, a chase of {:.2} m/s{limit}",
+            p.follower, p.steady_moment, p.tau_q_max, p.steady_at, p.margin, p.surge_headroom, p.chase
+        );
+        if !p.steady_holds() {
+            short += 1;
+            eprintln!(
+                "warning: {}: its desired motion needs {:.0} N·m of pitch moment, above τ_max,q = {:.0} (margin {:.0} N·m): it cannot hold its pitch",
+                p.follower, p.steady_moment, p.tau_q_max, p.margin
+            );
+        } else if !p.chase_holds() {
+            short += 1;
+            let advice =
+                if v.controller.virtual_control == shoal_core::params::VirtualControlForm::Linear {
+                    "; virtual_control = \"bounded\" limits the chase"
+                } else {
+                    "; a smaller alpha_bound limits the chase"
+                };
+            eprintln!(
+                "warning: {}: may pitch over: it starts {:.2} m behind its desired point and may surge {:.2} m/s faster than the fleet, more than the {:.2} m/s its pitch margin of {:.0} N·m allows{advice}",
+                p.follower, p.behind, p.chase, p.surge_headroom, p.margin
+            );
+        }
+    }
+    short
 }
 
 /// Prints what the switching graph, the range and the communication model imply; returns the

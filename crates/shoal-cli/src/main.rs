@@ -5,8 +5,10 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shoal_core::params::{
     AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, E2Reference, ObserverVariant, Reference,
+    VirtualControlForm,
 };
 use shoal_core::plant::Integrator;
+use shoal_core::Vec5;
 use shoal_sim::{
     claims_table, ClaimRow, ClaimStatus, ClaimTally, CsvSink, Model, RunMetrics, Scenario,
     ScenarioError,
@@ -92,6 +94,8 @@ struct SweepArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+    #[command(flatten)]
+    controller: ControllerOverrides,
 }
 
 #[derive(Subcommand)]
@@ -214,6 +218,11 @@ struct CheckArgs {
     /// default one cycle of a repeating schedule, else the horizon.
     #[arg(long, value_name = "SECONDS")]
     window: Option<f64>,
+    /// Check what seed K of the file's [sweep] draws (start offsets, masses, disturbance).
+    #[arg(long, value_name = "K")]
+    sweep_seed: Option<u64>,
+    #[command(flatten)]
+    controller: ControllerOverrides,
 }
 
 #[derive(clap::Args)]
@@ -348,6 +357,15 @@ pub(crate) struct ControllerOverrides {
     /// (chatters), `xhat2` the repair α = −H1e1 + x̂2.
     #[arg(long, value_enum)]
     alpha_feedforward: Option<AlphaFeedforward>,
+    /// Override the shape of the virtual control in e1: `linear` (as printed) or `bounded`
+    /// (its feedback part bounded per channel by `--alpha-bound`, so that a follower far from
+    /// its estimate is not driven into a pitch-over).
+    #[arg(long, value_enum)]
+    virtual_control: Option<VirtualControlForm>,
+    /// Override the bounded virtual control's bound: one number for all five channels or five
+    /// separated by commas (m/s for x, y, z; rad/s for θ, ψ).
+    #[arg(long, value_parser = parse_diagonal, value_name = "V|VX,VY,VZ,VTHETA,VPSI")]
+    alpha_bound: Option<Vec5>,
     /// Override what e2 is taken against: `alpha` (printed) or `alpha_d` (the differentiator's
     /// filtered α).
     #[arg(long, value_enum)]
@@ -369,6 +387,26 @@ pub(crate) struct ControllerOverrides {
     reference: Option<Reference>,
 }
 
+/// One number (every channel) or five separated by commas, as a diagonal gain in a file.
+fn parse_diagonal(text: &str) -> Result<Vec5, String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let numbers: Vec<f64> = parts
+        .iter()
+        .map(|p| {
+            p.parse::<f64>()
+                .map_err(|_| format!("{p:?} is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    match numbers.as_slice() {
+        [v] => Ok(Vec5::repeat(*v)),
+        [a, b, c, d, e] => Ok(Vec5::new(*a, *b, *c, *d, *e)),
+        _ => Err(format!(
+            "expected one number or five separated by commas, got {}",
+            numbers.len()
+        )),
+    }
+}
+
 impl ControllerOverrides {
     /// Writes the given overrides into the scenario.
     pub(crate) fn apply(&self, s: &mut Scenario) {
@@ -380,6 +418,8 @@ impl ControllerOverrides {
         set(&mut s.simulation.integrator, self.integrator);
         let c = &mut s.controller;
         set(&mut c.alpha_feedforward, self.alpha_feedforward);
+        set(&mut c.virtual_control, self.virtual_control);
+        set(&mut c.alpha_bound, self.alpha_bound);
         set(&mut c.e2_reference, self.e2_reference);
         set(&mut c.auxiliary, self.auxiliary);
         set(&mut c.observer, self.observer);

@@ -51,7 +51,8 @@ pub fn cmd_sweep(args: SweepArgs) -> Result<ExitCode> {
     let file = args.file.ok_or_else(|| {
         BadInput("shoal sweep needs a scenario FILE with a [sweep] section".into())
     })?;
-    let loaded = load(Some(&file))?;
+    let mut loaded = load(Some(&file))?;
+    args.controller.apply(&mut loaded.scenario);
     loaded.validate()?;
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(|e| BadInput(e.to_string()))?,

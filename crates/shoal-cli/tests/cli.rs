@@ -1,6 +1,6 @@
 //! The `shoal` binary as a user runs it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn shoal(args: &[&str], cwd: &Path) -> Output {
@@ -13,6 +13,10 @@ fn shoal(args: &[&str], cwd: &Path) -> Output {
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
 #[test]
@@ -275,6 +279,52 @@ fn check_warns_on_a_violated_condition_and_fails_with_strict() {
     let o = shoal(&["check", "--strict", "weak.toml"], dir.path());
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("violated"), "{}", stderr(&o));
+}
+
+/// The pitch-authority check on a sweep's seed: seed 11 of the shipped paper sweep, whose F1
+/// pitches over with the linear virtual control, is a warning naming F1 (exit 2 with
+/// `--strict`); with the bounded virtual control F1 is not flagged; the paper passes.
+#[test]
+fn check_warns_about_a_follower_that_may_pitch_over() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let sweep = "scenarios/paper-sweep.toml";
+    let o = shoal(&["check", sweep, "--sweep-seed", "11"], &root);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("sweep seed 11: start offsets up to 4.877 m"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(stdout(&o).contains("pitch authority"), "{}", stdout(&o));
+    assert!(
+        stderr(&o).contains("warning: F1: may pitch over: it starts 4.70 m behind"),
+        "{}",
+        stderr(&o)
+    );
+    let o = shoal(&["check", sweep, "--sweep-seed", "11", "--strict"], &root);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("follower(s) short of pitch authority (--strict)"),
+        "{}",
+        stderr(&o)
+    );
+    let o = shoal(
+        &[
+            "check",
+            sweep,
+            "--sweep-seed",
+            "11",
+            "--virtual-control",
+            "bounded",
+        ],
+        &root,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("F1: may pitch over"), "{}", stderr(&o));
+    assert!(stdout(&o).contains("(the bound)"), "{}", stdout(&o));
+    let o = shoal(&["check", "--strict"], &root);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("pitch"), "{}", stderr(&o));
 }
 
 #[test]

@@ -48,6 +48,8 @@ pub struct StepOutput {
     pub e1: Vec5,
     /// e2 = x2 − α (or − α_d).
     pub e2: Vec5,
+    /// α of (21) this step.
+    pub alpha: Vec5,
     /// J(η) of this step's measurement (a simulator hands it to the plant,
     /// [`crate::plant::Plant::step_with_attitude`]).
     pub attitude: Attitude,
@@ -90,7 +92,8 @@ impl Controller {
         let p = &config.params;
         Controller {
             estimator: Estimator::new(p.delta1, p.delta2),
-            virtual_control: VirtualControl::new(p.h1, p.alpha_feedforward, p.e2_reference),
+            virtual_control: VirtualControl::new(p.h1, p.alpha_feedforward, p.e2_reference)
+                .with_form(p.virtual_control, p.alpha_bound),
             differentiator: Differentiator::new(p.eps_d, p.alpha_derivative),
             observer: DisturbanceObserver::new(p.beta1, p.beta2, p.c, p.observer),
             control_law: ControlLaw::new(p.h2, p.h3, p.tau_max),
@@ -236,7 +239,7 @@ impl Controller {
         };
         let est = self.estimator.estimate;
         // (19)–(22) virtual control, (24) its derivative
-        let VirtualCommand { e1, alpha } = self.virtual_control.command(&x1, &est, &rates);
+        let VirtualCommand { e1, alpha, e1_law } = self.virtual_control.command(&x1, &est, &rates);
         let alpha_rates = self.differentiator.rates(&alpha, dt);
         let e2 = self
             .virtual_control
@@ -245,7 +248,7 @@ impl Controller {
         let omega3 = self.observer.output();
         let gamma = self.auxiliary.output();
         let law = LawInputs {
-            e1,
+            e1: e1_law,
             e2,
             omega3,
             alpha_dot: alpha_rates.alpha_dot,
@@ -275,6 +278,7 @@ impl Controller {
         out.gamma = gamma;
         out.e1 = e1;
         out.e2 = e2;
+        out.alpha = alpha;
         out.attitude = att;
         Ok(())
     }

@@ -49,6 +49,14 @@ pub struct ControllerParams {
     /// What the virtual control (21) feeds forward (default: `xhat2`, the repair).
     #[serde(default)]
     pub alpha_feedforward: AlphaFeedforward,
+    /// The shape of the virtual control (21) in e1 (default: `linear`, as printed).
+    #[serde(default)]
+    pub virtual_control: VirtualControlForm,
+    /// Per channel, the bound of the feedback part of α with `virtual_control = "bounded"`
+    /// (m/s for x, y, z; rad/s for θ, ψ; `inf`: that channel unbounded). Ignored by the linear
+    /// form.
+    #[serde(with = "diag", default = "default_alpha_bound")]
+    pub alpha_bound: Vec5,
     /// What the velocity error (22) is taken against (default: `alpha`, the paper's form).
     #[serde(default)]
     pub e2_reference: E2Reference,
@@ -85,6 +93,8 @@ impl ControllerParams {
             h4: Vec5::repeat(1.0),
             tau_max: Vec5::repeat(300.0),
             alpha_feedforward: AlphaFeedforward::default(),
+            virtual_control: VirtualControlForm::default(),
+            alpha_bound: default_alpha_bound(),
             e2_reference: E2Reference::default(),
             auxiliary: AuxiliaryVariant::default(),
             observer: ObserverVariant::default(),
@@ -98,6 +108,7 @@ impl ControllerParams {
     pub fn paper_literal() -> Self {
         ControllerParams {
             alpha_feedforward: AlphaFeedforward::Raw,
+            virtual_control: VirtualControlForm::Linear,
             e2_reference: E2Reference::Alpha,
             auxiliary: AuxiliaryVariant::Paper,
             ..Self::paper()
@@ -124,6 +135,7 @@ impl ControllerParams {
             ("h3", &self.h3),
             ("h4", &self.h4),
             ("tau_max", &self.tau_max),
+            ("alpha_bound", &self.alpha_bound),
         ]
         .into_iter()
         .flat_map(|(n, v)| {
@@ -153,6 +165,34 @@ pub enum AlphaFeedforward {
     /// Repair: α = −H1 e1 + x̂2, the estimator's smooth velocity estimate.
     #[default]
     Xhat2,
+}
+
+/// The default bound of the bounded virtual control: 0.8 m/s on x, y, z, none (+∞) on θ and ψ.
+/// Chosen by measurement on the paper fleet's Monte Carlo study (docs/paper.md, "Pitching
+/// over"): a bound on the attitude channels weakens the pitch recovery the bound is there for.
+pub fn default_alpha_bound() -> Vec5 {
+    Vec5::new(0.8, 0.8, 0.8, f64::INFINITY, f64::INFINITY)
+}
+
+/// The shape of the virtual control (21) in the position error e1.
+///
+/// The printed α = −H1 e1 + (feed-forward) is linear: a follower 5 m from its estimate is asked
+/// for 25 m/s. Its thrusters saturate, it builds up surge and heave together, and the Munk moment
+/// (m33 − m11)·u·w of a slender hull can then exceed what the saturated pitch input can oppose:
+/// the vehicle pitches over (docs/paper.md, "Pitching over").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[cfg_attr(feature = "clap", value(rename_all = "snake_case"))]
+pub enum VirtualControlForm {
+    /// As printed: α = −H1 e1 + (feed-forward), and −e1 in (34).
+    #[default]
+    Linear,
+    /// α = −σ(H1 e1) + (feed-forward), σ a smooth saturation at `alpha_bound` per channel, and
+    /// −H1⁻¹σ(H1 e1) in place of −e1 in (34), which keeps (34)'s cancellation of the e1ᵀe2 cross
+    /// term for the Lyapunov function Σ ∫σ/H1. σ is the identity while |H1 e1| ≤ alpha_bound / 2,
+    /// so near convergence this is the linear form, bit for bit.
+    Bounded,
 }
 
 /// Which signal the velocity error e2 = x2 − (·) of (22) is taken against.
@@ -345,7 +385,7 @@ mod tests {
     fn numbers_name_every_gain_as_a_scenario_file_does() {
         let p = ControllerParams::paper();
         let names: Vec<String> = p.numbers().map(|(n, _)| n).collect();
-        assert_eq!(names.len(), 6 + 6 * 5);
+        assert_eq!(names.len(), 6 + 7 * 5);
         assert_eq!(names[0], "delta1");
         assert!(names.contains(&"h2[2]".to_string()));
         let h2_2 = p.numbers().find(|(n, _)| n == "h2[2]").unwrap().1;

@@ -10,6 +10,7 @@ pub mod data;
 pub mod figures;
 pub mod geometry;
 pub mod gif;
+pub mod pitch;
 pub mod report;
 pub mod robustness;
 

@@ -1,6 +1,7 @@
 //! Every scenario shipped in `scenarios/` validates, runs, meets its own claims, and ends with
 //! every follower inside the leaders' convex hull.
 
+use shoal_core::params::VirtualControlForm;
 use shoal_sim::metrics::claims_table;
 use shoal_sim::recorder::NullSink;
 use shoal_sim::{run, ClaimStatus, Scenario};
@@ -21,8 +22,23 @@ fn check_example_within(
     name: &str,
     final_tolerance: f64,
 ) -> (shoal_sim::Model, shoal_sim::RunMetrics) {
+    check_example_as(name, final_tolerance, None)
+}
+
+/// [`check_example_within`] with the scenario's virtual control replaced by `form`, if given.
+fn check_example_as(
+    name: &str,
+    final_tolerance: f64,
+    form: Option<VirtualControlForm>,
+) -> (shoal_sim::Model, shoal_sim::RunMetrics) {
     let text = std::fs::read_to_string(scenarios_dir().join(format!("{name}.toml"))).unwrap();
-    let v = Scenario::validated_from_toml(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let mut scenario = Scenario::from_toml(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+    if let Some(form) = form {
+        scenario.controller.virtual_control = form;
+    }
+    let v = scenario
+        .validate()
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
     let m = run(&v, &mut NullSink, &mut |_, _| {}).unwrap();
     let rows = claims_table(&v, &m);
     for r in &rows {
@@ -54,6 +70,28 @@ fn check_example_within(
         );
     }
     (v, m)
+}
+
+/// The bounded virtual control (the pitch-over repair) on every shipped scenario: each still
+/// meets its own claims and stays in the hull, and on the paper scenario — where the start far
+/// from x̂(0) = 0 makes the bound active for seconds — so do the paper's claims.
+#[test]
+fn every_shipped_scenario_meets_its_claims_with_the_bounded_virtual_control() {
+    let mut names: Vec<String> = std::fs::read_dir(scenarios_dir())
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path();
+            (p.extension()? == "toml").then(|| p.file_stem().unwrap().to_string_lossy().into())
+        })
+        .collect();
+    names.sort();
+    assert!(names.len() >= 10, "{names:?}");
+    for name in &names {
+        // the follower of range-limited whose desired point lies on the hull chatters around it
+        let tolerance = if name == "range-limited" { 0.01 } else { 1e-9 };
+        let (v, _) = check_example_as(name, tolerance, Some(VirtualControlForm::Bounded));
+        assert_eq!(v.controller.virtual_control, VirtualControlForm::Bounded);
+    }
 }
 
 #[test]

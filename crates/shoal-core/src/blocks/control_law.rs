@@ -27,7 +27,8 @@ pub fn saturated_channels(tau_cmd: &Vec5, tau_max: &Vec5) -> [bool; 5] {
 /// What (34) combines, all in η-space.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LawInputs {
-    /// e1 = x1 − x̂1 (19).
+    /// e1 = x1 − x̂1 (19), or the bounded virtual control's ρ = H1⁻¹σ(H1 e1) in its place
+    /// ([`crate::blocks::virtual_control`]).
     pub e1: Vec5,
     /// e2 of (22).
     pub e2: Vec5,

@@ -10,17 +10,58 @@
 //!
 //! The printed α contains the estimator's δ1·sgn(·) switching term, which chatters at every
 //! step; [`AlphaFeedforward::Xhat2`] feeds the smooth x̂2 forward instead (docs/paper.md).
+//!
+//! The printed α is linear in e1, so it asks a follower far from its estimate for any speed;
+//! [`VirtualControlForm::Bounded`] bounds its feedback part per channel:
+//!
+//! ```text
+//! α = −σ(H1 e1) + (feed-forward),     |σ_i| ≤ v_i = alpha_bound_i
+//! σ(s) = s                                         if |s| ≤ v/2
+//! σ(s) = sgn(s) · (v/2) · (1 + tanh((|s| − v/2) / (v/2)))   otherwise
+//! ```
+//! σ is odd, increasing, continuously differentiable (slope 1 on both sides of the knee v/2)
+//! and bounded by v. With the Lyapunov function V1 = Σ_i ∫₀^{e1,i} σ_i(H1,i s) / H1,i ds (½‖e1‖²
+//! for the linear form), V̇1 = ρᵀ(e2 − σ + x̂2 − x̂̇1) with ρ = H1⁻¹σ(H1 e1): the cross term
+//! ρᵀe2 is what (34) must cancel, so the bounded form puts −ρ where (34) has −e1
+//! ([`VirtualCommand::e1_law`]). Both σ and ρ are the identity inside the knee, bit for bit.
 
 use crate::blocks::estimator::{Estimate, EstimatorRates};
-use crate::params::{AlphaFeedforward, E2Reference};
+use crate::params::{AlphaFeedforward, E2Reference, VirtualControlForm};
 use crate::Vec5;
 
-/// The virtual control: its gain H1 and the two options of its printed form. Stateless.
+/// σ of the bounded virtual control for one channel: the identity while |s| ≤ v/2, then a
+/// tanh that approaches ±v with slope 1 at the knee. `v > 0`.
+#[inline]
+pub fn smooth_bound(s: f64, v: f64) -> f64 {
+    let knee = 0.5 * v;
+    let a = s.abs();
+    if a <= knee {
+        s
+    } else {
+        (knee * (1.0 + ((a - knee) / knee).tanh())).copysign(s)
+    }
+}
+
+/// ρ = σ(h·e)/h for one channel, and e itself (not (h·e)/h, which may differ in the last bit)
+/// inside the knee.
+#[inline]
+fn law_term(e: f64, h: f64, v: f64) -> f64 {
+    let s = h * e;
+    if s.abs() <= 0.5 * v {
+        e
+    } else {
+        smooth_bound(s, v) / h
+    }
+}
+
+/// The virtual control: its gain H1 and the options of its printed form. Stateless.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VirtualControl {
     h1: Vec5,
     feedforward: AlphaFeedforward,
     e2_reference: E2Reference,
+    /// `Some(v)`: the bounded form with `alpha_bound` v; `None`: linear, as printed.
+    bound: Option<Vec5>,
 }
 
 /// e1 and α of one step.
@@ -30,15 +71,30 @@ pub struct VirtualCommand {
     pub e1: Vec5,
     /// α of (21).
     pub alpha: Vec5,
+    /// What (34) subtracts for e1: e1 itself (linear form), or ρ = H1⁻¹σ(H1 e1) (bounded form).
+    pub e1_law: Vec5,
 }
 
 impl VirtualControl {
-    /// The virtual control with diag(H1) = `h1`.
+    /// The linear virtual control of (21) with diag(H1) = `h1`.
     pub fn new(h1: Vec5, feedforward: AlphaFeedforward, e2_reference: E2Reference) -> Self {
         VirtualControl {
             h1,
             feedforward,
             e2_reference,
+            bound: None,
+        }
+    }
+
+    /// The same law in the form `form`; `alpha_bound` (every entry > 0) is used by
+    /// [`VirtualControlForm::Bounded`] only.
+    pub fn with_form(self, form: VirtualControlForm, alpha_bound: Vec5) -> Self {
+        VirtualControl {
+            bound: match form {
+                VirtualControlForm::Linear => None,
+                VirtualControlForm::Bounded => Some(alpha_bound),
+            },
+            ..self
         }
     }
 
@@ -55,9 +111,20 @@ impl VirtualControl {
             AlphaFeedforward::Raw => rates.xhat1_dot,
             AlphaFeedforward::Xhat2 => estimate.xhat2,
         };
-        VirtualCommand {
-            e1,
-            alpha: -self.h1.component_mul(&e1) + feedforward,
+        match self.bound {
+            None => VirtualCommand {
+                e1,
+                alpha: -self.h1.component_mul(&e1) + feedforward,
+                e1_law: e1,
+            },
+            Some(v) => {
+                let h1e1 = self.h1.component_mul(&e1);
+                VirtualCommand {
+                    e1,
+                    alpha: -h1e1.zip_map(&v, smooth_bound) + feedforward,
+                    e1_law: Vec5::from_fn(|i, _| law_term(e1[i], self.h1[i], v[i])),
+                }
+            }
         }
     }
 
@@ -118,5 +185,92 @@ mod tests {
             repair.velocity_error(&x2, &alpha, &alpha_d),
             Vec5::repeat(0.25)
         );
+    }
+
+    /// σ: the identity up to the knee v/2 (bit for bit), odd, strictly increasing, slope 1 on
+    /// both sides of the knee, and below v however large its argument.
+    #[test]
+    fn the_smooth_bound_is_the_identity_inside_the_knee_and_stays_below_the_bound() {
+        let v = 0.8;
+        for s in [0.0, 1e-12, 0.1, 0.3999, 0.4, -0.4, -0.2] {
+            assert_eq!(smooth_bound(s, v).to_bits(), s.to_bits(), "{s}");
+        }
+        // analytic values beyond the knee: σ(0.4 + 0.4 artanh(½)) = 0.4 (1 + ½) = 0.6
+        let s = 0.4 + 0.4 * 0.5f64.atanh();
+        assert!((smooth_bound(s, v) - 0.6).abs() < 1e-15);
+        assert!((smooth_bound(-s, v) + 0.6).abs() < 1e-15);
+        // strictly increasing and inside (−v, v) where tanh has not rounded to 1
+        let mut prev = -v;
+        for i in -2_000..=2_000 {
+            let s = i as f64 * 1e-3;
+            let y = smooth_bound(s, v);
+            assert!(y.abs() < v && y > prev, "s = {s}: {y}");
+            assert_eq!(smooth_bound(-s, v), -y);
+            prev = y;
+        }
+        // far out, in floating point, it reaches v and never passes it
+        for s in [3.0, 10.0, 1e6, 1e300] {
+            let y = smooth_bound(s, v);
+            assert!(y <= v && y > v - 1e-3, "{s}: {y}");
+        }
+        // slope 1 just outside the knee
+        let h = 1e-7;
+        let slope = (smooth_bound(0.4 + 2.0 * h, v) - smooth_bound(0.4 + h, v)) / h;
+        assert!((slope - 1.0).abs() < 1e-6, "{slope}");
+        // an infinite bound bounds nothing
+        assert_eq!(smooth_bound(1e300, f64::INFINITY), 1e300);
+    }
+
+    /// The bounded form: |α − x̂2| ≤ v per channel however far the follower is, (34)'s e1 term
+    /// is ρ = σ(H1 e1)/H1 (below v/H1), and close to the estimate both equal the linear form's
+    /// bit for bit.
+    #[test]
+    fn the_bounded_form_bounds_the_feedback_and_equals_the_linear_form_near_the_estimate() {
+        let h1 = Vec5::new(5.0, 5.0, 2.0, 4.0, 4.0);
+        let v = Vec5::new(0.8, 0.8, 0.8, 0.5, f64::INFINITY);
+        let est = Estimate {
+            xhat1: Vec5::zeros(),
+            xhat2: Vec5::new(0.6, 1.5, -0.25, 0.01, 0.02),
+        };
+        let rates = EstimatorRates {
+            xhat1_dot: Vec5::zeros(),
+            xhat2_dot: Vec5::zeros(),
+        };
+        let linear = VirtualControl::new(h1, AlphaFeedforward::Xhat2, E2Reference::Alpha);
+        let bounded = linear.with_form(VirtualControlForm::Bounded, v);
+        assert_eq!(
+            linear.with_form(VirtualControlForm::Linear, v),
+            linear,
+            "the linear form ignores the bound"
+        );
+        let far = Vec5::new(30.0, -12.0, 7.0, 1.2, -2.0);
+        let cmd = bounded.command(&far, &est, &rates);
+        let feedback = est.xhat2 - cmd.alpha;
+        for i in 0..4 {
+            assert!(feedback[i].abs() <= v[i], "channel {i}: {}", feedback[i]);
+            assert!(
+                feedback[i].abs() > 0.9 * v[i],
+                "channel {i}: {}",
+                feedback[i]
+            );
+            assert!(feedback[i].signum() == far[i].signum(), "channel {i}");
+            assert!(cmd.e1_law[i].abs() <= v[i] / h1[i], "channel {i}");
+            assert!(
+                (cmd.e1_law[i] - feedback[i] / h1[i]).abs() < 1e-12,
+                "ρ = σ/H1 on channel {i}"
+            );
+        }
+        // ψ unbounded: the linear law on that channel
+        assert_eq!(cmd.alpha[4], -h1[4] * far[4] + est.xhat2[4]);
+        assert_eq!(cmd.e1_law[4], far[4]);
+        assert_eq!(cmd.e1, far);
+        // near the estimate (|H1 e1| ≤ v/2 on every channel) both forms agree exactly
+        let near = Vec5::new(0.07, -0.05, 0.19, 0.06, 3.0);
+        assert_eq!(
+            bounded.command(&near, &est, &rates),
+            linear.command(&near, &est, &rates)
+        );
+        let lin = linear.command(&far, &est, &rates);
+        assert_eq!(lin.e1_law, lin.e1);
     }
 }

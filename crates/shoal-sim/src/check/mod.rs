@@ -7,11 +7,14 @@
 //! ‖H3‖ the largest.
 
 mod network;
+mod pitch;
 
 pub use network::{
     default_window, information_age, joint_connectivity, phases, InformationAge, JointConnectivity,
     PhaseReport,
 };
+
+pub use pitch::{pitch_authority, PitchAuthority};
 
 use crate::model::Model;
 use shoal_core::leader::{leader_state, LeaderState};

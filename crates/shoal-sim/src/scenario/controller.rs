@@ -4,11 +4,13 @@
 use super::error::{check_num, Domain, ScenarioError};
 use shoal_core::params::ControllerParams;
 
-/// Checks every gain: positive and finite, but b ≥ 0.
+/// Checks every gain: positive and finite, but b ≥ 0 and `alpha_bound` may be `inf`.
 pub fn check(p: &ControllerParams) -> Result<(), ScenarioError> {
     for (name, v) in p.numbers() {
         let domain = if name == "b" {
             Domain::NonNegative
+        } else if name.starts_with("alpha_bound") {
+            Domain::PositiveOrInfinite
         } else {
             Domain::Positive
         };

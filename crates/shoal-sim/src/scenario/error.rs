@@ -84,10 +84,19 @@ pub(crate) enum Domain {
     Positive,
     /// Finite and ≥ 0.
     NonNegative,
+    /// > 0, +∞ allowed (a bound that does not bound).
+    PositiveOrInfinite,
 }
 
 /// Checks that `v` lies in `d`; the error names `field`.
 pub(crate) fn check_num(field: &str, v: f64, d: Domain) -> Result<(), ScenarioError> {
+    if let Domain::PositiveOrInfinite = d {
+        return if v > 0.0 {
+            Ok(())
+        } else {
+            Err(invalid(field, format!("must be > 0 (or inf), got {v}")))
+        };
+    }
     if !v.is_finite() {
         return Err(invalid(field, format!("must be a finite number, got {v}")));
     }
