@@ -55,7 +55,7 @@ pub struct ControllerParams {
     /// Per channel, the bound of the feedback part of α with `virtual_control = "bounded"`
     /// (m/s for x, y, z; rad/s for θ, ψ; `inf`: that channel unbounded). Ignored by the linear
     /// form.
-    #[serde(with = "diag", default = "default_alpha_bound")]
+    #[serde(with = "bound", default = "default_alpha_bound")]
     pub alpha_bound: Vec5,
     /// What the velocity error (22) is taken against (default: `alpha`, the paper's form).
     #[serde(default)]
@@ -320,9 +320,155 @@ pub mod diag {
     }
 }
 
+/// Serde form of a per-channel bound: a diagonal ([`diag`]) whose entries may also be `+∞`,
+/// written as the string `"inf"` (JSON has no infinity; TOML's bare `inf` is read too).
+pub mod bound {
+    use crate::Vec5;
+    use serde::de::{self, SeqAccess, Visitor};
+    use serde::{Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize)]
+    #[serde(untagged)]
+    enum Entry {
+        Number(f64),
+        Text(&'static str),
+    }
+
+    fn entry(x: f64) -> Entry {
+        if x == f64::INFINITY {
+            Entry::Text("inf")
+        } else {
+            Entry::Number(x)
+        }
+    }
+
+    /// One entry if all five are equal, else five; `+∞` as `"inf"`.
+    pub fn serialize<S: Serializer>(v: &Vec5, s: S) -> Result<S::Ok, S::Error> {
+        if v.iter().all(|x| x.to_bits() == v[0].to_bits()) {
+            entry(v[0]).serialize(s)
+        } else {
+            let a: Vec<Entry> = v.iter().map(|&x| entry(x)).collect();
+            a.serialize(s)
+        }
+    }
+
+    fn from_text<E: de::Error>(t: &str) -> Result<f64, E> {
+        match t {
+            "inf" | "+inf" => Ok(f64::INFINITY),
+            other => Err(E::invalid_value(
+                de::Unexpected::Str(other),
+                &"a number or \"inf\"",
+            )),
+        }
+    }
+
+    struct One;
+    impl<'de> Visitor<'de> for One {
+        type Value = f64;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a number or \"inf\"")
+        }
+        fn visit_f64<E: de::Error>(self, v: f64) -> Result<f64, E> {
+            Ok(v)
+        }
+        fn visit_i64<E: de::Error>(self, v: i64) -> Result<f64, E> {
+            Ok(v as f64)
+        }
+        fn visit_u64<E: de::Error>(self, v: u64) -> Result<f64, E> {
+            Ok(v as f64)
+        }
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<f64, E> {
+            from_text(v)
+        }
+    }
+
+    struct Element(f64);
+    impl<'de> serde::Deserialize<'de> for Element {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            d.deserialize_any(One).map(Element)
+        }
+    }
+
+    /// Reads one entry or an array of exactly five; an entry is a number or `"inf"`.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec5, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Vec5;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number, \"inf\" or an array of five of them")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Vec5, E> {
+                Ok(Vec5::repeat(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Vec5, E> {
+                Ok(Vec5::repeat(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Vec5, E> {
+                Ok(Vec5::repeat(v as f64))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Vec5, E> {
+                from_text(v).map(Vec5::repeat)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec5, A::Error> {
+                let mut out = [0.0; 5];
+                for (i, slot) in out.iter_mut().enumerate() {
+                    *slot = seq
+                        .next_element::<Element>()?
+                        .ok_or_else(|| de::Error::invalid_length(i, &self))?
+                        .0;
+                }
+                if seq.next_element::<Element>()?.is_some() {
+                    return Err(de::Error::invalid_length(6, &self));
+                }
+                Ok(Vec5::from(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The default bound (two infinite entries) survives JSON, which has no infinity, and TOML,
+    /// in both directions; TOML's bare `inf` reads too.
+    #[test]
+    fn an_infinite_bound_round_trips_through_json_and_toml() {
+        #[derive(Debug, PartialEq, Serialize, Deserialize)]
+        struct B {
+            #[serde(with = "bound")]
+            v: Vec5,
+        }
+        let b = B {
+            v: default_alpha_bound(),
+        };
+        let json = serde_json::to_string(&b).unwrap();
+        assert_eq!(json, r#"{"v":[0.8,0.8,0.8,"inf","inf"]}"#);
+        assert_eq!(serde_json::from_str::<B>(&json).unwrap(), b);
+        let toml_text = toml::to_string(&b).unwrap();
+        assert_eq!(toml::from_str::<B>(&toml_text).unwrap(), b);
+        let bare: B = toml::from_str("v = [1, 2.5, 3, inf, inf]").unwrap();
+        assert_eq!(
+            bare.v,
+            Vec5::new(1.0, 2.5, 3.0, f64::INFINITY, f64::INFINITY)
+        );
+        let one: B = serde_json::from_str(r#"{"v": "inf"}"#).unwrap();
+        assert_eq!(one.v, Vec5::repeat(f64::INFINITY));
+        assert_eq!(serde_json::to_string(&one).unwrap(), r#"{"v":"inf"}"#);
+        for bad in [
+            r#"{"v": "fast"}"#,
+            r#"{"v": [1, 2, 3, 4]}"#,
+            r#"{"v": null}"#,
+        ] {
+            assert!(serde_json::from_str::<B>(bad).is_err(), "{bad}");
+        }
+        // the whole parameter set through JSON, as summary.json stores it
+        let p = ControllerParams::paper();
+        let back: ControllerParams =
+            serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+        assert_eq!(back, p);
+    }
 
     #[derive(Debug, PartialEq, Serialize, Deserialize)]
     struct One {
