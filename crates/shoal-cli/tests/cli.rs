@@ -327,6 +327,27 @@ fn check_warns_about_a_follower_that_may_pitch_over() {
     assert!(!stderr(&o).contains("pitch"), "{}", stderr(&o));
 }
 
+/// A value of the wrong type is a parse error with its line and column, printed once (the
+/// chain of causes does not repeat it), exit 2.
+#[test]
+fn a_parse_error_is_printed_once_with_its_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = shoal_sim::PAPER_TOML.replace("h1 = 5.0", "h1 = \"fast\"");
+    assert_ne!(text, shoal_sim::PAPER_TOML);
+    let line = text.lines().position(|l| l.starts_with("h1 =")).unwrap() + 1;
+    std::fs::write(dir.path().join("typo.toml"), text).unwrap();
+    let o = shoal(&["check", "typo.toml"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(err.contains(&format!("line {line}, column 6")), "{err}");
+    assert_eq!(
+        err.matches("expected a number or an array of five numbers")
+            .count(),
+        1,
+        "{err}"
+    );
+}
+
 #[test]
 fn validation_errors_carry_line_and_column() {
     let dir = tempfile::tempdir().unwrap();

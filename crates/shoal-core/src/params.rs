@@ -324,19 +324,26 @@ pub mod diag {
 /// written as the string `"inf"` (JSON has no infinity; TOML's bare `inf` is read too).
 pub mod bound {
     use crate::Vec5;
-    use serde::de::{self, SeqAccess, Visitor};
-    use serde::{Deserializer, Serialize, Serializer};
+    use serde::de::{self, Deserializer};
+    use serde::{Deserialize, Serialize, Serializer};
 
-    #[derive(Serialize)]
+    #[derive(Serialize, Deserialize)]
     #[serde(untagged)]
     enum Entry {
         Number(f64),
-        Text(&'static str),
+        Text(String),
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Form {
+        One(Entry),
+        Many(Vec<Entry>),
     }
 
     fn entry(x: f64) -> Entry {
         if x == f64::INFINITY {
-            Entry::Text("inf")
+            Entry::Text("inf".into())
         } else {
             Entry::Number(x)
         }
@@ -352,78 +359,33 @@ pub mod bound {
         }
     }
 
-    fn from_text<E: de::Error>(t: &str) -> Result<f64, E> {
-        match t {
-            "inf" | "+inf" => Ok(f64::INFINITY),
-            other => Err(E::invalid_value(
-                de::Unexpected::Str(other),
-                &"a number or \"inf\"",
-            )),
-        }
-    }
-
-    struct One;
-    impl<'de> Visitor<'de> for One {
-        type Value = f64;
-        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            f.write_str("a number or \"inf\"")
-        }
-        fn visit_f64<E: de::Error>(self, v: f64) -> Result<f64, E> {
-            Ok(v)
-        }
-        fn visit_i64<E: de::Error>(self, v: i64) -> Result<f64, E> {
-            Ok(v as f64)
-        }
-        fn visit_u64<E: de::Error>(self, v: u64) -> Result<f64, E> {
-            Ok(v as f64)
-        }
-        fn visit_str<E: de::Error>(self, v: &str) -> Result<f64, E> {
-            from_text(v)
-        }
-    }
-
-    struct Element(f64);
-    impl<'de> serde::Deserialize<'de> for Element {
-        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            d.deserialize_any(One).map(Element)
+    fn value<E: de::Error>(e: Entry) -> Result<f64, E> {
+        match e {
+            Entry::Number(x) => Ok(x),
+            Entry::Text(t) if t == "inf" || t == "+inf" => Ok(f64::INFINITY),
+            Entry::Text(t) => Err(E::custom(format!("{t:?}: expected a number or \"inf\""))),
         }
     }
 
     /// Reads one entry or an array of exactly five; an entry is a number or `"inf"`.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec5, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = Vec5;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a number, \"inf\" or an array of five of them")
-            }
-            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Vec5, E> {
-                Ok(Vec5::repeat(v))
-            }
-            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Vec5, E> {
-                Ok(Vec5::repeat(v as f64))
-            }
-            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Vec5, E> {
-                Ok(Vec5::repeat(v as f64))
-            }
-            fn visit_str<E: de::Error>(self, v: &str) -> Result<Vec5, E> {
-                from_text(v).map(Vec5::repeat)
-            }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec5, A::Error> {
+        let form = Form::deserialize(d).map_err(|_| {
+            de::Error::custom("expected a number, \"inf\" or an array of five of them")
+        })?;
+        match form {
+            Form::One(e) => value(e).map(Vec5::repeat),
+            Form::Many(v) if v.len() == 5 => {
                 let mut out = [0.0; 5];
-                for (i, slot) in out.iter_mut().enumerate() {
-                    *slot = seq
-                        .next_element::<Element>()?
-                        .ok_or_else(|| de::Error::invalid_length(i, &self))?
-                        .0;
-                }
-                if seq.next_element::<Element>()?.is_some() {
-                    return Err(de::Error::invalid_length(6, &self));
+                for (slot, e) in out.iter_mut().zip(v) {
+                    *slot = value(e)?;
                 }
                 Ok(Vec5::from(out))
             }
+            Form::Many(v) => Err(de::Error::custom(format!(
+                "expected five entries, got {}",
+                v.len()
+            ))),
         }
-        d.deserialize_any(V)
     }
 }
 

@@ -6,9 +6,10 @@ use shoal_core::Vec5;
 /// An error in a scenario, naming what is wrong and, when known, where.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
-    /// The TOML did not parse or did not match the format (its message has line and column).
+    /// The TOML did not parse or did not match the format (its message has line and column;
+    /// it is the whole message, not also a source, so that a chain of causes prints it once).
     #[error("{0}")]
-    Parse(#[source] Box<toml::de::Error>),
+    Parse(Box<toml::de::Error>),
     /// A value is out of its domain.
     #[error("{field}{}: {problem}", at.map_or(String::new(), |(l, c)| format!(" (line {l}, column {c})")))]
     Invalid {
