@@ -429,7 +429,7 @@ impl ControllerOverrides {
 }
 
 /// Exit codes: 0 success, 1 the run failed, 2 bad input (or a CPU this binary was not built
-/// for), 3 a claim failed (with --check-claims).
+/// for), 3 a claim failed (with --check-claims), 4 an output could not be written.
 fn main() -> ExitCode {
     // first, before any code that may use the features the build assumed
     let missing = cpu::missing_features();
@@ -476,7 +476,14 @@ fn shoal_main() -> ExitCode {
                 c.downcast_ref::<ScenarioError>().is_some()
                     || c.downcast_ref::<BadInput>().is_some()
             });
-            ExitCode::from(if bad_input { 2 } else { 1 })
+            let output = e
+                .chain()
+                .any(|c| c.downcast_ref::<OutputFailed>().is_some());
+            ExitCode::from(match (output, bad_input) {
+                (true, _) => 4,
+                (false, true) => 2,
+                (false, false) => 1,
+            })
         }
     }
 }
@@ -485,6 +492,25 @@ fn shoal_main() -> ExitCode {
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 struct BadInput(String);
+
+/// An output that could not be written while or after a run computed it: a full disk, a
+/// permission lost (exit code 4). Not the run's fault: its partial data is kept in OUT.failed.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub(crate) struct OutputFailed(String);
+
+/// The error of an output write that failed: what was written, the OS error, where the partial
+/// data was kept.
+pub(crate) fn output_failed(
+    what: String,
+    e: &dyn std::fmt::Display,
+    kept: Option<PathBuf>,
+) -> anyhow::Error {
+    let note = kept.map_or(String::new(), |p| {
+        format!(" (the partial data is kept in {})", p.display())
+    });
+    OutputFailed(format!("{what} failed: {e}{note}")).into()
+}
 
 fn cmd_gen_fleet(
     followers: usize,
@@ -648,6 +674,15 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     bar.finish_and_clear();
     let metrics = match result {
         Ok(m) => m,
+        Err(shoal_sim::RunError::Io(e)) => {
+            drop(sink);
+            let kept = staging.abandon_as_failed();
+            return Err(output_failed(
+                format!("writing {}", args.out.join("timeseries.csv").display()),
+                &e,
+                kept,
+            ));
+        }
         Err(e) => {
             drop(sink); // flush what was recorded before moving it aside
             let kept = staging.abandon_as_diverged();
@@ -728,20 +763,35 @@ pub(crate) fn finish_outputs(
         summary[key] = value;
     }
     let summary_path = staging.path().join("summary.json");
-    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
-        .context("writing summary.json")?;
-    let mut figures_seconds = None;
-    if !choices.no_figures {
+    let out_dir = staging.target().to_path_buf();
+    let written = (|| -> Result<Option<f64>> {
+        std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
+            .with_context(|| format!("writing {}", out_dir.join("summary.json").display()))?;
+        if choices.no_figures {
+            return Ok(None);
+        }
         let started = Instant::now();
         let mut cfg = shoal_plot::PlotConfig::from_scenario(scenario);
         cfg.gif = !choices.no_gif;
-        plot::render_into(staging.path(), &csv_path, &summary, scenario, &cfg)?;
-        figures_seconds = Some(started.elapsed().as_secs_f64());
+        plot::render_into(staging.path(), &csv_path, &summary, scenario, &cfg).with_context(
+            || format!("writing the figures and report into {}", out_dir.display()),
+        )?;
+        let seconds = started.elapsed().as_secs_f64();
         let mut summary = summary.clone();
-        summary["figures_seconds"] = serde_json::json!(figures_seconds);
+        summary["figures_seconds"] = serde_json::json!(seconds);
         std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
-            .context("writing summary.json")?;
-    }
+            .with_context(|| format!("writing {}", out_dir.join("summary.json").display()))?;
+        Ok(Some(seconds))
+    })();
+    let figures_seconds = match written {
+        Ok(s) => s,
+        Err(e) => {
+            let kept = staging.abandon_as_failed();
+            let what = format!("{e}");
+            let cause = e.root_cause().to_string();
+            return Err(output_failed(what, &cause, kept));
+        }
+    };
     let out = staging.commit()?;
     let tally = ClaimTally::of(&rows);
     let figures_note = figures_seconds.map_or(String::new(), |f| format!(", figures in {f:.2} s"));

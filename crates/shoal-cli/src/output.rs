@@ -32,6 +32,7 @@ impl Staging {
                 target.display()
             );
         }
+        remove_stale_staging(&parent, &name);
         let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
         if staging.exists() {
             std::fs::remove_dir_all(&staging).ok();
@@ -50,6 +51,11 @@ impl Staging {
         &self.staging
     }
 
+    /// The output directory it becomes.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
     /// Moves the staging directory to the target, replacing a previous output.
     pub fn commit(mut self) -> Result<PathBuf> {
         if self.target.exists() {
@@ -66,8 +72,18 @@ impl Staging {
     }
 
     /// Keeps what was written under `NAME.diverged` (a name that says so); returns it.
-    pub fn abandon_as_diverged(mut self) -> Option<PathBuf> {
-        let name = format!("{}.diverged", self.target.file_name()?.to_string_lossy());
+    pub fn abandon_as_diverged(self) -> Option<PathBuf> {
+        self.abandon_as("diverged")
+    }
+
+    /// Keeps what was written under `NAME.failed`: an output could not be written.
+    pub fn abandon_as_failed(self) -> Option<PathBuf> {
+        self.abandon_as("failed")
+    }
+
+    /// Keeps what was written under `NAME.SUFFIX`; returns it.
+    fn abandon_as(mut self, suffix: &str) -> Option<PathBuf> {
+        let name = format!("{}.{suffix}", self.target.file_name()?.to_string_lossy());
         let kept = self.target.with_file_name(name);
         if kept.exists() {
             std::fs::remove_dir_all(&kept).ok();
@@ -75,6 +91,36 @@ impl Staging {
         let ok = std::fs::rename(&self.staging, &kept).is_ok();
         self.done = true;
         ok.then_some(kept)
+    }
+}
+
+/// Removes the staging directories `.NAME.partial-PID` that runs into the same output left when
+/// they were killed (SIGKILL, power loss): those whose process is gone. Linux only (it asks
+/// /proc); elsewhere they stay.
+fn remove_stale_staging(parent: &Path, name: &str) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let prefix = format!(".{name}.partial-");
+    let Ok(entries) = std::fs::read_dir(parent) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(pid) = file_name
+            .to_str()
+            .and_then(|n| n.strip_prefix(&prefix))
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let alive = Path::new(&format!("/proc/{pid}")).exists();
+        if !alive && entry.path().is_dir() && std::fs::remove_dir_all(entry.path()).is_ok() {
+            eprintln!(
+                "shoal: removed {}, left by a run (PID {pid}) that was killed",
+                entry.path().display()
+            );
+        }
     }
 }
 

@@ -348,6 +348,97 @@ fn a_parse_error_is_printed_once_with_its_place() {
     );
 }
 
+/// An output the OS refuses mid-run (here a file-size limit: `ulimit -f`, with SIGXFSZ ignored
+/// so that the write fails with EFBIG as on a full disk) keeps the partial data in OUT.failed,
+/// names the file and the OS error and exits 4; never "diverged", no staging directory left;
+/// the same when the figures are the write that fails.
+#[cfg(target_os = "linux")]
+#[test]
+fn an_output_that_cannot_be_written_is_kept_in_out_failed_with_exit_4() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_shoal");
+    let limited = |blocks: u32, args: &str| {
+        Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "trap '' XFSZ; ulimit -f {blocks}; exec {bin} {args}"
+            ))
+            .current_dir(dir.path())
+            .output()
+            .unwrap()
+    };
+    // the paper run's timeseries.csv is megabytes: 400 blocks of 512 bytes stop it
+    let o = limited(400, "run -q --no-figures --out res");
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("writing res/timeseries.csv failed: File too large"),
+        "{err}"
+    );
+    assert!(
+        err.contains("the partial data is kept in res.failed"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("diverged") && !err.contains("stopped"),
+        "{err}"
+    );
+    let kept = dir.path().join("res.failed/timeseries.csv");
+    assert!(std::fs::metadata(&kept).unwrap().len() > 100_000);
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["res.failed"], "only the kept data remains");
+    // a short run whose figures are the write that fails
+    let o = limited(80, "run -q --horizon 5 --record-every 1 --out fig");
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("writing the figures and report into fig failed"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(dir.path().join("fig.failed/summary.json").is_file());
+    assert!(!dir.path().join("fig").exists());
+}
+
+/// A staging directory left by a killed run (its process gone) is removed by the next run into
+/// the same output, which says so; one whose process still runs is left alone.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_killed_runs_staging_directory_is_removed_by_the_next_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut gone = Command::new("true").spawn().unwrap();
+    let dead_pid = gone.id();
+    gone.wait().unwrap();
+    let stale = dir.path().join(format!(".res.partial-{dead_pid}"));
+    std::fs::create_dir(&stale).unwrap();
+    std::fs::write(stale.join("timeseries.csv"), "half a file").unwrap();
+    let live = dir
+        .path()
+        .join(format!(".res.partial-{}", std::process::id()));
+    std::fs::create_dir(&live).unwrap();
+    let args: Vec<&str> = "run -q --horizon 1 --no-figures --out res"
+        .split(' ')
+        .collect();
+    let o = shoal(&args, dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !stale.exists(),
+        "the killed run's staging directory is still there"
+    );
+    assert!(
+        stderr(&o).contains(&format!("left by a run (PID {dead_pid}) that was killed")),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        live.exists(),
+        "a running process's staging directory was removed"
+    );
+    assert!(dir.path().join("res/timeseries.csv").is_file());
+}
+
 #[test]
 fn validation_errors_carry_line_and_column() {
     let dir = tempfile::tempdir().unwrap();
