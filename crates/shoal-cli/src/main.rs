@@ -21,6 +21,7 @@ use std::time::Instant;
 mod check;
 mod compare;
 mod cpu;
+mod interrupt;
 #[cfg(feature = "live")]
 mod live;
 mod net;
@@ -429,7 +430,8 @@ impl ControllerOverrides {
 }
 
 /// Exit codes: 0 success, 1 the run failed, 2 bad input (or a CPU this binary was not built
-/// for), 3 a claim failed (with --check-claims), 4 an output could not be written.
+/// for), 3 a claim failed (with --check-claims), 4 an output could not be written, 130 / 143
+/// interrupted by SIGINT / SIGTERM.
 fn main() -> ExitCode {
     // first, before any code that may use the features the build assumed
     let missing = cpu::missing_features();
@@ -479,10 +481,14 @@ fn shoal_main() -> ExitCode {
             let output = e
                 .chain()
                 .any(|c| c.downcast_ref::<OutputFailed>().is_some());
-            ExitCode::from(match (output, bad_input) {
-                (true, _) => 4,
-                (false, true) => 2,
-                (false, false) => 1,
+            let signal = e
+                .chain()
+                .find_map(|c| c.downcast_ref::<Interrupted>().map(|i| i.0));
+            ExitCode::from(match (signal, output, bad_input) {
+                (Some(sig), _, _) => interrupt::describe(sig).1,
+                (None, true, _) => 4,
+                (None, false, true) => 2,
+                (None, false, false) => 1,
             })
         }
     }
@@ -492,6 +498,11 @@ fn shoal_main() -> ExitCode {
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 struct BadInput(String);
+
+/// A run stopped by a termination signal (exit code 128 + the signal).
+#[derive(Debug, thiserror::Error)]
+#[error("{1}")]
+pub(crate) struct Interrupted(i32, String);
 
 /// An output that could not be written while or after a run computed it: a full disk, a
 /// permission lost (exit code 4). Not the run's fault: its partial data is kept in OUT.failed.
@@ -655,8 +666,12 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         Some(list) => shoal_sim::recorder::ColumnGroup::parse_list(list)
             .map_err(|e| BadInput(format!("--columns: {e}")))?,
     };
-    let mut sink = CsvSink::with_columns(BufWriter::with_capacity(1 << 20, file), &groups)
-        .with_senders(validated.in_neighbour_names());
+    let signals = interrupt::Signals::install().context("catching SIGINT and SIGTERM")?;
+    let mut sink = interrupt::StopOnSignal::new(
+        CsvSink::with_columns(BufWriter::with_capacity(1 << 20, file), &groups)
+            .with_senders(validated.in_neighbour_names()),
+        signals.clone(),
+    );
     if args.live.live && !(args.live_speed.is_finite() && args.live_speed > 0.0) {
         return Err(BadInput(format!(
             "--live-speed {}: must be a positive number of simulated seconds per second",
@@ -672,7 +687,24 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         })
     });
     bar.finish_and_clear();
+    let interrupted = signals.received();
     let metrics = match result {
+        _ if interrupted.is_some() => {
+            drop(sink);
+            let kept = staging.abandon_as_interrupted();
+            let sig = interrupted.unwrap_or_default();
+            let note = kept.map_or(String::new(), |p| {
+                format!("; what was computed is kept in {}", p.display())
+            });
+            return Err(Interrupted(
+                sig,
+                format!(
+                    "the run of {source} was interrupted by {}{note}",
+                    interrupt::describe(sig).0
+                ),
+            )
+            .into());
+        }
         Ok(m) => m,
         Err(shoal_sim::RunError::Io(e)) => {
             drop(sink);

@@ -81,6 +81,11 @@ impl Staging {
         self.abandon_as("failed")
     }
 
+    /// Keeps what was written under `NAME.interrupted`: a signal stopped the run.
+    pub fn abandon_as_interrupted(self) -> Option<PathBuf> {
+        self.abandon_as("interrupted")
+    }
+
     /// Keeps what was written under `NAME.SUFFIX`; returns it.
     fn abandon_as(mut self, suffix: &str) -> Option<PathBuf> {
         let name = format!("{}.{suffix}", self.target.file_name()?.to_string_lossy());

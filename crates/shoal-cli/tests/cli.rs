@@ -439,6 +439,68 @@ fn a_killed_runs_staging_directory_is_removed_by_the_next_run() {
     assert!(dir.path().join("res/timeseries.csv").is_file());
 }
 
+/// SIGINT and SIGTERM stop a run at its next recorded step: exit 130 / 143, what was computed
+/// kept in OUT.interrupted (whole rows, ending before the horizon), no staging directory left,
+/// nothing under OUT itself.
+#[cfg(unix)]
+#[test]
+fn a_signal_stops_a_run_cleanly_and_keeps_what_it_computed() {
+    for (signal, code) in [("INT", 130), ("TERM", 143)] {
+        let dir = tempfile::tempdir().unwrap();
+        // 20 000 s of the paper fleet: tens of seconds of work, stopped after one
+        let child = Command::new(env!("CARGO_BIN_EXE_shoal"))
+            .args([
+                "run",
+                "-q",
+                "--no-figures",
+                "--horizon",
+                "20000",
+                "--out",
+                "res",
+            ])
+            .current_dir(dir.path())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let kill = Command::new("kill")
+            .args([format!("-{signal}"), child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(kill.success());
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(code), "SIG{signal}: {err}");
+        assert!(
+            err.contains(&format!("interrupted by SIG{signal}")),
+            "{err}"
+        );
+        assert!(err.contains("kept in res.interrupted"), "{err}");
+        let csv =
+            std::fs::read_to_string(dir.path().join("res.interrupted/timeseries.csv")).unwrap();
+        assert!(csv.ends_with('\n'), "a half-written row");
+        let rows = csv.lines().count();
+        let last_t: f64 = csv
+            .lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(
+            rows > 10 && last_t < 20_000.0,
+            "{rows} rows up to t = {last_t}"
+        );
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["res.interrupted"], "SIG{signal}");
+    }
+}
+
 #[test]
 fn validation_errors_carry_line_and_column() {
     let dir = tempfile::tempdir().unwrap();
