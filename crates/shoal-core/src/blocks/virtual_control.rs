@@ -272,5 +272,10 @@ mod tests {
         );
         let lin = linear.command(&far, &est, &rates);
         assert_eq!(lin.e1_law, lin.e1);
+        // just beyond the knee (|H1 e1| = 0.5 > 0.4 on x): ρ = σ(0.5)/5, below e1 = 0.1
+        let beyond = Vec5::new(0.1, 0.0, 0.0, 0.0, 0.0);
+        let cmd = bounded.command(&beyond, &est, &rates);
+        assert_eq!(cmd.e1_law[0], smooth_bound(0.5, 0.8) / 5.0);
+        assert!(cmd.e1_law[0] < 0.0996, "{}", cmd.e1_law[0]);
     }
 }
