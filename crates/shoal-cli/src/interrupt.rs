@@ -1,6 +1,7 @@
-//! SIGINT and SIGTERM during `shoal run`: the run stops at its next recorded step, keeps what it
-//! computed under `OUT.interrupted/` and exits with 128 + the signal (130, 143). A second signal
-//! while the first is being handled ends the process at once (exit 1).
+//! SIGINT and SIGTERM during `shoal run` and `shoal sweep`: a run stops at its next recorded
+//! step (a sweep after its runs under way), keeps what it computed under `OUT.interrupted/` and
+//! exits with 128 + the signal (130, 143). A second signal while the first is being handled ends
+//! the process at once (exit 1).
 
 use std::io;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

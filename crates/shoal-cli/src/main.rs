@@ -95,6 +95,10 @@ struct SweepArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+    /// Keep the rows already in OUT/sweep.csv (or OUT.interrupted/sweep.csv, left by an
+    /// interrupted sweep) and run only the seeds they lack.
+    #[arg(long)]
+    resume: bool,
     #[command(flatten)]
     controller: ControllerOverrides,
 }
@@ -502,7 +506,7 @@ struct BadInput(String);
 /// A run stopped by a termination signal (exit code 128 + the signal).
 #[derive(Debug, thiserror::Error)]
 #[error("{1}")]
-pub(crate) struct Interrupted(i32, String);
+pub(crate) struct Interrupted(pub(crate) i32, pub(crate) String);
 
 /// An output that could not be written while or after a run computed it: a full disk, a
 /// permission lost (exit code 4). Not the run's fault: its partial data is kept in OUT.failed.

@@ -501,6 +501,72 @@ fn a_signal_stops_a_run_cleanly_and_keeps_what_it_computed() {
     }
 }
 
+/// A sweep stopped by SIGINT keeps the rows it finished in OUT.interrupted (exit 130); `--resume`
+/// runs the rest and writes the same sweep.csv and sweep_summary.json, byte for byte, as a sweep
+/// that was never stopped, and removes OUT.interrupted; a resume from another sweep is refused.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_sweep_resumes_to_the_uninterrupted_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = include_str!("../../../scenarios/paper-sweep.toml")
+        .replace("horizon = 100.0 ", "horizon = 10.0 ")
+        .replace("runs = 200", "runs = 1500")
+        .replace("max_ec_after = 40.0", "max_ec_after = 5.0");
+    std::fs::write(dir.path().join("sw.toml"), &text).unwrap();
+    let o = shoal(&["sweep", "sw.toml", "-q", "--out", "full"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let child = Command::new(env!("CARGO_BIN_EXE_shoal"))
+        .args(["sweep", "sw.toml", "-q", "--out", "part"])
+        .current_dir(dir.path())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("interrupted by SIGINT after"),
+        "{}",
+        stderr(&o)
+    );
+    let kept = std::fs::read_to_string(dir.path().join("part.interrupted/sweep.csv")).unwrap();
+    let done = kept.lines().count() - 1;
+    assert!(done > 0 && done < 1500, "{done} rows kept");
+    assert!(!dir.path().join("part").exists());
+    // another sweep's rows are refused
+    let other = text.replace("first_seed = 0", "first_seed = 1");
+    std::fs::write(dir.path().join("other.toml"), other).unwrap();
+    let o = shoal(
+        &["sweep", "other.toml", "-q", "--out", "part", "--resume"],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("holds another sweep"), "{}", stderr(&o));
+    let o = shoal(
+        &["sweep", "sw.toml", "-q", "--out", "part", "--resume"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("({done} runs done)")),
+        "{}",
+        stderr(&o)
+    );
+    for file in ["sweep.csv", "sweep_summary.json"] {
+        let read = |d: &str| std::fs::read(dir.path().join(d).join(file)).unwrap();
+        assert!(
+            read("full") == read("part"),
+            "{file} differs from the uninterrupted sweep's"
+        );
+    }
+    assert!(!dir.path().join("part.interrupted").exists());
+}
+
 #[test]
 fn validation_errors_carry_line_and_column() {
     let dir = tempfile::tempdir().unwrap();

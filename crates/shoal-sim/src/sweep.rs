@@ -263,18 +263,38 @@ pub fn run_sweep(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<SweepRow>, SweepError> {
     let spec = validate_spec(s)?;
-    let seeds: Vec<u64> = (0..spec.runs)
+    run_seeds(s, &spec, &shard_seeds(&spec, shard), &|| false, progress)
+}
+
+/// The seeds of `shard`, in order.
+pub fn shard_seeds(spec: &SweepSpec, shard: Shard) -> Vec<u64> {
+    (0..spec.runs)
         .filter(|&k| shard.owns(k))
         .map(|k| spec.first_seed + k)
-        .collect();
+        .collect()
+}
+
+/// Runs `seeds` in parallel, rows sorted by seed; a seed not yet started when `stop()` turns
+/// true is skipped (the runs under way finish), so an interrupted sweep returns exactly the
+/// rows it completed. `progress(done, total)` is called from worker threads.
+pub fn run_seeds(
+    s: &Scenario,
+    spec: &SweepSpec,
+    seeds: &[u64],
+    stop: &(dyn Fn() -> bool + Sync),
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<SweepRow>, SweepError> {
     let done = AtomicUsize::new(0);
     let total = seeds.len();
     let rows = seeds
         .par_iter()
-        .map(|&seed| {
-            let r = run_one(s, &spec, seed);
+        .filter_map(|&seed| {
+            if stop() {
+                return None;
+            }
+            let r = run_one(s, spec, seed);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            r
+            Some(r)
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(rows)
