@@ -96,7 +96,7 @@ struct SweepArgs {
     #[arg(long, short)]
     quiet: bool,
     /// Keep the rows already in OUT/sweep.csv (or OUT.interrupted/sweep.csv, left by an
-    /// interrupted sweep) and run only the seeds they lack.
+    /// interrupted sweep) and run only the seeds they lack; with neither, run every seed.
     #[arg(long)]
     resume: bool,
     #[command(flatten)]

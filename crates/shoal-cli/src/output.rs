@@ -138,7 +138,8 @@ impl Drop for Staging {
 }
 
 /// Writes a file so that it is either absent, or complete: into `.NAME.partial` beside it, then
-/// renamed over it. A write that fails is a bad output path (exit code 2).
+/// renamed over it. A write that fails for want of space (a full disk, a quota, a file-size
+/// limit) is an output failure (exit code 4); any other is a bad output path (exit code 2).
 pub fn write_atomic(path: &Path, contents: impl AsRef<[u8]>) -> Result<()> {
     let name = path
         .file_name()
@@ -147,6 +148,14 @@ pub fn write_atomic(path: &Path, contents: impl AsRef<[u8]>) -> Result<()> {
     let tmp = path.with_file_name(format!(".{name}.partial"));
     if let Err(e) = std::fs::write(&tmp, contents) {
         std::fs::remove_file(&tmp).ok();
+        use std::io::ErrorKind::{FileTooLarge, QuotaExceeded, StorageFull};
+        if matches!(e.kind(), StorageFull | QuotaExceeded | FileTooLarge) {
+            return Err(crate::output_failed(
+                format!("writing {}", path.display()),
+                &e,
+                None,
+            ));
+        }
         return Err(crate::BadInput(format!("cannot write {}: {e}", path.display())).into());
     }
     std::fs::rename(&tmp, path).with_context(|| format!("moving {} into place", path.display()))

@@ -191,12 +191,12 @@ fn resumed_rows(
         .into_iter()
         .find(|d| d.join("sweep.csv").is_file())
     else {
-        return Err(BadInput(format!(
-            "--resume: neither {} nor {} holds a sweep.csv",
+        eprintln!(
+            "shoal sweep: --resume: nothing to resume (neither {} nor {} holds a sweep.csv); running every seed",
             interrupted.display(),
             out.display()
-        ))
-        .into());
+        );
+        return Ok(Vec::new());
     };
     let read = |file: &str| {
         std::fs::read_to_string(dir.join(file))

@@ -400,6 +400,28 @@ fn an_output_that_cannot_be_written_is_kept_in_out_failed_with_exit_4() {
     );
     assert!(dir.path().join("fig.failed/summary.json").is_file());
     assert!(!dir.path().join("fig").exists());
+    // a sweep's sweep.csv too: exit 4, the file named; `--resume` with nothing to resume runs
+    // every seed
+    let tiny = include_str!("../../../scenarios/paper-sweep.toml")
+        .replace("horizon = 100.0 ", "horizon = 2.0 ")
+        .replace("runs = 200", "runs = 40")
+        .replace("max_ec_after = 40.0", "max_ec_after = 1.0");
+    std::fs::write(dir.path().join("tiny.toml"), tiny).unwrap();
+    let o = limited(8, "sweep tiny.toml -q --out sw");
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("writing sw/sweep.csv failed: File too large"),
+        "{}",
+        stderr(&o)
+    );
+    let o = shoal(
+        &["sweep", "tiny.toml", "-q", "--out", "sw", "--resume"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing to resume"), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.path().join("sw/sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 41);
 }
 
 /// A staging directory left by a killed run (its process gone) is removed by the next run into
