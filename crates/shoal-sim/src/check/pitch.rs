@@ -16,6 +16,7 @@
 //! every follower that pitched over, and false alarms for some that did not.
 
 use crate::model::Model;
+use crate::vehicle::desired;
 use shoal_core::kinematics::Attitude;
 use shoal_core::leader::{leader_state, LeaderState};
 use shoal_core::params::VirtualControlForm;
@@ -97,15 +98,9 @@ pub fn pitch_authority(v: &Model) -> Vec<PitchAuthority> {
         return Vec::new();
     };
     let c = &v.controller;
-    let desired = |k: usize, states: &[LeaderState]| -> (Vec5, Vec5) {
-        let w = v.weights.row(k);
-        states
-            .iter()
-            .enumerate()
-            .fold((Vec5::zeros(), Vec5::zeros()), |(p, d), (j, s)| {
-                (p + s.phi * w[j], d + s.phi_dot * w[j])
-            })
-    };
+    let w = v.weights_row_major();
+    let m = v.leaders.len();
+    let desired = |k: usize, states: &[LeaderState]| desired(&w[k * m..(k + 1) * m], states);
     let mut out = Vec::with_capacity(v.followers.len());
     for (k, f) in v.followers.iter().enumerate() {
         let m = &f.truth;
