@@ -29,11 +29,17 @@ use crate::blocks::estimator::{Estimate, EstimatorRates};
 use crate::params::{AlphaFeedforward, E2Reference, VirtualControlForm};
 use crate::Vec5;
 
+/// Where σ stops being the identity: half the bound.
+#[inline]
+fn knee(v: f64) -> f64 {
+    0.5 * v
+}
+
 /// σ of the bounded virtual control for one channel: the identity while |s| ≤ v/2, then a
 /// tanh that approaches ±v with slope 1 at the knee. `v > 0`.
 #[inline]
 pub fn smooth_bound(s: f64, v: f64) -> f64 {
-    let knee = 0.5 * v;
+    let knee = knee(v);
     let a = s.abs();
     if a <= knee {
         s
@@ -47,7 +53,7 @@ pub fn smooth_bound(s: f64, v: f64) -> f64 {
 #[inline]
 fn law_term(e: f64, h: f64, v: f64) -> f64 {
     let s = h * e;
-    if s.abs() <= 0.5 * v {
+    if s.abs() <= knee(v) {
         e
     } else {
         smooth_bound(s, v) / h
