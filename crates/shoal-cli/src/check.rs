@@ -9,14 +9,8 @@ pub fn cmd_check(args: CheckArgs) -> Result<ExitCode> {
     args.controller.apply(&mut loaded.scenario);
     let mut v = loaded.validate()?;
     if let Some(seed) = args.sweep_seed {
-        let spec = shoal_sim::sweep::validate_spec(&loaded.scenario)
-            .map_err(|e| BadInput(format!("in scenario {}: --sweep-seed: {e}", loaded.source)))?;
-        let (seeded, model, draws) = shoal_sim::sweep::seed_scenario(&loaded.scenario, &spec, seed)
-            .map_err(|e| BadInput(format!("in scenario {}: {e}", loaded.source)))?;
-        println!(
-            "sweep seed {seed}: start offsets up to {:.3} m, disturbance ×{:.4}, true masses ×{:.4}",
-            draws.max_initial_offset, draws.disturbance_scale, draws.mass_scale
-        );
+        let (seeded, model, draws) = loaded.seeded(seed)?;
+        println!("{draws}");
         loaded.scenario = seeded;
         v = model;
     }

@@ -605,6 +605,21 @@ impl Loaded {
             .map_err(|e| e.locate_in(&self.text))
             .with_context(|| format!("in scenario {}", self.source))
     }
+
+    /// What seed `seed` of the scenario's `[sweep]` draws (`--sweep-seed`): the seeded scenario,
+    /// its model, and a line saying what was drawn.
+    fn seeded(&self, seed: u64) -> Result<(Scenario, Model, String)> {
+        let source = &self.source;
+        let spec = shoal_sim::sweep::validate_spec(&self.scenario)
+            .map_err(|e| BadInput(format!("in scenario {source}: --sweep-seed: {e}")))?;
+        let (seeded, model, draws) = shoal_sim::sweep::seed_scenario(&self.scenario, &spec, seed)
+            .map_err(|e| BadInput(format!("in scenario {source}: {e}")))?;
+        let line = format!(
+            "sweep seed {seed}: start offsets up to {:.3} m, disturbance ×{:.4}, true masses ×{:.4}",
+            draws.max_initial_offset, draws.disturbance_scale, draws.mass_scale
+        );
+        Ok((seeded, model, line))
+    }
 }
 
 fn apply_overrides(s: &mut Scenario, a: &RunArgs) {
@@ -624,14 +639,8 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     let mut validated: Model = loaded.validate()?;
     let mut scenario = loaded.scenario.clone();
     if let Some(seed) = args.sweep_seed {
-        let spec = shoal_sim::sweep::validate_spec(&loaded.scenario)
-            .map_err(|e| BadInput(format!("in scenario {source}: --sweep-seed: {e}")))?;
-        let (seeded, v, draws) = shoal_sim::sweep::seed_scenario(&loaded.scenario, &spec, seed)
-            .map_err(|e| BadInput(format!("in scenario {source}: {e}")))?;
-        eprintln!(
-            "shoal: sweep seed {seed}: start offsets up to {:.3} m, disturbance ×{:.4}, true masses ×{:.4}",
-            draws.max_initial_offset, draws.disturbance_scale, draws.mass_scale
-        );
+        let (seeded, v, draws) = loaded.seeded(seed)?;
+        eprintln!("shoal: {draws}");
         scenario = seeded;
         validated = v;
     }
@@ -691,24 +700,22 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         })
     });
     bar.finish_and_clear();
-    let interrupted = signals.received();
+    if let Some(sig) = signals.received() {
+        drop(sink);
+        let kept = staging.abandon_as_interrupted();
+        let note = kept.map_or(String::new(), |p| {
+            format!("; what was computed is kept in {}", p.display())
+        });
+        return Err(Interrupted(
+            sig,
+            format!(
+                "the run of {source} was interrupted by {}{note}",
+                interrupt::describe(sig).0
+            ),
+        )
+        .into());
+    }
     let metrics = match result {
-        _ if interrupted.is_some() => {
-            drop(sink);
-            let kept = staging.abandon_as_interrupted();
-            let sig = interrupted.unwrap_or_default();
-            let note = kept.map_or(String::new(), |p| {
-                format!("; what was computed is kept in {}", p.display())
-            });
-            return Err(Interrupted(
-                sig,
-                format!(
-                    "the run of {source} was interrupted by {}{note}",
-                    interrupt::describe(sig).0
-                ),
-            )
-            .into());
-        }
         Ok(m) => m,
         Err(shoal_sim::RunError::Io(e)) => {
             drop(sink);

@@ -176,6 +176,20 @@ fn write_sweep(
     )
 }
 
+/// The sweep_summary.json and sweep.csv of a sweep's output directory; a file that is missing
+/// or malformed is bad input naming it.
+fn read_sweep(dir: &Path) -> Result<(SweepSummary, Vec<shoal_sim::sweep::SweepRow>)> {
+    let read = |name: &str| {
+        std::fs::read_to_string(dir.join(name))
+            .map_err(|e| BadInput(format!("{}: {e}", dir.join(name).display())))
+    };
+    let summary: SweepSummary = serde_json::from_str(&read("sweep_summary.json")?)
+        .map_err(|e| BadInput(format!("{}: {e}", dir.join("sweep_summary.json").display())))?;
+    let rows = rows_from_csv(&read("sweep.csv")?)
+        .map_err(|e| BadInput(format!("{}: {e}", dir.join("sweep.csv").display())))?;
+    Ok((summary, rows))
+}
+
 /// The rows `--resume` keeps: those of `OUT.interrupted/` if an interrupted sweep left it, else
 /// of `OUT/`, after checking that they belong to this sweep (the same scenario name, `[sweep]`
 /// section and shard, every seed one of the shard's).
@@ -198,17 +212,7 @@ fn resumed_rows(
         );
         return Ok(Vec::new());
     };
-    let read = |file: &str| {
-        std::fs::read_to_string(dir.join(file))
-            .map_err(|e| BadInput(format!("--resume: {}: {e}", dir.join(file).display())))
-    };
-    let summary: SweepSummary =
-        serde_json::from_str(&read("sweep_summary.json")?).map_err(|e| {
-            BadInput(format!(
-                "--resume: {}: {e}",
-                dir.join("sweep_summary.json").display()
-            ))
-        })?;
+    let (summary, rows) = read_sweep(dir).context("--resume")?;
     if summary.scenario != name || &summary.spec != spec || summary.shard != shard {
         return Err(BadInput(format!(
             "--resume: {} holds another sweep (scenario {:?}, shard {}/{}, or another [sweep] section)",
@@ -219,12 +223,6 @@ fn resumed_rows(
         ))
         .into());
     }
-    let rows = rows_from_csv(&read("sweep.csv")?).map_err(|e| {
-        BadInput(format!(
-            "--resume: {}: {e}",
-            dir.join("sweep.csv").display()
-        ))
-    })?;
     if let Some(w) = rows.windows(2).find(|w| w[0].seed >= w[1].seed) {
         return Err(BadInput(format!(
             "--resume: {}: seed {} after seed {} (rows in increasing seed order, each once)",
@@ -253,24 +251,10 @@ fn resumed_rows(
 fn cmd_merge(out: &Path, shards: &[std::path::PathBuf]) -> Result<ExitCode> {
     let mut parts = Vec::new();
     for dir in shards {
-        let read = |name: &str| {
-            std::fs::read_to_string(dir.join(name))
-                .map_err(|e| BadInput(format!("{}: {e}", dir.join(name).display())))
-        };
-        let summary: SweepSummary = serde_json::from_str(&read("sweep_summary.json")?)
-            .map_err(|e| BadInput(format!("{}: {e}", dir.join("sweep_summary.json").display())))?;
-        let rows = rows_from_csv(&read("sweep.csv")?)
-            .map_err(|e| BadInput(format!("{}: {e}", dir.join("sweep.csv").display())))?;
-        parts.push((summary, rows));
+        parts.push(read_sweep(dir)?);
     }
     let (summary, rows) = merge(&parts).map_err(|e| BadInput(e.to_string()))?;
-    std::fs::create_dir_all(out)
-        .map_err(|e| BadInput(format!("cannot write {}: {e}", out.display())))?;
-    write_atomic(&out.join("sweep.csv"), rows_to_csv(&rows)?)?;
-    write_atomic(
-        &out.join("sweep_summary.json"),
-        &serde_json::to_string_pretty(&summary)?,
-    )?;
+    write_sweep(out, &rows, &summary)?;
     print_summary(&summary);
     eprintln!("merged {} shards into {}", parts.len(), out.display());
     Ok(ExitCode::SUCCESS)
