@@ -70,6 +70,11 @@ impl RunData {
                 )));
             }
             for (c, field) in rec.iter().enumerate() {
+                // an empty cell: the follower's data is missing at this step
+                if field.is_empty() && c > 0 {
+                    cols[c].push(f64::NAN);
+                    continue;
+                }
                 let v: f64 = field.parse().map_err(|_| {
                     bad(format!(
                         "row {}, column {}: {field:?} is not a number",

@@ -153,7 +153,12 @@ pub(crate) fn panel<DB: DrawingBackend>(
                 .draw()
                 .map_err(|e| PlotError::Draw(e.to_string()))?;
             for s in series {
-                let pts = s.points.iter().map(|&(t, y)| (t, $map(y)));
+                // a missing sample (NaN) is left out: the line bridges the gap
+                let pts = s
+                    .points
+                    .iter()
+                    .filter(|p| p.1.is_finite())
+                    .map(|&(t, y)| (t, $map(y)));
                 // width 1: plotters' bitmap backend draws wider polylines with miter joins that
                 // spike at every sharp zig-zag of a chattering signal
                 let style = ShapeStyle::from(&s.color).stroke_width(1);
@@ -620,9 +625,11 @@ pub fn draw_trajectories_figure<DB: DrawingBackend>(
         let (x, y, z) = (data.of(v, "x")?, data.of(v, "y")?, data.of(v, "z")?);
         let mut p: Vec<(f64, f64, f64)> = (0..n)
             .step_by(stride)
+            .chain(std::iter::once(n - 1))
             .map(|i| (x[i], -z[i], y[i]))
             .collect();
-        p.push((x[n - 1], -z[n - 1], y[n - 1]));
+        // a vehicle's missing samples (NaN) are left out
+        p.retain(|q| q.0.is_finite() && q.1.is_finite() && q.2.is_finite());
         Ok(p)
     };
 

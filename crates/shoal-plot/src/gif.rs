@@ -103,9 +103,15 @@ pub fn render_gif(data: &RunData, cfg: &PlotConfig, path: &Path) -> Result<(), P
                 let c = follower_color(k);
                 let from = row.saturating_sub(trail);
                 d(chart.draw_series(LineSeries::new(
-                    (from..=row).map(|i| (x[i], y[i])),
+                    (from..=row)
+                        .map(|i| (x[i], y[i]))
+                        .filter(|p| p.0.is_finite() && p.1.is_finite()),
                     c.mix(0.5),
                 )))?;
+                // a vehicle whose data is missing at this frame is not drawn
+                if !(x[row].is_finite() && y[row].is_finite()) {
+                    continue;
+                }
                 d(chart.draw_series(std::iter::once(Circle::new(
                     (x[row], y[row]),
                     4,

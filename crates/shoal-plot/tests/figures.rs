@@ -71,8 +71,20 @@ fn check_svg(path: &Path, size: (u32, u32), must_contain: &[&str]) {
 }
 
 fn render_and_check(s: &Scenario, followers: &[&str], leaders: &[&str]) {
+    render_edited_and_check(s, followers, leaders, |csv| csv)
+}
+
+/// [`render_and_check`] on the run's CSV as `edit` leaves it.
+fn render_edited_and_check(
+    s: &Scenario,
+    followers: &[&str],
+    leaders: &[&str],
+    edit: impl Fn(String) -> String,
+) {
     let dir = tempfile::tempdir().unwrap();
     let summary = simulate(s, dir.path());
+    let csv = dir.path().join("timeseries.csv");
+    std::fs::write(&csv, edit(std::fs::read_to_string(&csv).unwrap())).unwrap();
     let data = RunData::from_csv(&dir.path().join("timeseries.csv")).unwrap();
     assert_eq!(data.followers.len(), followers.len());
     assert_eq!(data.leaders.len(), leaders.len());
@@ -92,6 +104,8 @@ fn render_and_check(s: &Scenario, followers: &[&str], leaders: &[&str]) {
             needles = vec!["ω3"];
         }
         check_svg(&f.svg, f.spec.size, &needles);
+        let svg = std::fs::read_to_string(&f.svg).unwrap();
+        assert!(!svg.contains("NaN"), "{} draws a NaN", f.svg.display());
     }
     let gif = std::fs::read(dir.path().join("fleet.gif")).unwrap();
     assert_eq!(&gif[..6], b"GIF89a");
@@ -139,6 +153,49 @@ fn other_fleet_with_collinear_leaders() {
         "F3 <- F2, F1".into(),
     ];
     render_and_check(&s, &["F#1", "F#2", "F#3"], &["L#6", "L#7"]);
+}
+
+#[test]
+fn a_follower_whose_data_goes_missing_is_drawn_without_its_gap() {
+    // F3's cells empty from t = 6 s on, as a fleet writes them for a vehicle lost mid-run
+    let mut s = Scenario::paper();
+    s.simulation.horizon = 12.0;
+    let blank = |csv: String| {
+        let mut lines = csv.lines();
+        let header = lines.next().unwrap().to_string();
+        let f3: Vec<bool> = header.split(',').map(|h| h.starts_with("F3.")).collect();
+        let mut out = header.clone() + "\n";
+        let mut blanked = 0;
+        for line in lines {
+            let t: f64 = line.split(',').next().unwrap().parse().unwrap();
+            let cells: Vec<&str> = line
+                .split(',')
+                .zip(&f3)
+                .map(|(c, &mine)| if mine && t >= 6.0 { "" } else { c })
+                .collect();
+            blanked += usize::from(t >= 6.0);
+            out += &(cells.join(",") + "\n");
+        }
+        assert!(blanked > 50, "{blanked} rows blanked");
+        out
+    };
+    render_edited_and_check(
+        &s,
+        &["F#1", "F#2", "F#3", "F#4", "F#5"],
+        &["L#6", "L#7", "L#8", "L#9"],
+        blank,
+    );
+    // the reader gives NaN for an empty cell, and only for it
+    let dir = tempfile::tempdir().unwrap();
+    simulate(&s, dir.path());
+    let csv = dir.path().join("timeseries.csv");
+    std::fs::write(&csv, blank(std::fs::read_to_string(&csv).unwrap())).unwrap();
+    let data = RunData::from_csv(&csv).unwrap();
+    let x3 = data.of("F3", "x").unwrap();
+    let x1 = data.of("F1", "x").unwrap();
+    let late = data.time().iter().filter(|&&t| t >= 6.0).count();
+    assert_eq!(x3.iter().filter(|v| v.is_nan()).count(), late);
+    assert!(x1.iter().all(|v| v.is_finite()));
 }
 
 #[test]

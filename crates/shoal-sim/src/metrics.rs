@@ -42,6 +42,30 @@ pub struct FollowerMetrics {
     /// max distance to the hull over recorded steps with t ≥ `containment_after` (m; NaN if no
     /// recorded step is that late).
     pub max_hull_distance_after: f64,
+    /// The times [from, to] (s, both steps included) at which this follower's data was
+    /// missing: a networked vehicle whose process died, until it was heard from again. Every
+    /// other metric leaves those steps out; empty for a complete record.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub missing: Vec<[f64; 2]>,
+}
+
+impl FollowerMetrics {
+    /// The steps missing within [from, to], as text ("10.02–25 s, 30–31.5 s"); `None` if
+    /// none is.
+    pub fn missing_within(&self, from: f64, to: f64) -> Option<String> {
+        let parts: Vec<String> = self
+            .missing
+            .iter()
+            .filter(|[a, b]| *b >= from && *a <= to)
+            .map(|[a, b]| format!("{}–{} s", round_ns(*a), round_ns(*b)))
+            .collect();
+        (!parts.is_empty()).then(|| parts.join(", "))
+    }
+}
+
+/// A time rounded to the nanosecond (as the CSV writes it), for messages.
+fn round_ns(t: f64) -> f64 {
+    (t * 1e9).round() / 1e9
 }
 
 /// Saturated share of input channel-samples over one window.
@@ -204,6 +228,8 @@ pub struct MetricsAccumulator {
     window_starts: Vec<f64>,
     observer: Option<(usize, usize, f64)>,
     last_above: Vec<Option<f64>>,
+    /// Per follower: its data was missing at the previous step (empty until one was).
+    was_absent: Vec<bool>,
     /// (saturated, all) channel-samples of the whole run.
     saturated_all: (u64, u64),
 }
@@ -257,6 +283,7 @@ impl MetricsAccumulator {
                         within_bounds: true,
                         final_hull_distance: f64::NAN,
                         max_hull_distance_after: f64::NAN,
+                        missing: Vec::new(),
                     })
                     .collect(),
                 saturation,
@@ -272,8 +299,14 @@ impl MetricsAccumulator {
             window_starts: starts,
             observer,
             last_above: vec![None; names.len()],
+            was_absent: Vec::new(),
             saturated_all: (0, 0),
         }
+    }
+
+    /// How many followers the metrics are of.
+    pub fn followers(&self) -> usize {
+        self.m.followers.len()
     }
 
     /// Folds in one step's samples at time t.
@@ -283,6 +316,16 @@ impl MetricsAccumulator {
     /// order, so the metrics are unchanged bit for bit, and test
     /// `norm_matches_nalgebra_bit_for_bit` holds them to that).
     pub fn update(&mut self, t: f64, samples: &[FollowerSample]) {
+        self.update_with_absent(t, samples, &[]);
+    }
+
+    /// [`Self::update`] with the followers whose data is missing at this step (`absent[k]`;
+    /// a shorter slice leaves the rest present): their samples are not read, the step is
+    /// added to their [`FollowerMetrics::missing`] times and counts as unsettled.
+    pub fn update_with_absent(&mut self, t: f64, samples: &[FollowerSample], absent: &[bool]) {
+        if !absent.is_empty() && self.was_absent.is_empty() {
+            self.was_absent = vec![false; self.m.followers.len()];
+        }
         let m = &mut self.m;
         let first = m.steps == 0;
         // the window containing t: the last start ≤ t
@@ -294,11 +337,29 @@ impl MetricsAccumulator {
         m.samples.estimation += u64::from(estimation);
         m.samples.saturation_free += u64::from(saturation_counted);
         let mut n_sat_all = 0u64;
-        for ((s, fm), last_above) in samples
+        let mut channels = 0u64;
+        for (k, ((s, fm), last_above)) in samples
             .iter()
             .zip(&mut m.followers)
             .zip(&mut self.last_above)
+            .enumerate()
         {
+            if let Some(was) = self.was_absent.get_mut(k) {
+                let now = absent.get(k).copied().unwrap_or(false);
+                if now {
+                    match fm.missing.last_mut() {
+                        Some(gap) if *was => gap[1] = t,
+                        _ => fm.missing.push([t, t]),
+                    }
+                    *last_above = Some(t);
+                    fm.final_ec = f64::NAN;
+                }
+                *was = now;
+                if now {
+                    continue;
+                }
+            }
+            channels += 5;
             let ec = norm(&s.ec);
             if first {
                 fm.ec0 = ec;
@@ -340,7 +401,6 @@ impl MetricsAccumulator {
             }
             n_sat_all += n_sat;
         }
-        let channels = 5 * samples.len() as u64;
         self.saturated_all.0 += n_sat_all;
         self.saturated_all.1 += channels;
         if let Some(w) = window {
@@ -351,7 +411,8 @@ impl MetricsAccumulator {
             // a vehicle whose true Q nobody knows (an external plant that does not say) gives
             // no sample: the claim is then not evaluated, rather than passed on nothing
             let err = (samples[k].vehicle.qhat[ch] - samples[k].vehicle.q_true[ch]).abs();
-            if t >= after && !err.is_nan() {
+            let here = !absent.get(k).copied().unwrap_or(false);
+            if t >= after && !err.is_nan() && here {
                 m.samples.observer += 1;
                 let e = m.observer_max_error.get_or_insert(0.0);
                 *e = e.max(err);
@@ -571,6 +632,22 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
             ));
         }
     }
+    // a follower whose data is missing fails: first a row saying when, then every claim whose
+    // window the gap falls into
+    for fm in &m.followers {
+        if let Some(when) = fm.missing_within(f64::NEG_INFINITY, f64::INFINITY) {
+            rows.push(ClaimRow::judged(
+                format!("data of {} at every step", fm.name),
+                "every step".into(),
+                format!("missing {when}"),
+                false,
+            ));
+        }
+    }
+    let gap = |fm: &FollowerMetrics, from: f64| {
+        fm.missing_within(from, m.t_end)
+            .map(|when| format!("{}: no data {when}", fm.name))
+    };
     let after = m.containment_after;
     // a claim over the steps from `from` on, of which there were `samples`: judged by
     // `measure` (what was measured, whether it meets the claim), or not evaluated without samples
@@ -591,6 +668,11 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
             ClaimRow::judged(quantity, expected, measured, pass)
         }
     };
+    // a follower's claim fails on a gap in its data within the window
+    let unless_gap = |fm: &FollowerMetrics, from: f64, claim: (String, bool)| match gap(fm, from) {
+        Some(g) => (g, false),
+        None => claim,
+    };
     if let Some(bound) = cl.containment_bound {
         for fm in &m.followers {
             rows.push(over(
@@ -599,7 +681,13 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
                 "step",
                 format!("max ‖E_c‖ {}, t ≥ {after} s", fm.name),
                 format!("< {bound}"),
-                &|| (format!("{:.5}", fm.max_ec_after), fm.max_ec_after < bound),
+                &|| {
+                    unless_gap(
+                        fm,
+                        after,
+                        (format!("{:.5}", fm.max_ec_after), fm.max_ec_after < bound),
+                    )
+                },
             ));
         }
     }
@@ -616,6 +704,11 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
                 format!("max distance to the leaders' hull, t ≥ {after} s"),
                 format!("< {bound} m (inside)"),
                 &|| {
+                    let gaps: Vec<String> =
+                        m.followers.iter().filter_map(|f| gap(f, after)).collect();
+                    if !gaps.is_empty() {
+                        return (gaps.join("; "), false);
+                    }
                     let d = w.max_hull_distance_after;
                     (format!("{d:.2e} m ({})", w.name), d < bound)
                 },
@@ -631,7 +724,13 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
                 "step",
                 format!("max ‖E_e‖ {}, t ≥ {after} s", fm.name),
                 format!("≤ {bound}"),
-                &|| (format!("{:.5}", fm.max_ee_after), fm.max_ee_after <= bound),
+                &|| {
+                    unless_gap(
+                        fm,
+                        after,
+                        (format!("{:.5}", fm.max_ee_after), fm.max_ee_after <= bound),
+                    )
+                },
             ));
         }
     }
@@ -666,7 +765,13 @@ pub fn claims_table(v: &Model, m: &RunMetrics) -> Vec<ClaimRow> {
                 m.followers[o.follower].name, o.after
             ),
             format!("< {}", o.bound),
-            &|| (format!("{err:.5}"), err < o.bound),
+            &|| {
+                unless_gap(
+                    &m.followers[o.follower],
+                    o.after,
+                    (format!("{err:.5}"), err < o.bound),
+                )
+            },
         ));
     }
     // information rows

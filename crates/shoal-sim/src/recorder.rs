@@ -29,6 +29,18 @@ pub struct Recorded<'a> {
     /// Per follower, per in-edge (graph order), flattened: the age (s) of the newest message
     /// held; empty on the ideal network.
     pub link_ages: &'a [f64],
+    /// Per follower: whether its data is missing at this step (a networked vehicle lost, not
+    /// heard from since); empty when every follower's data is there. A sink writes such a
+    /// follower's cells empty.
+    pub absent: &'a [bool],
+}
+
+impl Recorded<'_> {
+    /// Whether follower k's data is missing at this step.
+    #[inline]
+    pub fn is_absent(&self, k: usize) -> bool {
+        self.absent.get(k).copied().unwrap_or(false)
+    }
 }
 
 /// Where recorded steps go.
@@ -287,6 +299,21 @@ impl<W: Write> Sink for CsvSink<W> {
             o.write_all(buf.format(v).as_bytes())
         };
         for (k, (s, &hull)) in followers.iter().zip(step.hull_distance).enumerate() {
+            if step.is_absent(k) {
+                // the follower's data is missing: its cells are empty, its ages skipped
+                let m = self.senders.get(k).map_or(0, Vec::len).min(ages.len());
+                ages = &ages[m..];
+                let cells = 5 * (u8::from(eta) + u8::from(nu)) as usize
+                    + 2 * usize::from(errors)
+                    + 5 * [tau, tau_cmd, q, qhat].iter().filter(|&&on| on).count()
+                    + usize::from(gamma)
+                    + usize::from(hull_on)
+                    + if links_on { m } else { 0 };
+                for _ in 0..cells {
+                    o.write_all(b",")?;
+                }
+                continue;
+            }
             for (on, v) in [(eta, &s.vehicle.eta_earth), (nu, &s.vehicle.nu_body)] {
                 if on {
                     for &x in v.iter() {

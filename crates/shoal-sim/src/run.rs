@@ -34,6 +34,9 @@ pub struct Analysis<'s> {
     metrics: MetricsAccumulator,
     stride: u64,
     rows: Rows<'s>,
+    /// Per follower: its data is missing (see [`Analysis::set_absent`]); empty while every
+    /// follower's is there.
+    absent: Vec<bool>,
 }
 
 enum Rows<'s> {
@@ -58,6 +61,7 @@ impl<S: Sink + ?Sized> RowWriter<'_, S> {
         samples: &[FollowerSample],
         leaders: &[LeaderState],
         link_ages: &[f64],
+        absent: &[bool],
     ) -> std::io::Result<()> {
         self.leader_xyz.clear();
         self.leader_xyz.extend(
@@ -65,7 +69,11 @@ impl<S: Sink + ?Sized> RowWriter<'_, S> {
                 .iter()
                 .map(|l| l.phi.fixed_rows::<3>(0).into_owned()),
         );
-        for (h, s) in self.hull.iter_mut().zip(samples) {
+        for (k, (h, s)) in self.hull.iter_mut().zip(samples).enumerate() {
+            if absent.get(k).copied().unwrap_or(false) {
+                *h = f64::NAN;
+                continue;
+            }
             let p = s.vehicle.eta_earth.fixed_rows::<3>(0).into_owned();
             *h = distance_to_hull(&p, &self.leader_xyz).map_or(f64::NAN, |r| r.distance);
         }
@@ -76,6 +84,7 @@ impl<S: Sink + ?Sized> RowWriter<'_, S> {
             leaders,
             hull_distance: &self.hull,
             link_ages,
+            absent,
         })
     }
 }
@@ -86,6 +95,7 @@ struct RowBuffer {
     samples: Vec<FollowerSample>,
     leaders: Vec<LeaderState>,
     link_ages: Vec<f64>,
+    absent: Vec<bool>,
     /// The run completed: no row, finish the sink.
     finish: bool,
 }
@@ -159,6 +169,7 @@ impl<'s> Analysis<'s> {
             rows: Rows::Inline(writer),
             metrics,
             stride: v.simulation.record_stride,
+            absent: Vec::new(),
         })
     }
 
@@ -182,6 +193,7 @@ impl<'s> Analysis<'s> {
                 } else {
                     v.topology.edge_count()
                 }),
+                absent: Vec::new(),
                 finish: false,
             }),
             rows / 2,
@@ -195,7 +207,13 @@ impl<'s> Analysis<'s> {
                         writer.sink.finish()?;
                         break;
                     }
-                    writer.write(buf.t, &buf.samples, &buf.leaders, &buf.link_ages)?;
+                    writer.write(
+                        buf.t,
+                        &buf.samples,
+                        &buf.leaders,
+                        &buf.link_ages,
+                        &buf.absent,
+                    )?;
                     rows_rx.give_back(buf);
                 }
                 // without `finish` the run stopped early: the rows so far are written, the
@@ -209,7 +227,35 @@ impl<'s> Analysis<'s> {
             }),
             metrics,
             stride: v.simulation.record_stride,
+            absent: Vec::new(),
         })
+    }
+
+    /// Marks follower k's data missing (`true`) from the next step on, or there again
+    /// (`false`): a networked vehicle whose process died and that has not been heard from
+    /// since. Its steps while missing count in no metric, its cells in the sink's rows are
+    /// empty, and its claims fail, naming the times it was missing (see
+    /// [`crate::metrics::FollowerMetrics::missing`]).
+    pub fn set_absent(&mut self, k: usize, absent: bool) {
+        let n = self.metrics.followers();
+        if k >= n {
+            return;
+        }
+        if self.absent.is_empty() {
+            if !absent {
+                return;
+            }
+            self.absent = vec![false; n];
+        }
+        self.absent[k] = absent;
+        if self.absent.iter().all(|a| !a) {
+            self.absent.clear();
+        }
+    }
+
+    /// Whether follower k's data is marked missing.
+    pub fn is_absent(&self, k: usize) -> bool {
+        self.absent.get(k).copied().unwrap_or(false)
     }
 
     /// Which followers' diagnostics (true Q, ‖γ‖) step n at time t must carry: every
@@ -236,12 +282,16 @@ impl<'s> Analysis<'s> {
         leaders: &[LeaderState],
         link_ages: &[f64],
     ) -> std::io::Result<()> {
-        self.metrics.update(t, samples);
+        if self.absent.is_empty() {
+            self.metrics.update(t, samples);
+        } else {
+            self.metrics.update_with_absent(t, samples, &self.absent);
+        }
         if n % self.stride != 0 {
             return Ok(());
         }
         match &mut self.rows {
-            Rows::Inline(writer) => writer.write(t, samples, leaders, link_ages),
+            Rows::Inline(writer) => writer.write(t, samples, leaders, link_ages, &self.absent),
             Rows::Worker(w) => {
                 // a closed queue means the worker stopped on an error: report it now
                 let Some(mut buf) = w.rows.take_empty() else {
@@ -254,6 +304,8 @@ impl<'s> Analysis<'s> {
                 buf.leaders.extend_from_slice(leaders);
                 buf.link_ages.clear();
                 buf.link_ages.extend_from_slice(link_ages);
+                buf.absent.clear();
+                buf.absent.extend_from_slice(&self.absent);
                 w.rows.send(buf).map_err(|_| w.stopped())
             }
         }
