@@ -3,7 +3,7 @@
 use crate::output::write_atomic;
 use crate::{load, BadInput, CompareArgs};
 use anyhow::{Context, Result};
-use shoal_sim::compare::{compare, to_csv, variant, Variant, VARIANTS};
+use shoal_sim::compare::{compare_until, to_csv, variant, Variant, VARIANTS};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -54,8 +54,34 @@ fn run(args: CompareArgs, loaded: crate::Loaded) -> Result<ExitCode> {
         model.simulation.horizon
     );
     let started = Instant::now();
-    let results = compare(&model, &variants);
+    let signals = crate::interrupt::Signals::install().context("catching SIGINT and SIGTERM")?;
+    let stop = || signals.received().is_some();
+    let results: Vec<_> = compare_until(&model, &variants, &stop);
     let wall = started.elapsed().as_secs_f64();
+    if let Some(sig) = signals.received() {
+        // the variants that finished, under OUT.interrupted
+        let finished: Vec<_> = results.into_iter().flatten().collect();
+        let name = args
+            .out
+            .file_name()
+            .map_or("compare".into(), |n| n.to_string_lossy().into_owned());
+        let kept = args.out.with_file_name(format!("{name}.interrupted"));
+        std::fs::create_dir_all(&kept)
+            .map_err(|e| BadInput(format!("cannot write {}: {e}", kept.display())))?;
+        write_atomic(&kept.join("compare.csv"), to_csv(&finished)?)?;
+        return Err(crate::Interrupted(
+            sig,
+            format!(
+                "shoal compare was interrupted by {} after {} of {} variants; they are kept in {}",
+                crate::interrupt::describe(sig).0,
+                finished.len(),
+                variants.len(),
+                kept.join("compare.csv").display()
+            ),
+        )
+        .into());
+    }
+    let results: Vec<_> = results.into_iter().flatten().collect();
 
     println!(
         "{:<12} {:>12} {:>14} {:>10} {:>10} {:>12} {:>12}  diverged",

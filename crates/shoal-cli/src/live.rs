@@ -175,7 +175,8 @@ impl LiveView {
 
     fn log_plots(&self, step: &Recorded) {
         for (k, (f, channel)) in step.followers.iter().zip(&self.plots).enumerate() {
-            if !channel.has_sinks() {
+            // a follower whose data is missing sends nothing
+            if !channel.has_sinks() || step.is_absent(k) {
                 continue;
             }
             let v = &f.vehicle;
@@ -298,6 +299,9 @@ const LEVEL: Quaternion = Quaternion {
 pub fn scene_of(step: &Recorded, followers: &[String], leaders: &[String]) -> SceneUpdate {
     let mut entities = Vec::with_capacity(followers.len() + leaders.len() + 1);
     for (k, (f, name)) in step.followers.iter().zip(followers).enumerate() {
+        if step.is_absent(k) {
+            continue; // its data is missing: not drawn
+        }
         let eta = &f.vehicle.eta_earth;
         let inside = step.hull_distance.get(k).is_some_and(|d| *d <= 1e-3);
         let hue = if inside {

@@ -28,6 +28,7 @@ mod net;
 mod output;
 mod plot;
 mod robustness;
+mod supervise;
 mod sweep;
 
 #[derive(Parser)]
@@ -434,8 +435,9 @@ impl ControllerOverrides {
 }
 
 /// Exit codes: 0 success, 1 the run failed, 2 bad input (or a CPU this binary was not built
-/// for), 3 a claim failed (with --check-claims), 4 an output could not be written, 130 / 143
-/// interrupted by SIGINT / SIGTERM.
+/// for), 3 a claim failed (with --check-claims), 4 an output could not be written, 5 a process
+/// of `shoal fleet` died during the run (outputs written, the events in summary.json), 130 /
+/// 143 interrupted by SIGINT / SIGTERM.
 fn main() -> ExitCode {
     // first, before any code that may use the features the build assumed
     let missing = cpu::missing_features();
@@ -448,6 +450,7 @@ fn main() -> ExitCode {
 
 #[inline(never)]
 fn shoal_main() -> ExitCode {
+    supervise::exit_with_parent();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => cmd_run(args),
@@ -743,7 +746,7 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
         &metrics,
         wall,
         &args.outputs,
-        None,
+        Vec::new(),
     )
 }
 
@@ -796,13 +799,13 @@ pub(crate) fn finish_outputs(
     metrics: &RunMetrics,
     wall: f64,
     choices: &OutputChoices,
-    extra: Option<(&str, serde_json::Value)>,
+    extra: Vec<(&str, serde_json::Value)>,
 ) -> Result<ExitCode> {
     let csv_path = staging.path().join("timeseries.csv");
     let rows = claims_table(validated, metrics);
     print_table(&rows);
     let mut summary = summary_json(scenario, metrics, &rows, wall);
-    if let Some((key, value)) = extra {
+    for (key, value) in extra {
         summary[key] = value;
     }
     let summary_path = staging.path().join("summary.json");
@@ -901,7 +904,7 @@ fn print_table(rows: &[ClaimRow]) {
     }
 }
 
-fn summary_json(
+pub(crate) fn summary_json(
     scenario: &Scenario,
     m: &RunMetrics,
     rows: &[ClaimRow],

@@ -1,15 +1,18 @@
 //! `shoal agent`, `shoal leaders`, `shoal router` and `shoal fleet`: the fleet as one process
 //! per vehicle over Zenoh (crate shoal-net).
 
+use crate::supervise::{Processes, RestartPolicy, Spawn};
 use crate::{finish_outputs, load, output, BadInput, OutputChoices};
 use anyhow::{Context, Result};
 use shoal_net::loopback::Layout;
 use shoal_net::{ClockMode, LinkReport, NetPlan, COLLECTOR, LEADERS, ROUTER};
+use shoal_net::{EventKind, Supervision};
 use shoal_sim::{CsvSink, Model};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
-use std::time::Instant;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 /// `shoal agent`.
 #[derive(clap::Args)]
@@ -101,6 +104,11 @@ pub struct FleetArgs {
     /// Lock-step: seconds to wait for one step's inputs before failing, naming the silent.
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// Real time: start a process that died again, up to N times each (after 0.5 s, then 1 s,
+    /// 2 s, …); a restarted agent rejoins the running fleet. Without it the fleet goes on
+    /// without the dead process. In lock-step a death stops the fleet at its last step.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    restart: u32,
     /// Route through a router that enforces access control (only vehicle X may publish on
     /// X's keys); without it the processes form a peer-to-peer mesh.
     #[arg(long)]
@@ -354,24 +362,6 @@ fn password() -> Result<String> {
     Ok(b.iter().map(|x| format!("{x:02x}")).collect())
 }
 
-/// The children of `shoal fleet`, killed if the fleet is abandoned.
-struct Children(Vec<(String, Child, PathBuf)>);
-
-impl Drop for Children {
-    fn drop(&mut self) {
-        for (_, c, _) in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-fn tail(path: &Path) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(5)..].join("\n")
-}
-
 pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     let mut loaded = load(args.file.as_deref())?;
     if let Some(h) = args.horizon {
@@ -386,6 +376,12 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     }
     if args.max_age <= 0.0 || args.timeout <= 0.0 {
         return Err(BadInput("--max-age and --timeout must be positive".into()).into());
+    }
+    if args.restart > 0 && args.clock != ClockArg::RealTime {
+        return Err(BadInput(
+            "--restart needs --clock real-time: in lock-step every process waits on the one that died, and a death stops the fleet at its last step".into(),
+        )
+        .into());
     }
     let staging = output::Staging::new(&args.out).map_err(|e| BadInput(format!("{e:#}")))?;
     let followers = v.follower_names();
@@ -524,47 +520,59 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         .transpose()?;
     let collector = session(&plan, COLLECTOR, &v)?;
     let exe = std::env::current_exe().context("finding the shoal executable")?;
-    let mut children = Children(Vec::new());
+    let start_unix = match clock {
+        ClockMode::RealTime { start_unix, .. } => Some(start_unix),
+        ClockMode::LockStep { .. } => None,
+    };
+    let supervision = Supervision::new(&followers, start_unix);
+    let signals = crate::interrupt::Signals::install().context("catching SIGINT and SIGTERM")?;
+    let processes = Processes::new();
     // every process's stderr goes to a log of its own, shown if it fails
-    let mut start = |name: &str, mut cmd: Command| -> Result<()> {
-        let log = secrets.path().join(format!("{name}.log"));
-        let err = std::fs::File::create(&log).context("creating a process log")?;
-        let child = cmd
-            .stdout(Stdio::null())
-            .stderr(err)
-            .spawn()
-            .with_context(|| format!("starting the process of {name}"))?;
-        children.0.push((name.to_string(), child, log));
-        Ok(())
+    let spawn = |name: &str, program: &Path, args: Vec<std::ffi::OsString>| Spawn {
+        name: name.to_string(),
+        program: program.to_path_buf(),
+        args,
+        envs: Vec::new(),
+        log: secrets.path().join(format!("{name}.log")),
     };
-    let shoal = |extra: &[&str]| {
-        let mut cmd = Command::new(&exe);
-        cmd.args(extra)
-            .arg(&scenario_path)
-            .arg("--net")
-            .arg(&plan_path);
-        cmd
+    let shoal = |name: &str, extra: &[&str]| {
+        let mut args: Vec<std::ffi::OsString> = extra.iter().map(Into::into).collect();
+        args.extend([
+            scenario_path.clone().into_os_string(),
+            "--net".into(),
+            plan_path.clone().into_os_string(),
+        ]);
+        spawn(name, &exe, args)
     };
-    start(LEADERS, shoal(&["leaders"]))?;
+    let start = |s: Spawn| {
+        let name = s.name.clone();
+        processes
+            .start(s, &supervision)
+            .with_context(|| format!("starting the process of {name}"))
+    };
+    start(shoal(LEADERS, &["leaders"]))?;
     for f in &followers {
         if external {
             let plant = shoal_net::plant_name(f);
-            let cmd = match &args.plant_command {
+            let s = match &args.plant_command {
                 Some(command) => {
-                    let mut cmd = Command::new("sh");
-                    cmd.arg("-c")
-                        .arg(command)
-                        .env("SHOAL_VEHICLE", f)
-                        .env("SHOAL_NET", &plan_path)
-                        .env("SHOAL_SCENARIO", &scenario_path);
-                    cmd
+                    let mut s = spawn(&plant, Path::new("sh"), vec!["-c".into(), command.into()]);
+                    s.envs = vec![
+                        ("SHOAL_VEHICLE".into(), f.into()),
+                        ("SHOAL_NET".into(), plan_path.clone().into_os_string()),
+                        (
+                            "SHOAL_SCENARIO".into(),
+                            scenario_path.clone().into_os_string(),
+                        ),
+                    ];
+                    s
                 }
-                None => shoal(&["plant", "--vehicle", f]),
+                None => shoal(&plant, &["plant", "--vehicle", f]),
             };
-            start(&plant, cmd)?;
-            start(f, shoal(&["agent", "--vehicle", f, "--plant", "external"]))?;
+            start(s)?;
+            start(shoal(f, &["agent", "--vehicle", f, "--plant", "external"]))?;
         } else {
-            start(f, shoal(&["agent", "--vehicle", f]))?;
+            start(shoal(f, &["agent", "--vehicle", f]))?;
         }
     }
 
@@ -582,55 +590,151 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         &crate::default_columns(&v),
     )
     .with_senders(v.in_neighbour_names());
-    let result = crate::with_live(live, &mut sink, |sink| {
-        shoal_net::run_collector(&v, &collector, &plan, sink, &mut |n, _| bar.set_position(n))
+    let policy = RestartPolicy {
+        max: args.restart,
+        backoff: Duration::from_millis(500),
+        until_unix: start_unix.map(|s| s + v.simulation.horizon),
+    };
+    let done = AtomicBool::new(false);
+    let result = std::thread::scope(|scope| {
+        let watcher = scope.spawn(|| processes.supervise(&supervision, policy, &signals, &done));
+        let result = crate::with_live(live, &mut sink, |sink| {
+            shoal_net::run_collector_supervised(
+                &v,
+                &collector,
+                &plan,
+                sink,
+                &mut |n, _| bar.set_position(n),
+                &supervision,
+            )
+        });
+        done.store(true, Ordering::SeqCst);
+        let _ = watcher.join();
+        result
     });
     bar.finish_and_clear();
     drop(sink);
+    let interrupted = signals.received();
+    let stopped_early = match &result {
+        Ok((_, report)) => report.stopped.is_some(),
+        Err(_) => true,
+    };
+    if stopped_early || interrupted.is_some() {
+        processes.terminate_all();
+    } else {
+        processes.wait_all(Duration::from_secs(15), &supervision);
+    }
     let (metrics, report) = match result {
         Ok(r) => r,
+        Err(shoal_net::NodeError::Io(e)) => {
+            let kept = staging.abandon_as_failed();
+            return Err(crate::output_failed(
+                format!("writing {}", args.out.join("timeseries.csv").display()),
+                &e,
+                kept,
+            ));
+        }
         Err(e) => {
             let mut notes = String::new();
-            for (name, c, log) in &mut children.0 {
-                match c.try_wait() {
-                    Ok(Some(status)) if !status.success() => {
-                        notes.push_str(&format!("\n{name} exited with {status}:\n{}", tail(log)));
-                    }
-                    // a process still running, or done, that said something
-                    _ if !tail(log).is_empty() => {
-                        notes.push_str(&format!("\n{name} said:\n{}", tail(log)));
-                    }
-                    _ => {}
+            for event in supervision.events() {
+                if event.event == EventKind::Died {
+                    notes.push_str(&format!(
+                        "\n{} exited with {}:\n{}",
+                        event.process,
+                        event.detail,
+                        processes.tail(&event.process)
+                    ));
                 }
             }
             return Err(anyhow::Error::new(e).context(format!("the fleet stopped{notes}")));
         }
     };
-    let wall = started.elapsed().as_secs_f64();
-    for (name, c, log) in &mut children.0 {
-        let status = c.wait().with_context(|| format!("waiting for {name}"))?;
-        if !status.success() {
-            anyhow::bail!("{name} exited with {status}:\n{}", tail(log));
+    if let Some(sig) = interrupted {
+        let why = format!("interrupted by {}", crate::interrupt::describe(sig).0);
+        supervision.log(COLLECTOR, EventKind::Stopped, why);
+    }
+    if let Some(why) = &report.stopped {
+        if interrupted.is_none() {
+            supervision.log(COLLECTOR, EventKind::Stopped, why.clone());
+            eprintln!(
+                "shoal fleet: the run stopped at t = {} s: {why}",
+                metrics.t_end
+            );
         }
     }
+    let wall = started.elapsed().as_secs_f64();
     print_links(&report.links);
     output::write_atomic(&staging.path().join("links.csv"), links_csv(&report.links))?;
+    let events = supervision.events();
+    let died: Vec<String> = events
+        .iter()
+        .filter(|e| e.event == EventKind::Died)
+        .map(|e| e.process.clone())
+        .collect();
     let network = serde_json::json!({
         "clock": match args.clock { ClockArg::LockStep => "lock_step", ClockArg::RealTime => "real_time" },
         "access_control": args.access_control,
         "tls": args.tls.is_some(),
         "processes": followers.len() * if external { 2 } else { 1 } + 1,
         "plants": if external { "external" } else { "simulated" },
-        "steps_per_second": (v.simulation.steps + 1) as f64 / wall,
+        "steps_per_second": (metrics.steps) as f64 / wall,
+        "complete": died.is_empty() && report.stopped.is_none(),
         "report": report,
     });
-    finish_outputs(
+    let extra = vec![
+        ("network", network),
+        ("events", serde_json::to_value(&events)?),
+    ];
+    if let Some(sig) = interrupted {
+        // what was computed, with its summary, under OUT.interrupted
+        let rows = shoal_sim::metrics::claims_table(&v, &metrics);
+        let mut summary = crate::summary_json(&loaded.scenario, &metrics, &rows, wall);
+        for (key, value) in extra {
+            summary[key] = value;
+        }
+        output::write_atomic(
+            &staging.path().join("summary.json"),
+            serde_json::to_string_pretty(&summary)?,
+        )?;
+        let kept = staging.abandon_as_interrupted();
+        let note = kept.map_or(String::new(), |p| {
+            format!("; what was computed is kept in {}", p.display())
+        });
+        return Err(crate::Interrupted(
+            sig,
+            format!(
+                "the fleet was interrupted by {} at t = {} s{note}",
+                crate::interrupt::describe(sig).0,
+                metrics.t_end
+            ),
+        )
+        .into());
+    }
+    let code = finish_outputs(
         staging,
         &loaded.scenario,
         &v,
         &metrics,
         wall,
         &args.outputs,
-        Some(("network", network)),
-    )
+        extra,
+    )?;
+    if !died.is_empty() || report.stopped.is_some() {
+        let mut unique = died;
+        unique.dedup();
+        eprintln!(
+            "shoal fleet: the run is incomplete{}{}; the events are in summary.json",
+            if unique.is_empty() {
+                String::new()
+            } else {
+                format!(": {} died", unique.join(", "))
+            },
+            report.stopped.as_ref().map_or(String::new(), |_| format!(
+                ", it stopped at t = {} s",
+                metrics.t_end
+            )),
+        );
+        return Ok(ExitCode::from(5));
+    }
+    Ok(code)
 }

@@ -523,6 +523,67 @@ fn a_signal_stops_a_run_cleanly_and_keeps_what_it_computed() {
     }
 }
 
+/// `shoal compare` stopped by SIGTERM: the variants that finished are kept in
+/// OUT.interrupted/compare.csv (the others are not run to their end), exit 143, nothing
+/// under OUT itself.
+#[cfg(unix)]
+#[test]
+fn a_signal_stops_a_compare_and_keeps_the_variants_it_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    // eight variants of 3 000 s: tens of seconds of work, stopped after a few
+    let child = Command::new(env!("CARGO_BIN_EXE_shoal"))
+        .args([
+            "compare",
+            "--no-figures",
+            "--horizon",
+            "3000",
+            "--out",
+            "cmp",
+        ])
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let signalled = std::time::Instant::now();
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(143), "{err}");
+    assert!(
+        signalled.elapsed() < std::time::Duration::from_secs(5),
+        "stopped {:?} after the signal",
+        signalled.elapsed()
+    );
+    assert!(err.contains("interrupted by SIGTERM"), "{err}");
+    let csv = std::fs::read_to_string(dir.path().join("cmp.interrupted/compare.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert!(
+        lines.next().unwrap().starts_with("variant,diverged,"),
+        "{csv}"
+    );
+    let rows: Vec<&str> = lines.collect();
+    assert!(rows.len() < 8, "every variant finished: {csv}");
+    assert!(
+        err.contains(&format!("after {} of 8 variants", rows.len())),
+        "{err}"
+    );
+    for r in &rows {
+        let name = r.split(',').next().unwrap();
+        assert!(shoal_sim::compare::variant(name).is_some(), "{r}");
+    }
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["cmp.interrupted"]);
+}
+
 /// A sweep stopped by SIGINT keeps the rows it finished in OUT.interrupted (exit 130); `--resume`
 /// runs the rest and writes the same sweep.csv and sweep_summary.json, byte for byte, as a sweep
 /// that was never stopped, and removes OUT.interrupted; a resume from another sweep is refused.

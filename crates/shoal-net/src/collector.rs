@@ -15,6 +15,7 @@ use crate::mailbox::{unix_now, Arrival, Inbox};
 use crate::plan::{ClockMode, NetPlan, COLLECTOR, LEADERS};
 use crate::session::SessionError;
 use crate::stats::{Latency, LinkReport, LinkStats};
+use crate::supervision::{EventKind, Supervision};
 use crate::wire::Payload;
 use shoal_core::leader::{Leader, LeaderState};
 use shoal_core::Vec3;
@@ -42,6 +43,10 @@ pub struct CollectorReport {
     pub missing_reports: Vec<String>,
     /// Real time: per process that measured it, how late its ticks started (µs).
     pub tick_lateness: Vec<(String, Latency)>,
+    /// Why the run ended before its horizon (a process died in lock-step, a termination
+    /// signal), if it did; the metrics cover the steps before.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<String>,
 }
 
 /// Collects the run of `v`, feeding `sink`; `progress(step, steps)` as `shoal run`.
@@ -51,6 +56,30 @@ pub fn run_collector(
     plan: &NetPlan,
     sink: &mut dyn Sink,
     progress: &mut dyn FnMut(u64, u64),
+) -> Result<(RunMetrics, CollectorReport), NodeError> {
+    let start_unix = match plan.clock {
+        ClockMode::RealTime { start_unix, .. } => Some(start_unix),
+        ClockMode::LockStep { .. } => None,
+    };
+    let supervision = Supervision::new(&v.follower_names(), start_unix);
+    run_collector_supervised(v, session, plan, sink, progress, &supervision)
+}
+
+/// [`run_collector`] told by a supervisor of the processes which died ([`Supervision`]).
+///
+/// In real time, a follower whose process died has its data recorded as missing at every step
+/// without its telemetry (instead of its last telemetry held), until its telemetry comes
+/// again; both are logged ([`EventKind::Lost`], [`EventKind::Rejoined`]). In lock-step a
+/// process that died ends the run at the last step completed, as does a stop request in both
+/// modes: the metrics are those of the steps collected, and [`CollectorReport::stopped`] says
+/// why.
+pub fn run_collector_supervised(
+    v: &Model,
+    session: &zenoh::Session,
+    plan: &NetPlan,
+    sink: &mut dyn Sink,
+    progress: &mut dyn FnMut(u64, u64),
+    supervision: &Supervision,
 ) -> Result<(RunMetrics, CollectorReport), NodeError> {
     let fleet = plan.fleet.as_str();
     let followers: Vec<String> = v.follower_names();
@@ -121,6 +150,7 @@ pub fn run_collector(
     let mut pending: BTreeMap<u64, Slot> = BTreeMap::new();
     let mut analysis = Analysis::new(v, sink)?;
     let every = (steps / 200).max(1);
+    let real_time = matches!(plan.clock, ClockMode::RealTime { .. });
     let (timeout, start_unix) = match plan.clock {
         ClockMode::LockStep { timeout } => (timeout, None),
         ClockMode::RealTime { start_unix, .. } => (f64::INFINITY, Some(start_unix)),
@@ -170,6 +200,18 @@ pub fn run_collector(
                     Some((s, a)) => {
                         last[k] = s;
                         last_ages[k] = a;
+                        if analysis.is_absent(k) {
+                            analysis.set_absent(k, false);
+                            supervision.heard_from(k);
+                            supervision.log_at(&followers[k], EventKind::Rejoined, "", Some(t));
+                        }
+                    }
+                    // its process died: its data is missing, not held
+                    None if supervision.is_down(k) => {
+                        if !analysis.is_absent(k) {
+                            analysis.set_absent(k, true);
+                            supervision.log_at(&followers[k], EventKind::Lost, "", Some(t));
+                        }
                     }
                     None => held[k] += 1,
                 }
@@ -193,6 +235,7 @@ pub fn run_collector(
             ages.clear();
             last_ages.iter().for_each(|a| ages.extend_from_slice(a));
             analysis.step(next, t, &samples, &leader_states, &ages)?;
+            supervision.collected(t);
             if next % every == 0 {
                 progress(next, steps);
             }
@@ -204,6 +247,24 @@ pub fn run_collector(
             }
         }
         if next > steps {
+            break;
+        }
+        if supervision.stop_requested() {
+            report.stopped = Some("stopped on request".into());
+            break;
+        }
+        if !real_time && supervision.any_died() {
+            // lock-step: every process waits on the one that died
+            let dead: Vec<String> = supervision
+                .events()
+                .into_iter()
+                .filter(|e| e.event == EventKind::Died)
+                .map(|e| e.process)
+                .collect();
+            report.stopped = Some(format!(
+                "{} died; in lock-step the fleet cannot go on without it",
+                dead.join(", ")
+            ));
             break;
         }
         let waited = last_progress.elapsed().as_secs_f64();
@@ -226,14 +287,16 @@ pub fn run_collector(
             take(a, &mut pending, &mut report, &mut reported);
         }
     }
-    // the processes' link reports follow their last step
-    let deadline = Instant::now() + Duration::from_secs(5);
+    // the processes' link reports follow their last step (none come from a fleet stopped
+    // early)
+    let wait = if report.stopped.is_some() { 0 } else { 5 };
+    let deadline = Instant::now() + Duration::from_secs(wait);
     while !reported.iter().all(|&r| r) && Instant::now() < deadline {
         if let Ok(a) = inbox.rx.recv_timeout(Duration::from_millis(50)) {
             take(a, &mut pending, &mut report, &mut reported);
         }
     }
-    progress(steps, steps);
+    progress(next.min(steps), steps);
     report.telemetry = followers
         .iter()
         .cloned()

@@ -63,7 +63,19 @@ pub fn run_leaders(
     let mut accel = LeaderAccelerations::new(v);
     let dt = v.simulation.dt;
     let steps = v.simulation.steps;
-    for n in 0..=steps {
+    // real time: leaders started again (after their process died) join at the current step
+    let first = match plan.clock {
+        ClockMode::RealTime { start_unix, .. } => {
+            let now = crate::mailbox::unix_now() - start_unix;
+            if now <= 0.0 {
+                0
+            } else {
+                ((now / dt).ceil() as u64).min(steps)
+            }
+        }
+        ClockMode::LockStep { .. } => 0,
+    };
+    for n in first..=steps {
         let t = n as f64 * dt;
         match plan.clock {
             ClockMode::LockStep { timeout } => {

@@ -27,10 +27,11 @@ pub mod plan;
 mod plant_node;
 pub mod session;
 pub mod stats;
+pub mod supervision;
 pub mod wire;
 
 pub use agent::{run_agent, run_agent_with, AgentEvent, AgentOptions, AgentReport};
-pub use collector::{run_collector, CollectorReport, GRACE};
+pub use collector::{run_collector, run_collector_supervised, CollectorReport, GRACE};
 pub use error::NodeError;
 pub use leader_node::{run_leaders, WINDOW};
 pub use mailbox::{new_incarnation, unix_now};
@@ -40,5 +41,6 @@ pub use plan::{
 };
 pub use plant_node::{run_plant, run_plant_with, PlantDrill, PlantReport};
 pub use stats::{Latency, LinkReport, LinkStats};
+pub use supervision::{EventKind, FleetEvent, Supervision};
 /// The Zenoh session type every process of a fleet opens ([`session::NetOptions::open`]).
 pub use zenoh::Session;

@@ -116,17 +116,22 @@ pub struct VariantResult {
     pub trace: Vec<(f64, f64, f64)>,
 }
 
-/// A sink that keeps only the fleet-level trace.
-#[derive(Default)]
-struct TraceSink {
+/// A sink that keeps only the fleet-level trace, and fails its next row once `stop` says so.
+struct TraceSink<'a> {
     trace: Vec<(f64, f64, f64)>,
+    stop: &'a (dyn Fn() -> bool + Sync),
+    stopped: bool,
 }
 
-impl Sink for TraceSink {
+impl Sink for TraceSink<'_> {
     fn begin(&mut self, _: &[String], _: &[String]) -> io::Result<()> {
         Ok(())
     }
     fn record(&mut self, step: &Recorded) -> io::Result<()> {
+        if (self.stop)() {
+            self.stopped = true;
+            return Err(io::Error::new(io::ErrorKind::Interrupted, "stopped"));
+        }
         let fs: &[FollowerSample] = step.followers;
         let max_ec = fs.iter().map(|s| s.ec.norm()).fold(0.0, f64::max);
         let mean_tau =
@@ -142,17 +147,40 @@ impl Sink for TraceSink {
 /// Runs the model under each variant, in parallel (one run per thread; results are the same
 /// whatever the thread count).
 pub fn compare(model: &Model, variants: &[Variant]) -> Vec<VariantResult> {
+    compare_until(model, variants, &|| false)
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// [`compare`], asking `stop` at every recorded step of every run: a run it stops gives
+/// `None` (and a variant not started yet once it says so is not run).
+pub fn compare_until(
+    model: &Model,
+    variants: &[Variant],
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Vec<Option<VariantResult>> {
     variants
         .par_iter()
         .map(|variant| {
-            let mut sink = TraceSink::default();
+            if stop() {
+                return None;
+            }
+            let mut sink = TraceSink {
+                trace: Vec::new(),
+                stop,
+                stopped: false,
+            };
             let result = crate::run(&variant.apply_to(model), &mut sink, &mut |_, _| {});
-            VariantResult {
+            if sink.stopped {
+                return None;
+            }
+            Some(VariantResult {
                 variant: variant.name.into(),
                 description: variant.description.into(),
                 outcome: RunOutcome::of(&result),
                 trace: sink.trace,
-            }
+            })
         })
         .collect()
 }

@@ -231,7 +231,7 @@ impl<'s> Analysis<'s> {
         })
     }
 
-    /// Marks follower k's data missing (`true`) from the next step on, or there again
+    /// Marks follower k's data missing (`true`) at the steps fed from now on, or there again
     /// (`false`): a networked vehicle whose process died and that has not been heard from
     /// since. Its steps while missing count in no metric, its cells in the sink's rows are
     /// empty, and its claims fail, naming the times it was missing (see

@@ -1,0 +1,479 @@
+//! `shoal fleet` when one of its processes dies, and when it is told to stop: through real OS
+//! processes. A killed agent is an event (the others' data complete, the dead vehicle's empty
+//! from its death, the claims failed for it, exit code 5); with `--restart` it rejoins; in
+//! lock-step the fleet stops at its last step with every vehicle's data up to there; SIGINT and
+//! SIGTERM keep what was computed under OUT.interrupted, leave no staging directory and no
+//! process behind.
+
+#![cfg(target_os = "linux")]
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Fleets run one at a time (a second fleet's load would change the first's timing).
+static ONE_FLEET: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_fleet() -> std::sync::MutexGuard<'static, ()> {
+    ONE_FLEET.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn start_fleet(args: &[&str], cwd: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_shoal"))
+        .arg("fleet")
+        .args(args)
+        .current_dir(cwd)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("shoal fleet starts")
+}
+
+/// The processes whose parent is `pid`, with their command lines.
+fn children_of(pid: u32) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(child) = entry
+            .file_name()
+            .to_str()
+            .and_then(|n| n.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid …: the command may hold spaces, the last ')' ends it
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            let cmdline = std::fs::read(format!("/proc/{child}/cmdline")).unwrap_or_default();
+            let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+            out.push((child, cmdline));
+        }
+    }
+    out
+}
+
+/// Waits until `pid` has `n` children (the fleet's processes), up to 30 s.
+fn wait_for_children(pid: u32, n: usize) -> Vec<(u32, String)> {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let c = children_of(pid);
+        if c.len() >= n || Instant::now() > deadline {
+            return c;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn alive(pid: u32) -> bool {
+    // a zombie (exited, not waited for) is not running
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| {
+            let state = s
+                .rsplit_once(')')
+                .map(|(_, r)| r.trim_start().chars().next());
+            state != Some(Some('Z'))
+        })
+        .unwrap_or(false)
+}
+
+fn signal(pid: u32, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
+/// The PID of the agent of `vehicle` among the fleet's children.
+fn agent_of(children: &[(u32, String)], vehicle: &str) -> u32 {
+    children
+        .iter()
+        .find(|(_, c)| c.contains(" agent ") && c.contains(&format!("--vehicle {vehicle} ")))
+        .unwrap_or_else(|| panic!("no agent of {vehicle} among {children:?}"))
+        .0
+}
+
+struct Ended {
+    code: Option<i32>,
+    stderr: String,
+    stdout: String,
+}
+
+fn wait(child: Child) -> Ended {
+    let o = child.wait_with_output().unwrap();
+    Ended {
+        code: o.status.code(),
+        stderr: String::from_utf8_lossy(&o.stderr).into(),
+        stdout: String::from_utf8_lossy(&o.stdout).into(),
+    }
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The events of a summary as (process, event, detail, t).
+fn events(s: &serde_json::Value) -> Vec<(String, String, String, Option<f64>)> {
+    s["events"]
+        .as_array()
+        .expect("an events list")
+        .iter()
+        .map(|e| {
+            (
+                e["process"].as_str().unwrap().to_string(),
+                e["event"].as_str().unwrap().to_string(),
+                e["detail"].as_str().unwrap_or("").to_string(),
+                e["t_s"].as_f64(),
+            )
+        })
+        .collect()
+}
+
+/// timeseries.csv: its header and rows as text cells.
+fn csv(dir: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+/// Per row: (time, whether every cell of `vehicle` is empty, whether any is).
+fn emptiness(header: &[String], rows: &[Vec<String>], vehicle: &str) -> Vec<(f64, bool, bool)> {
+    let prefix = format!("{vehicle}.");
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i].starts_with(&prefix))
+        .collect();
+    assert!(!cols.is_empty(), "no columns of {vehicle}");
+    rows.iter()
+        .map(|r| {
+            let t = r[0].parse().unwrap();
+            let empty = cols.iter().filter(|&&c| r[c].is_empty()).count();
+            (t, empty == cols.len(), empty > 0)
+        })
+        .collect()
+}
+
+/// The time of F3's (only) death in the events, checked against the kill.
+fn death_of(ev: &[(String, String, String, Option<f64>)], vehicle: &str) -> f64 {
+    let deaths: Vec<_> = ev
+        .iter()
+        .filter(|e| e.0 == vehicle && e.1 == "died")
+        .collect();
+    assert_eq!(deaths.len(), 1, "{ev:?}");
+    assert!(deaths[0].2.contains("SIGKILL"), "{:?}", deaths[0]);
+    deaths[0].3.expect("a simulated time")
+}
+
+/// Starts `shoal fleet ARGS --no-figures -q --out out`, kills the agent of `vehicle` with
+/// SIGKILL `after` its processes are up, and waits for the fleet: its directory, its processes
+/// and how it ended.
+fn fleet_with_a_killed_agent(
+    args: &[&str],
+    vehicle: &str,
+    after: Duration,
+) -> (tempfile::TempDir, Vec<(u32, String)>, Ended) {
+    let dir = tempfile::tempdir().unwrap();
+    let fleet = start_fleet(
+        &[args, &["--no-figures", "-q", "--out", "out"]].concat(),
+        dir.path(),
+    );
+    let children = wait_for_children(fleet.id(), 6);
+    let agent = agent_of(&children, vehicle);
+    std::thread::sleep(after);
+    signal(agent, "-KILL");
+    let ended = wait(fleet);
+    assert_eq!(ended.code, Some(5), "{}", ended.stderr);
+    assert!(
+        ended
+            .stderr
+            .contains(&format!("{vehicle} died (signal: 9 (SIGKILL))")),
+        "{}",
+        ended.stderr
+    );
+    (dir, children, ended)
+}
+
+#[test]
+fn a_real_time_fleet_goes_on_without_a_killed_agent_and_records_its_death() {
+    let _one = one_fleet();
+    // the fleet's clock starts about 3.5 s after the processes: F3 dies at t ≈ 5 s
+    let (dir, _, ended) = fleet_with_a_killed_agent(
+        &["--clock", "real-time", "--dt", "0.01", "--horizon", "14"],
+        "F3",
+        Duration::from_secs(8),
+    );
+    assert!(
+        ended.stderr.contains("the run is incomplete: F3 died"),
+        "{}",
+        ended.stderr
+    );
+    let out = dir.path().join("out");
+    let s = summary(&out);
+    assert_eq!(s["network"]["complete"], false);
+    let ev = events(&s);
+    let died = death_of(&ev, "F3");
+    assert!((2.0..12.0).contains(&died), "F3 died at t = {died}");
+    let lost = ev
+        .iter()
+        .find(|e| e.0 == "F3" && e.1 == "lost")
+        .unwrap_or_else(|| panic!("{ev:?}"));
+    let lost_t = lost.3.unwrap();
+    assert!(
+        lost_t <= died + 0.05 && lost_t > died - 1.0,
+        "lost at {lost_t}, died {died}"
+    );
+    for f in ["leaders", "F1", "F2", "F3", "F4", "F5"] {
+        assert!(
+            ev.iter().any(|e| e.0 == f && e.1 == "started"),
+            "{f}: {ev:?}"
+        );
+    }
+    assert!(!ev.iter().any(|e| e.1 == "restarted"), "{ev:?}");
+    // every row is there; F3's cells are empty from its death on, full before; the others' full
+    let (header, rows) = csv(&out);
+    assert_eq!(rows.len(), 141, "0 to 14 s at 10 Hz");
+    for (t, all_empty, any_empty) in emptiness(&header, &rows, "F3") {
+        if t < lost_t - 1e-9 {
+            assert!(!any_empty, "F3 at t = {t}, before its death at {lost_t}");
+        } else {
+            assert!(all_empty, "F3 at t = {t}, after its death at {lost_t}");
+        }
+    }
+    for f in ["F1", "F2", "F4", "F5"] {
+        assert!(
+            emptiness(&header, &rows, f).iter().all(|&(_, _, any)| !any),
+            "{f} lost data"
+        );
+    }
+    let f3 = &s["metrics"]["followers"][2];
+    assert_eq!(f3["name"], "F3");
+    assert_eq!(f3["missing"][0][1], 14.0, "missing to the end: {f3}");
+    assert!(s["metrics"]["followers"][0].get("missing").is_none());
+    // the claims: F3's data fails, named
+    let claim = ended
+        .stdout
+        .lines()
+        .find(|l| l.starts_with("data of F3 at every step"))
+        .unwrap_or_else(|| panic!("{}", ended.stdout));
+    assert!(claim.contains("FAIL"), "{claim}");
+}
+
+#[test]
+fn a_killed_agent_restarted_rejoins_and_ends_inside_the_hull() {
+    let _one = one_fleet();
+    let (dir, _, ended) = fleet_with_a_killed_agent(
+        &[
+            "--clock",
+            "real-time",
+            "--dt",
+            "0.01",
+            "--horizon",
+            "24",
+            "--restart",
+            "1",
+        ],
+        "F3",
+        Duration::from_secs(9),
+    );
+    assert!(
+        ended.stderr.contains("F3 started again"),
+        "{}",
+        ended.stderr
+    );
+    let out = dir.path().join("out");
+    let s = summary(&out);
+    let ev = events(&s);
+    let died = death_of(&ev, "F3");
+    let kinds: Vec<&str> = ev
+        .iter()
+        .filter(|e| e.0 == "F3" && e.1 != "started")
+        .map(|e| e.1.as_str())
+        .collect();
+    // the data is lost (at the first step without telemetry) and found again
+    assert!(
+        kinds == ["died", "lost", "restarted", "rejoined"]
+            || kinds == ["lost", "died", "restarted", "rejoined"],
+        "{ev:?}"
+    );
+    let rejoined = ev.iter().find(|e| e.1 == "rejoined").unwrap().3.unwrap();
+    assert!(
+        rejoined > died && rejoined < died + 4.0,
+        "rejoined at {rejoined}, died at {died}"
+    );
+    let (header, rows) = csv(&out);
+    let f3_cells = emptiness(&header, &rows, "F3");
+    let gap: Vec<f64> = f3_cells
+        .iter()
+        .filter(|&&(_, all, _)| all)
+        .map(|&(t, _, _)| t)
+        .collect();
+    assert!(!gap.is_empty(), "a gap in F3's data");
+    assert!(
+        gap.iter().all(|&t| t >= died - 1.0 && t < rejoined + 1e-9),
+        "{gap:?}"
+    );
+    assert!(!f3_cells.last().unwrap().2, "F3's data at the end");
+    let f3 = &s["metrics"]["followers"][2];
+    let hull = f3["final_hull_distance"].as_f64().unwrap();
+    assert!(hull < 0.01, "F3 ends {hull} m from the leaders' hull");
+    assert_eq!(f3["missing"].as_array().unwrap().len(), 1, "{f3}");
+}
+
+#[test]
+fn a_killed_agent_stops_a_lock_step_fleet_with_every_vehicle_s_data_to_the_last_step() {
+    let _one = one_fleet();
+    let started = Instant::now();
+    let (dir, children, _) =
+        fleet_with_a_killed_agent(&["--horizon", "60"], "F2", Duration::from_secs(5));
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "the fleet ran {:?}: it stopped at the death, not after its 30 s timeout",
+        started.elapsed()
+    );
+    for (pid, cmd) in &children {
+        assert!(!alive(*pid), "{cmd} (PID {pid}) is still running");
+    }
+    let out = dir.path().join("out");
+    let s = summary(&out);
+    let ev = events(&s);
+    let died = death_of(&ev, "F2");
+    let stopped = ev
+        .iter()
+        .find(|e| e.1 == "stopped")
+        .unwrap_or_else(|| panic!("{ev:?}"));
+    assert!(stopped.2.contains("F2 died"), "{stopped:?}");
+    let t_end = s["metrics"]["t_end"].as_f64().unwrap();
+    assert!(t_end > 0.5 && t_end < 60.0, "t_end {t_end}");
+    assert!(
+        (t_end - died).abs() < 0.5,
+        "stopped at {t_end}, F2 died at {died}"
+    );
+    // every vehicle's data, complete, up to the last step
+    let (header, rows) = csv(&out);
+    let last: f64 = rows.last().unwrap()[0].parse().unwrap();
+    assert!(
+        t_end - last < 0.1 + 1e-9,
+        "last row {last}, last step {t_end}"
+    );
+    assert_eq!(
+        rows.len() as f64,
+        (last * 10.0).round() + 1.0,
+        "every 0.1 s"
+    );
+    assert!(rows
+        .iter()
+        .all(|r| r.len() == header.len() && r.iter().all(|c| !c.is_empty())));
+    assert_eq!(s["network"]["complete"], false);
+}
+
+/// A signal to a running fleet: OUT.interrupted with what was computed, no staging directory,
+/// none of its processes left, exit 128 + the signal.
+fn interrupt_fleet(clock: &[&str], sig: &str, code: i32) {
+    let _one = one_fleet();
+    let dir = tempfile::tempdir().unwrap();
+    let fleet = start_fleet(
+        &[
+            clock,
+            &["--horizon", "40", "--no-figures", "-q", "--out", "out"],
+        ]
+        .concat(),
+        dir.path(),
+    );
+    let children = wait_for_children(fleet.id(), 6);
+    assert_eq!(children.len(), 6, "{children:?}");
+    std::thread::sleep(Duration::from_secs(7));
+    signal(fleet.id(), sig);
+    let ended = wait(fleet);
+    assert_eq!(ended.code, Some(code), "{}", ended.stderr);
+    assert!(ended.stderr.contains("out.interrupted"), "{}", ended.stderr);
+    for (pid, cmd) in &children {
+        assert!(!alive(*pid), "{cmd} (PID {pid}) is still running");
+    }
+    let kept = dir.path().join("out.interrupted");
+    let s = summary(&kept);
+    let t_end = s["metrics"]["t_end"].as_f64().unwrap();
+    assert!(t_end > 0.0 && t_end < 40.0, "{t_end}");
+    let (_, rows) = csv(&kept);
+    assert!(rows.len() > 2, "{} rows", rows.len());
+    let ev = events(&s);
+    assert!(
+        ev.iter()
+            .any(|e| e.1 == "stopped" && e.2.contains("interrupted")),
+        "{ev:?}"
+    );
+    assert!(
+        !ev.iter().any(|e| e.1 == "died"),
+        "the fleet ended its processes: {ev:?}"
+    );
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["out.interrupted"], "no staging directory, no out/");
+}
+
+#[test]
+fn sigterm_stops_a_real_time_fleet_cleanly() {
+    interrupt_fleet(&["--clock", "real-time", "--dt", "0.01"], "-TERM", 143);
+}
+
+#[test]
+fn sigint_stops_a_lock_step_fleet_cleanly() {
+    interrupt_fleet(&[], "-INT", 130);
+}
+
+#[test]
+fn the_processes_of_a_killed_fleet_end_themselves() {
+    let _one = one_fleet();
+    let dir = tempfile::tempdir().unwrap();
+    let fleet = start_fleet(
+        &[
+            "--clock",
+            "real-time",
+            "--dt",
+            "0.01",
+            "--horizon",
+            "40",
+            "-q",
+            "--out",
+            "out",
+        ],
+        dir.path(),
+    );
+    let children = wait_for_children(fleet.id(), 6);
+    assert_eq!(children.len(), 6, "{children:?}");
+    std::thread::sleep(Duration::from_secs(2));
+    signal(fleet.id(), "-KILL");
+    let ended = wait(fleet);
+    assert_eq!(ended.code, None, "killed by a signal");
+    // each notices within 0.2 s that its parent is gone
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while children.iter().any(|(pid, _)| alive(*pid)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for (pid, cmd) in &children {
+        assert!(!alive(*pid), "{cmd} (PID {pid}) outlived its fleet");
+    }
+}
+
+#[test]
+fn restart_needs_real_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_shoal"))
+        .args(["fleet", "--restart", "1", "--horizon", "1", "-q"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--restart needs --clock real-time"), "{err}");
+}
