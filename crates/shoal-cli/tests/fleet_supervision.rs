@@ -465,6 +465,131 @@ fn the_processes_of_a_killed_fleet_end_themselves() {
     }
 }
 
+/// A fleet whose timeseries.csv the OS refuses mid-run (a file-size limit, SIGXFSZ ignored, as
+/// a full disk): the partial data in OUT.failed, the file and the error named, exit 4, never
+/// "diverged", no staging directory, none of its processes left.
+#[test]
+fn a_fleet_whose_output_cannot_be_written_keeps_it_in_out_failed() {
+    let _one = one_fleet();
+    let dir = tempfile::tempdir().unwrap();
+    // every step recorded: the CSV passes the 1 MiB buffer within seconds
+    let scenario = shoal_sim::PAPER_TOML.replace("record_every = 0.1 ", "record_every = 0.001 ");
+    assert_ne!(scenario, shoal_sim::PAPER_TOML);
+    std::fs::write(dir.path().join("dense.toml"), scenario).unwrap();
+    let bin = env!("CARGO_BIN_EXE_shoal");
+    let fleet = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "trap '' XFSZ; ulimit -f 600; exec {bin} fleet dense.toml --horizon 20 -q --no-figures --out res"
+        ))
+        .current_dir(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let children = wait_for_children(fleet.id(), 6);
+    let ended = wait(fleet);
+    assert_eq!(ended.code, Some(4), "{}", ended.stderr);
+    assert!(
+        ended
+            .stderr
+            .contains("writing res/timeseries.csv failed: File too large"),
+        "{}",
+        ended.stderr
+    );
+    assert!(
+        ended.stderr.contains("kept in res.failed"),
+        "{}",
+        ended.stderr
+    );
+    assert!(!ended.stderr.contains("diverged"), "{}", ended.stderr);
+    let kept = dir.path().join("res.failed/timeseries.csv");
+    assert!(std::fs::metadata(&kept).unwrap().len() > 100_000);
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "dense.toml")
+        .collect();
+    assert_eq!(names, ["res.failed"]);
+    assert_eq!(children.len(), 6, "{children:?}");
+    for (pid, cmd) in &children {
+        assert!(!alive(*pid), "{cmd} (PID {pid}) is still running");
+    }
+}
+
+#[test]
+fn a_killed_leaders_process_restarted_feeds_the_fleet_again() {
+    let _one = one_fleet();
+    let dir = tempfile::tempdir().unwrap();
+    let fleet = start_fleet(
+        &[
+            "--clock",
+            "real-time",
+            "--dt",
+            "0.01",
+            "--horizon",
+            "14",
+            "--restart",
+            "1",
+            "--no-figures",
+            "-q",
+            "--out",
+            "out",
+        ],
+        dir.path(),
+    );
+    let children = wait_for_children(fleet.id(), 6);
+    let leaders = children
+        .iter()
+        .find(|(_, c)| c.contains(" leaders "))
+        .unwrap_or_else(|| panic!("{children:?}"))
+        .0;
+    std::thread::sleep(Duration::from_secs(8));
+    signal(leaders, "-KILL");
+    let ended = wait(fleet);
+    assert_eq!(ended.code, Some(5), "{}", ended.stderr);
+    let out = dir.path().join("out");
+    let s = summary(&out);
+    let ev = events(&s);
+    let kinds: Vec<&str> = ev
+        .iter()
+        .filter(|e| e.0 == "leaders" && e.1 != "started")
+        .map(|e| e.1.as_str())
+        .collect();
+    assert_eq!(kinds, ["died", "restarted"], "{ev:?}");
+    // no follower's data is missing: the leaders are not a vehicle
+    assert!(!ev.iter().any(|e| e.1 == "lost"), "{ev:?}");
+    let (header, rows) = csv(&out);
+    for f in ["F1", "F2", "F3", "F4", "F5"] {
+        assert!(
+            emptiness(&header, &rows, f).iter().all(|&(_, _, any)| !any),
+            "{f}"
+        );
+    }
+    // every agent that listens to a leader saw it come back under a new incarnation
+    let links = std::fs::read_to_string(out.join("links.csv")).unwrap();
+    let mut lines = links.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let from_leaders: Vec<Vec<&str>> = lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| r[col("from")].starts_with('L'))
+        .collect();
+    let v = shoal_sim::Scenario::paper().validate().unwrap();
+    let leader_edges = v
+        .in_neighbour_names()
+        .iter()
+        .flatten()
+        .filter(|n| v.topology.leader_names().contains(n))
+        .count();
+    assert_eq!(from_leaders.len(), leader_edges, "{links}");
+    for r in &from_leaders {
+        assert_eq!(r[col("restarts")], "1", "{r:?}");
+        let accepted: u64 = r[col("accepted")].parse().unwrap();
+        assert!(accepted > 1_000, "{r:?}");
+    }
+}
+
 #[test]
 fn restart_needs_real_time() {
     let dir = tempfile::tempdir().unwrap();
