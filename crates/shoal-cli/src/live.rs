@@ -14,12 +14,10 @@
 //! second, whatever the recording rate; with `speed` a run is paced so that simulated time
 //! passes `speed` times as fast as the wall clock.
 
-use foxglove::messages::{
-    line_primitive, ArrowPrimitive, Color, FrameTransform, LinePrimitive, Point3, Pose, Quaternion,
-    SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Vector3,
-};
+use crate::viewer::{follower_channels, scene_of, world_to_ned, Numbers};
+use foxglove::messages::{FrameTransform, SceneUpdate};
 use foxglove::websocket::ServerListener;
-use foxglove::{Channel, Context, RawChannel, Schema, WebSocketServerHandle};
+use foxglove::{Channel, Context, RawChannel, WebSocketServerHandle};
 use shoal_sim::recorder::{Recorded, Sink};
 use std::io;
 use std::sync::{Arc, Condvar, Mutex};
@@ -137,20 +135,7 @@ impl LiveView {
         let ctx = &self.context;
         self.scene = Some(ctx.channel_builder("/scene").build::<SceneUpdate>());
         self.tf = Some(ctx.channel_builder("/tf").build::<FrameTransform>());
-        self.plots = followers
-            .iter()
-            .map(|name| {
-                ctx.channel_builder(format!("/followers/{name}"))
-                    .message_encoding("json")
-                    .schema(Schema::new(
-                        "shoal.Follower",
-                        "jsonschema",
-                        FOLLOWER_SCHEMA.as_bytes(),
-                    ))
-                    .build_raw()
-                    .map_err(|e| io::Error::other(format!("live view channel for {name}: {e}")))
-            })
-            .collect::<io::Result<_>>()?;
+        self.plots = follower_channels(ctx, followers)?;
         Ok(())
     }
 
@@ -174,22 +159,12 @@ impl LiveView {
     }
 
     fn log_plots(&self, step: &Recorded) {
-        for (k, (f, channel)) in step.followers.iter().zip(&self.plots).enumerate() {
+        for (k, channel) in self.plots.iter().enumerate().take(step.followers.len()) {
             // a follower whose data is missing sends nothing
             if !channel.has_sinks() || step.is_absent(k) {
                 continue;
             }
-            let v = &f.vehicle;
-            let channels = |x: &shoal_core::Vec5| serde_json::json!({"u": x[0], "v": x[1], "w": x[2], "q": x[3], "r": x[4]});
-            let msg = serde_json::json!({
-                "t": step.t,
-                "ec_norm": f.ec.norm(),
-                "ee_norm": f.ee.norm(),
-                "hull_distance": step.hull_distance.get(k).copied().unwrap_or(f64::NAN),
-                "tau": channels(&v.tau_applied),
-                "tau_cmd": channels(&v.tau_cmd),
-                "saturated": v.saturated.iter().filter(|s| **s).count(),
-            });
+            let msg = Numbers::of(step, k).json(step.t);
             channel.log(msg.to_string().as_bytes());
         }
     }
@@ -199,22 +174,7 @@ impl LiveView {
             return;
         };
         if tf.has_sinks() {
-            tf.log(&FrameTransform {
-                timestamp: None,
-                parent_frame_id: "world".into(),
-                child_frame_id: "ned".into(),
-                translation: Some(Vector3 {
-                    x: 0.0,
-                    y: 0.0,
-                    z: 0.0,
-                }),
-                rotation: Some(Quaternion {
-                    x: 1.0,
-                    y: 0.0,
-                    z: 0.0,
-                    w: 0.0,
-                }),
-            });
+            tf.log(&world_to_ned(None));
         }
         if scene.has_sinks() {
             scene.log(&scene_of(step, &self.followers, &self.leaders));
@@ -246,149 +206,6 @@ fn due_again(last: &mut Option<Instant>, now: Instant, hz: f64) -> bool {
         *last = Some(now);
     }
     due
-}
-
-const FOLLOWER_SCHEMA: &str = r#"{
-  "type": "object",
-  "properties": {
-    "t": {"type": "number", "description": "simulated time (s)"},
-    "ec_norm": {"type": "number", "description": "containment error ‖E_c‖"},
-    "ee_norm": {"type": "number", "description": "estimation error ‖E_e‖"},
-    "hull_distance": {"type": "number", "description": "distance to the leaders' hull (m)"},
-    "tau": {"type": "object", "properties": {"u": {"type": "number"}, "v": {"type": "number"}, "w": {"type": "number"}, "q": {"type": "number"}, "r": {"type": "number"}}},
-    "tau_cmd": {"type": "object", "properties": {"u": {"type": "number"}, "v": {"type": "number"}, "w": {"type": "number"}, "q": {"type": "number"}, "r": {"type": "number"}}},
-    "saturated": {"type": "integer", "description": "channels at their bound"}
-  }
-}"#;
-
-fn vec3(x: f64, y: f64, z: f64) -> Vector3 {
-    Vector3 { x, y, z }
-}
-
-fn color(r: f64, g: f64, b: f64, a: f64) -> Color {
-    Color { r, g, b, a }
-}
-
-/// The orientation of a body whose x-axis points at heading ψ and pitch θ (no roll), NED.
-fn attitude(theta: f64, psi: f64) -> Quaternion {
-    let (sp, cp) = (theta / 2.0).sin_cos();
-    let (sy, cy) = (psi / 2.0).sin_cos();
-    Quaternion {
-        x: -sp * sy,
-        y: sp * cy,
-        z: cp * sy,
-        w: cp * cy,
-    }
-}
-
-fn pose(x: f64, y: f64, z: f64, orientation: Quaternion) -> Pose {
-    Pose {
-        position: Some(vec3(x, y, z)),
-        orientation: Some(orientation),
-    }
-}
-
-const LEVEL: Quaternion = Quaternion {
-    x: 0.0,
-    y: 0.0,
-    z: 0.0,
-    w: 1.0,
-};
-
-/// The scene of one step.
-pub fn scene_of(step: &Recorded, followers: &[String], leaders: &[String]) -> SceneUpdate {
-    let mut entities = Vec::with_capacity(followers.len() + leaders.len() + 1);
-    for (k, (f, name)) in step.followers.iter().zip(followers).enumerate() {
-        if step.is_absent(k) {
-            continue; // its data is missing: not drawn
-        }
-        let eta = &f.vehicle.eta_earth;
-        let inside = step.hull_distance.get(k).is_some_and(|d| *d <= 1e-3);
-        let hue = if inside {
-            color(0.2, 0.45, 0.95, 1.0)
-        } else {
-            color(0.95, 0.55, 0.1, 1.0)
-        };
-        let d = &f.eta_desired;
-        entities.push(SceneEntity {
-            frame_id: "ned".into(),
-            id: name.clone(),
-            arrows: vec![ArrowPrimitive {
-                pose: Some(pose(eta[0], eta[1], eta[2], attitude(eta[3], eta[4]))),
-                shaft_length: 1.2,
-                shaft_diameter: 0.3,
-                head_length: 0.6,
-                head_diameter: 0.6,
-                color: Some(hue),
-            }],
-            spheres: vec![SpherePrimitive {
-                pose: Some(pose(d[0], d[1], d[2], LEVEL)),
-                size: Some(vec3(0.35, 0.35, 0.35)),
-                color: Some(Color { a: 0.4, ..hue }),
-            }],
-            texts: vec![TextPrimitive {
-                pose: Some(pose(eta[0], eta[1], eta[2] - 1.0, LEVEL)),
-                billboard: true,
-                font_size: 14.0,
-                scale_invariant: true,
-                color: Some(color(1.0, 1.0, 1.0, 1.0)),
-                text: name.clone(),
-            }],
-            ..Default::default()
-        });
-    }
-    let mut points = Vec::new();
-    let position = |phi: &shoal_core::Vec5| Point3 {
-        x: phi[0],
-        y: phi[1],
-        z: phi[2],
-    };
-    for (i, a) in step.leaders.iter().enumerate() {
-        for b in &step.leaders[i + 1..] {
-            points.push(position(&a.phi));
-            points.push(position(&b.phi));
-        }
-    }
-    entities.push(SceneEntity {
-        frame_id: "ned".into(),
-        id: "leaders".into(),
-        spheres: step
-            .leaders
-            .iter()
-            .map(|l| SpherePrimitive {
-                pose: Some(pose(l.phi[0], l.phi[1], l.phi[2], LEVEL)),
-                size: Some(vec3(0.8, 0.8, 0.8)),
-                color: Some(color(0.7, 0.7, 0.7, 1.0)),
-            })
-            .collect(),
-        lines: vec![LinePrimitive {
-            r#type: line_primitive::Type::LineList as i32,
-            pose: Some(pose(0.0, 0.0, 0.0, LEVEL)),
-            thickness: 2.0,
-            scale_invariant: true,
-            points,
-            color: Some(color(0.7, 0.7, 0.7, 0.6)),
-            ..Default::default()
-        }],
-        texts: step
-            .leaders
-            .iter()
-            .zip(leaders)
-            .map(|(l, name)| TextPrimitive {
-                pose: Some(pose(l.phi[0], l.phi[1], l.phi[2] - 1.0, LEVEL)),
-                billboard: true,
-                font_size: 12.0,
-                scale_invariant: true,
-                color: Some(color(0.8, 0.8, 0.8, 1.0)),
-                text: name.clone(),
-            })
-            .collect(),
-        ..Default::default()
-    });
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities,
-    }
 }
 
 /// A [`Sink`] that records into `inner` and serves every step live.
@@ -425,32 +242,6 @@ impl<S: Sink + ?Sized> Sink for LiveSink<'_, S> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The attitude quaternion turns the body x-axis onto the direction of heading ψ and
-    /// pitch θ in NED (x north, y east, z down: a positive pitch points the nose up, −z).
-    #[test]
-    fn attitude_points_the_body_x_axis_along_heading_and_pitch() {
-        for (theta, psi) in [(0.0, 0.0), (0.3, 0.0), (0.0, 1.2), (-0.4, 2.5), (0.7, -2.0)] {
-            let q = attitude(theta, psi);
-            let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
-            assert!((norm - 1.0).abs() < 1e-12);
-            // rotate (1, 0, 0): first column of the rotation matrix
-            let x = 1.0 - 2.0 * (q.y * q.y + q.z * q.z);
-            let y = 2.0 * (q.x * q.y + q.w * q.z);
-            let z = 2.0 * (q.x * q.z - q.w * q.y);
-            let want = [
-                theta.cos() * psi.cos(),
-                theta.cos() * psi.sin(),
-                -theta.sin(),
-            ];
-            for (got, want) in [x, y, z].iter().zip(want) {
-                assert!(
-                    (got - want).abs() < 1e-12,
-                    "θ {theta} ψ {psi}: {got} vs {want}"
-                );
-            }
-        }
-    }
 
     #[test]
     fn thinning_lets_through_one_frame_per_period() {

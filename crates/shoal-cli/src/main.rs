@@ -21,6 +21,7 @@ use std::time::Instant;
 mod check;
 mod compare;
 mod cpu;
+mod export;
 mod interrupt;
 #[cfg(feature = "live")]
 mod live;
@@ -30,6 +31,8 @@ mod plot;
 mod robustness;
 mod supervise;
 mod sweep;
+#[cfg(feature = "mcap")]
+mod viewer;
 
 #[derive(Parser)]
 #[command(
@@ -61,6 +64,9 @@ enum Command {
     Robustness(RobustnessArgs),
     /// Re-render the figures and report of a saved run from its timeseries.csv and summary.json.
     Plot(PlotArgs),
+    /// Write a saved run as an MCAP file for Foxglove or rerun (`--mcap FILE`; a build with
+    /// `--features mcap`).
+    Export(export::ExportArgs),
     /// Print the embedded paper scenario (a starting point for your own scenario files).
     Scenario,
     /// One follower as its own process on the fleet's network (Zenoh).
@@ -456,6 +462,7 @@ fn shoal_main() -> ExitCode {
         Command::Run(args) => cmd_run(args),
         Command::Check(args) => check::cmd_check(args),
         Command::Plot(args) => plot::cmd_plot(args),
+        Command::Export(args) => export::cmd_export(args),
         Command::Compare(args) => compare::cmd_compare(args),
         Command::Robustness(args) => robustness::cmd_robustness(args),
         Command::Sweep(args) => sweep::cmd_sweep(args),
@@ -683,9 +690,10 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
             .map_err(|e| BadInput(format!("--columns: {e}")))?,
     };
     let signals = interrupt::Signals::install().context("catching SIGINT and SIGTERM")?;
+    let csv = CsvSink::with_columns(BufWriter::with_capacity(1 << 20, file), &groups)
+        .with_senders(validated.in_neighbour_names());
     let mut sink = interrupt::StopOnSignal::new(
-        CsvSink::with_columns(BufWriter::with_capacity(1 << 20, file), &groups)
-            .with_senders(validated.in_neighbour_names()),
+        recording_sink(staging.path(), csv, &args.outputs)?,
         signals.clone(),
     );
     if args.live.live && !(args.live_speed.is_finite() && args.live_speed > 0.0) {
@@ -787,6 +795,36 @@ pub(crate) struct OutputChoices {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Also write run.mcap: the run for Foxglove's 3-D and plot panels, or rerun, at
+    /// simulated time (docs/viewers.md). Needs a build with `--features mcap` (or `live`).
+    #[arg(long)]
+    pub mcap: bool,
+}
+
+/// The sink of `timeseries.csv` in `dir`, teed into `dir/run.mcap` with `--mcap`.
+pub(crate) fn recording_sink(
+    dir: &Path,
+    csv: CsvSink<BufWriter<std::fs::File>>,
+    choices: &OutputChoices,
+) -> Result<Box<dyn shoal_sim::Sink + Send>> {
+    if !choices.mcap {
+        return Ok(Box::new(csv));
+    }
+    #[cfg(feature = "mcap")]
+    {
+        let path = dir.join("run.mcap");
+        let sink = viewer::McapSink::create(csv, &path)
+            .with_context(|| format!("creating {}", path.display()))?;
+        Ok(Box::new(sink))
+    }
+    #[cfg(not(feature = "mcap"))]
+    {
+        let _ = dir;
+        Err(BadInput(
+            "--mcap needs a build with the `mcap` feature (Rust ≥ 1.88): cargo build --release --features mcap".into(),
+        )
+        .into())
+    }
 }
 
 /// After a run (in-process or networked) whose `timeseries.csv` is in `staging`: prints the

@@ -585,11 +585,12 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     let csv_path = staging.path().join("timeseries.csv");
     let file = std::fs::File::create(&csv_path)
         .with_context(|| format!("creating {}", csv_path.display()))?;
-    let mut sink = CsvSink::with_columns(
+    let csv = CsvSink::with_columns(
         BufWriter::with_capacity(1 << 20, file),
         &crate::default_columns(&v),
     )
     .with_senders(v.in_neighbour_names());
+    let mut sink = crate::recording_sink(staging.path(), csv, &args.outputs)?;
     let policy = RestartPolicy {
         max: args.restart,
         backoff: Duration::from_millis(500),

@@ -23,8 +23,8 @@ pub fn render_into(
     Ok(())
 }
 
-pub fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
-    let dir = &args.dir;
+/// A saved run's directory: its timeseries.csv path, its summary.json and the scenario in it.
+pub fn read_saved_run(dir: &Path) -> Result<(std::path::PathBuf, serde_json::Value, Scenario)> {
     let csv = dir.join("timeseries.csv");
     let summary_path = dir.join("summary.json");
     if !csv.is_file() || !summary_path.is_file() {
@@ -44,6 +44,12 @@ pub fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
             summary_path.display()
         ))
     })?;
+    Ok((csv, summary, scenario))
+}
+
+pub fn cmd_plot(args: PlotArgs) -> Result<ExitCode> {
+    let dir = &args.dir;
+    let (csv, summary, scenario) = read_saved_run(dir)?;
     let mut cfg = PlotConfig::from_scenario(&scenario);
     cfg.gif = !args.no_gif;
     if let Some(spec) = &args.observer {

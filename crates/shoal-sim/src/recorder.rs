@@ -53,6 +53,19 @@ pub trait Sink {
     fn finish(&mut self) -> io::Result<()>;
 }
 
+/// A boxed sink is a sink (to choose a chain of sinks at run time).
+impl<S: Sink + ?Sized> Sink for Box<S> {
+    fn begin(&mut self, followers: &[String], leaders: &[String]) -> io::Result<()> {
+        (**self).begin(followers, leaders)
+    }
+    fn record(&mut self, step: &Recorded) -> io::Result<()> {
+        (**self).record(step)
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        (**self).finish()
+    }
+}
+
 /// A sink that records nothing (metrics only).
 pub struct NullSink;
 

@@ -165,6 +165,26 @@ fn a_follower_lost_to_the_end_fails_its_claims_and_never_settles() {
         .unwrap();
     assert_eq!(hull.status, ClaimStatus::Fail, "{hull:?}");
     assert!(hull.measured.contains(&name), "{}", hull.measured);
+    // a gap before the claims' window fails the data row, not the claims of the window
+    let (early, _, _) = analyse(&v, k, 1_000..2_501, false);
+    let rows_early = claims_table(&v, &early);
+    let row = |q: &str| {
+        rows_early
+            .iter()
+            .find(|r| r.quantity.starts_with(q))
+            .unwrap()
+    };
+    assert_eq!(row(&format!("data of {name}")).status, ClaimStatus::Fail);
+    assert_eq!(
+        row(&format!("max ‖E_c‖ {name},")).status,
+        ClaimStatus::Pass,
+        "{:?}",
+        row(&format!("max ‖E_c‖ {name},"))
+    );
+    assert_eq!(
+        row("max distance to the leaders' hull").status,
+        ClaimStatus::Pass
+    );
     for other in v.follower_names().iter().filter(|f| **f != name) {
         assert_eq!(
             containment(other).status,
