@@ -758,15 +758,10 @@ fn cmd_run(args: RunArgs) -> Result<ExitCode> {
     )
 }
 
-/// The columns of `timeseries.csv` when `--columns` does not choose: the default groups, and the
-/// messages' ages on a network other than the ideal one.
+/// The columns of `timeseries.csv` when `--columns` does not choose (see
+/// [`Model::default_columns`]).
 pub(crate) fn default_columns(v: &Model) -> Vec<shoal_sim::recorder::ColumnGroup> {
-    use shoal_sim::recorder::ColumnGroup;
-    let mut groups = ColumnGroup::DEFAULT.to_vec();
-    if !v.ideal_network() {
-        groups.insert(groups.len() - 1, ColumnGroup::Links);
-    }
-    groups
+    v.default_columns()
 }
 
 /// A progress bar on stderr (hidden with `quiet`).

@@ -177,6 +177,17 @@ impl Model {
             && self.communication.as_ref().map_or(true, |c| c.is_ideal())
     }
 
+    /// The columns of `timeseries.csv` when nobody chooses them: the default groups, and the
+    /// messages' ages on a network other than the ideal one.
+    pub fn default_columns(&self) -> Vec<crate::recorder::ColumnGroup> {
+        use crate::recorder::ColumnGroup;
+        let mut groups = ColumnGroup::DEFAULT.to_vec();
+        if !self.ideal_network() {
+            groups.insert(groups.len() - 1, ColumnGroup::Links);
+        }
+        groups
+    }
+
     /// When each follower and each leader sends (scenario order): the communication model's
     /// schedules, or every step.
     pub fn send_schedules(

@@ -1,0 +1,41 @@
+"""shoal from Python: distributed containment control of AUV fleets.
+
+    import shoal
+    run = shoal.run(shoal.paper())          # the paper's scenario, 550 s
+    print(sum(c["status"] == "pass" for c in run.claims), "claims pass")
+    ec = run["F1.ec_norm"]                   # NumPy arrays, as in timeseries.csv
+    df = run.to_pandas()                     # with pandas installed
+
+Scenarios come from `paper()`, `load(path)` or `from_toml(text)`; an invalid one raises
+`ScenarioError` with the message, field, line and column the shoal command prints. The API is
+documented in docs/python.md of the shoal repository.
+"""
+
+from ._shoal import Run, Scenario, ScenarioError, __version__, from_toml, load, paper
+from ._shoal import run as _run
+
+__all__ = ["Run", "Scenario", "ScenarioError", "from_toml", "load", "paper", "run", "__version__"]
+
+
+def run(scenario, horizon=None, record_every=None, progress=False):
+    """Run `scenario` and return its `Run`: the recorded columns (`run["F1.x"]`, `run.time`),
+    `run.summary` (metrics, claims, the scenario as TOML) and `run.claims`.
+
+    horizon: override the simulated horizon (s). record_every: override the recording interval
+    (s, a whole multiple of dt). progress: print the simulated time on stderr as it goes.
+    The GIL is released while it runs; Ctrl-C raises KeyboardInterrupt.
+    """
+    return _run(scenario, horizon=horizon, record_every=record_every, progress=progress)
+
+
+def _to_pandas(self):
+    """The recorded columns as a pandas DataFrame indexed by time (needs pandas)."""
+    try:
+        import pandas as pd
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("Run.to_pandas needs pandas: pip install pandas") from e
+    data = {name: self[name] for name in self.columns if name != "time"}
+    return pd.DataFrame(data, index=pd.Index(self.time, name="time"))
+
+
+Run.to_pandas = _to_pandas
