@@ -22,6 +22,16 @@ fn analyse(
     gap: std::ops::Range<u64>,
     worker: bool,
 ) -> (RunMetrics, String, f64) {
+    analyse_gaps(v, k, &[gap], worker)
+}
+
+/// [`analyse`] with several gaps.
+fn analyse_gaps(
+    v: &Model,
+    k: usize,
+    gaps: &[std::ops::Range<u64>],
+    worker: bool,
+) -> (RunMetrics, String, f64) {
     let mut gap_iae = 0.0;
     let mut sink = CsvSink::new(Vec::new());
     let mut fleet = Fleet::new(v);
@@ -36,8 +46,9 @@ fn analyse(
         for n in 0..=v.simulation.steps {
             let t = fleet.time();
             fleet.step().unwrap();
-            analysis.set_absent(k, gap.contains(&n));
-            if gap.contains(&n) {
+            let missing = gaps.iter().any(|g| g.contains(&n));
+            analysis.set_absent(k, missing);
+            if missing {
                 gap_iae += fleet.samples()[k].ec.norm() * v.simulation.dt;
             }
             analysis
@@ -193,4 +204,22 @@ fn a_follower_lost_to_the_end_fails_its_claims_and_never_settles() {
             containment(other)
         );
     }
+}
+
+#[test]
+fn two_gaps_are_two_and_a_gap_from_the_first_step_counts() {
+    let v = paper(3.0);
+    // missing at 0.5–1 s and 2–2.5 s: two gaps, not one from 0.5 to 2.5 s
+    let (m, _, _) = analyse_gaps(&v, 1, &[500..1001, 2000..2501], false);
+    assert_eq!(m.followers[1].missing, vec![[0.5, 1.0], [2.0, 2.5]]);
+    // missing from t = 0 (a vehicle never heard from until 0.25 s)
+    let (m, csv, _) = analyse(&v, 4, 0..251, false);
+    assert_eq!(m.followers[4].missing, vec![[0.0, 0.25]]);
+    assert!(
+        m.followers[4].ec0.is_nan(),
+        "no ‖E_c(0)‖ without data at t = 0"
+    );
+    let header = csv.lines().next().unwrap();
+    let first = csv.lines().nth(1).unwrap();
+    assert!(cells(header, first, "F5").iter().all(|c| c.is_empty()));
 }
