@@ -837,10 +837,7 @@ pub(crate) fn finish_outputs(
     let csv_path = staging.path().join("timeseries.csv");
     let rows = claims_table(validated, metrics);
     print_table(&rows);
-    let mut summary = summary_json(scenario, metrics, &rows, wall);
-    for (key, value) in extra {
-        summary[key] = value;
-    }
+    let summary = summary_json(scenario, metrics, &rows, wall, extra);
     let summary_path = staging.path().join("summary.json");
     let out_dir = staging.target().to_path_buf();
     let written = (|| -> Result<Option<f64>> {
@@ -937,18 +934,24 @@ fn print_table(rows: &[ClaimRow]) {
     }
 }
 
+/// The content of summary.json, with `extra` entries (a fleet's `network`, `events`) merged in.
 pub(crate) fn summary_json(
     scenario: &Scenario,
     m: &RunMetrics,
     rows: &[ClaimRow],
     wall_seconds: f64,
+    extra: Vec<(&str, serde_json::Value)>,
 ) -> serde_json::Value {
-    serde_json::json!({
+    let mut summary = serde_json::json!({
         "shoal_version": env!("CARGO_PKG_VERSION"),
         "scenario": scenario,
         "claims": rows,
         "metrics": m,
         "wall_seconds": wall_seconds,
         "columns_doc": "see docs/outputs.md",
-    })
+    });
+    for (key, value) in extra {
+        summary[key] = value;
+    }
+    summary
 }

@@ -667,11 +667,7 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     print_links(&report.links);
     output::write_atomic(&staging.path().join("links.csv"), links_csv(&report.links))?;
     let events = supervision.events();
-    let died: Vec<String> = events
-        .iter()
-        .filter(|e| e.event == EventKind::Died)
-        .map(|e| e.process.clone())
-        .collect();
+    let died = supervision.died();
     let network = serde_json::json!({
         "clock": match args.clock { ClockArg::LockStep => "lock_step", ClockArg::RealTime => "real_time" },
         "access_control": args.access_control,
@@ -689,10 +685,7 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
     if let Some(sig) = interrupted {
         // what was computed, with its summary, under OUT.interrupted
         let rows = shoal_sim::metrics::claims_table(&v, &metrics);
-        let mut summary = crate::summary_json(&loaded.scenario, &metrics, &rows, wall);
-        for (key, value) in extra {
-            summary[key] = value;
-        }
+        let summary = crate::summary_json(&loaded.scenario, &metrics, &rows, wall, extra);
         output::write_atomic(
             &staging.path().join("summary.json"),
             serde_json::to_string_pretty(&summary)?,
@@ -721,14 +714,12 @@ pub fn cmd_fleet(args: FleetArgs) -> Result<ExitCode> {
         extra,
     )?;
     if !died.is_empty() || report.stopped.is_some() {
-        let mut unique = died;
-        unique.dedup();
         eprintln!(
             "shoal fleet: the run is incomplete{}{}; the events are in summary.json",
-            if unique.is_empty() {
+            if died.is_empty() {
                 String::new()
             } else {
-                format!(": {} died", unique.join(", "))
+                format!(": {} died", died.join(", "))
             },
             report.stopped.as_ref().map_or(String::new(), |_| format!(
                 ", it stopped at t = {} s",

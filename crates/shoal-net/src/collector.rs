@@ -255,15 +255,9 @@ pub fn run_collector_supervised(
         }
         if !real_time && supervision.any_died() {
             // lock-step: every process waits on the one that died
-            let dead: Vec<String> = supervision
-                .events()
-                .into_iter()
-                .filter(|e| e.event == EventKind::Died)
-                .map(|e| e.process)
-                .collect();
             report.stopped = Some(format!(
                 "{} died; in lock-step the fleet cannot go on without it",
-                dead.join(", ")
+                supervision.died().join(", ")
             ));
             break;
         }

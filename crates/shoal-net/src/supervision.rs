@@ -169,9 +169,15 @@ impl Supervision {
         self.t_collected.store(t.to_bits(), Ordering::SeqCst);
     }
 
-    /// The followers' names.
-    pub fn followers(&self) -> &[String] {
-        &self.followers
+    /// The processes that died, each once, in the order of their first death.
+    pub fn died(&self) -> Vec<String> {
+        let mut names: Vec<String> = Vec::new();
+        for e in self.events() {
+            if e.event == EventKind::Died && !names.contains(&e.process) {
+                names.push(e.process);
+            }
+        }
+        names
     }
 }
 
@@ -194,11 +200,13 @@ mod tests {
         );
         s.process_died("F2", "exit status: 1");
         assert!(s.is_down(1) && !s.is_down(0));
+        s.process_died("F2", "exit status: 1");
+        assert_eq!(s.died(), ["leaders", "F2"], "each once, in order");
         s.heard_from(1);
         assert!(!s.is_down(1) && s.any_died(), "a death stays on record");
         assert!(!s.is_down(7), "unknown follower");
         let log = s.events();
-        assert_eq!(log.len(), 2);
+        assert_eq!(log.len(), 3);
         assert_eq!(
             (log[0].process.as_str(), &log[0].event),
             ("leaders", &EventKind::Died)
