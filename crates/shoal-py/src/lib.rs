@@ -6,9 +6,13 @@
 //! claims of `summary.json`. The Python layer (`python/shoal/__init__.py`) adds
 //! `Run.to_pandas`; the API is documented in docs/python.md.
 
+mod controller;
+mod sweep;
+
 use numpy::PyArray1;
 use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use shoal_sim::metrics::claims_table;
 use shoal_sim::recorder::{CsvSink, Recorded, Sink};
 use shoal_sim::{Model, ScenarioError as SimScenarioError};
@@ -25,7 +29,12 @@ pyo3::create_exception!(
 );
 
 /// The Python error of a scenario error, located in `text`.
-fn scenario_error(py: Python<'_>, e: SimScenarioError, text: &str, source: &str) -> PyErr {
+pub(crate) fn scenario_error(
+    py: Python<'_>,
+    e: SimScenarioError,
+    text: &str,
+    source: &str,
+) -> PyErr {
     let e = e.locate_in(text);
     let place = e.line_column(text);
     let err = ScenarioError::new_err(format!("in scenario {source}: {e}"));
@@ -42,9 +51,9 @@ fn scenario_error(py: Python<'_>, e: SimScenarioError, text: &str, source: &str)
 #[pyclass(module = "shoal._shoal", name = "Scenario")]
 #[derive(Clone)]
 pub struct PyScenario {
-    scenario: shoal_sim::Scenario,
-    text: String,
-    source: String,
+    pub(crate) scenario: shoal_sim::Scenario,
+    pub(crate) text: String,
+    pub(crate) source: String,
 }
 
 impl PyScenario {
@@ -61,7 +70,7 @@ impl PyScenario {
     }
 
     /// The validated model (ScenarioError, located, when invalid).
-    fn model(&self, py: Python<'_>) -> PyResult<Model> {
+    pub(crate) fn model(&self, py: Python<'_>) -> PyResult<Model> {
         self.scenario
             .validate()
             .map_err(|e| scenario_error(py, e, &self.text, &self.source))
@@ -124,6 +133,38 @@ impl PyScenario {
         json_to_py(py, &serde_json::to_string(&conditions).map_err(runtime)?)
     }
 
+    /// Follower `name` as the scenario sets it up: `eta0`, `nu0` (its initial state, NumPy
+    /// arrays) and the parameters of its `truth` (the plant `shoal run` simulates) and of its
+    /// `nominal` model (the one its controller believes in), each a dict of `mass`, `damping`
+    /// (the diagonals, arrays), `k_theta` and `munk_sign`.
+    fn follower<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+        let v = self.model(py)?;
+        let f = v
+            .follower_index(name)
+            .map(|k| &v.followers[k])
+            .ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "the scenario has no follower named {name:?} (it has {})",
+                    v.follower_names().join(", ")
+                ))
+            })?;
+        let arr = |x: &shoal_core::Vec5| PyArray1::from_slice(py, x.as_slice());
+        let params = |p: &shoal_core::vehicle::VehicleParams| -> PyResult<Bound<'py, PyDict>> {
+            let d = PyDict::new(py);
+            d.set_item("mass", arr(&p.mass))?;
+            d.set_item("damping", arr(&p.damping))?;
+            d.set_item("k_theta", p.k_theta)?;
+            d.set_item("munk_sign", p.munk_sign)?;
+            Ok(d)
+        };
+        let d = PyDict::new(py);
+        d.set_item("eta0", arr(&f.eta0))?;
+        d.set_item("nu0", arr(&f.nu0))?;
+        d.set_item("truth", params(&f.truth)?)?;
+        d.set_item("nominal", params(&f.nominal)?)?;
+        Ok(d)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Scenario({:?}: {} followers, {} leaders, {} s)",
@@ -135,12 +176,12 @@ impl PyScenario {
     }
 }
 
-fn runtime(e: impl std::fmt::Display) -> PyErr {
+pub(crate) fn runtime(e: impl std::fmt::Display) -> PyErr {
     PyRuntimeError::new_err(e.to_string())
 }
 
 /// JSON text as Python objects (through the json module: dicts, lists, floats, None for NaN).
-fn json_to_py<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn json_to_py<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
     py.import("json")?.call_method1("loads", (text,))
 }
 
@@ -268,6 +309,36 @@ impl<S: Sink> Sink for Stoppable<'_, S> {
     }
 }
 
+/// Runs `work` on a thread of its own with the GIL released, while this (the main) thread runs
+/// Python's signal handlers every 20 ms: on Ctrl-C it sets `stop`, which `work` must poll, waits
+/// for it to return and raises KeyboardInterrupt.
+pub(crate) fn interruptible<T: Send>(
+    py: Python<'_>,
+    stop: &AtomicBool,
+    work: impl FnOnce() -> T + Send,
+) -> PyResult<T> {
+    let mut interrupt: Option<PyErr> = None;
+    let result = py.detach(|| {
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(work);
+            // Python's signal handlers run on the main thread, with the GIL
+            while !worker.is_finished() {
+                std::thread::sleep(Duration::from_millis(20));
+                if let Err(e) = Python::attach(|py| py.check_signals()) {
+                    interrupt = Some(e);
+                    stop.store(true, Ordering::SeqCst);
+                    break;
+                }
+            }
+            worker.join()
+        })
+    });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    result.map_err(|_| runtime("the worker thread panicked"))
+}
+
 /// Runs a scenario and returns its recorded columns, metrics and claims — what `shoal run`
 /// writes into `timeseries.csv` and `summary.json`, with the same numbers. The GIL is
 /// released while it runs; Ctrl-C stops it with KeyboardInterrupt.
@@ -289,38 +360,19 @@ fn run(
     }
     let v = s.model(py)?;
     let stop = AtomicBool::new(false);
-    let mut interrupt: Option<PyErr> = None;
     let columns = v.default_columns();
-    let result = py.detach(|| {
-        std::thread::scope(|scope| {
-            let worker = scope.spawn(|| {
-                let mut sink = Stoppable {
-                    inner: CsvSink::with_columns(Vec::new(), &columns)
-                        .with_senders(v.in_neighbour_names()),
-                    stop: &stop,
-                    steps: 0,
-                    progress,
-                    horizon: v.simulation.horizon,
-                };
-                let metrics = shoal_sim::run(&v, &mut sink, &mut |_, _| {});
-                (metrics, sink.inner.into_inner())
-            });
-            // Python's signal handlers run on the main thread, with the GIL
-            while !worker.is_finished() {
-                std::thread::sleep(Duration::from_millis(20));
-                if let Err(e) = Python::attach(|py| py.check_signals()) {
-                    interrupt = Some(e);
-                    stop.store(true, Ordering::SeqCst);
-                    break;
-                }
-            }
-            worker.join()
-        })
-    });
-    if let Some(e) = interrupt {
-        return Err(e);
-    }
-    let (metrics, csv) = result.map_err(|_| runtime("the run's thread panicked"))?;
+    let result = interruptible(py, &stop, || {
+        let mut sink = Stoppable {
+            inner: CsvSink::with_columns(Vec::new(), &columns).with_senders(v.in_neighbour_names()),
+            stop: &stop,
+            steps: 0,
+            progress,
+            horizon: v.simulation.horizon,
+        };
+        let metrics = shoal_sim::run(&v, &mut sink, &mut |_, _| {});
+        (metrics, sink.inner.into_inner())
+    })?;
+    let (metrics, csv) = result;
     let metrics = metrics.map_err(runtime)?;
     let rows = claims_table(&v, &metrics);
     let (names, columns) = parse_csv(&csv).map_err(runtime)?;
@@ -370,11 +422,15 @@ fn parse_csv(bytes: &[u8]) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
 fn _shoal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
     m.add_class::<PyRun>()?;
+    m.add_class::<controller::PyController>()?;
+    m.add_class::<controller::PyLeaders>()?;
+    m.add_class::<sweep::PySweep>()?;
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add_function(wrap_pyfunction!(paper, m)?)?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(from_toml, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

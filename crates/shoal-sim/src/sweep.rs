@@ -305,8 +305,8 @@ pub fn rows_to_csv(rows: &[SweepRow]) -> Result<String, csv::Error> {
     csv_text(rows, &CSV_COLUMNS)
 }
 
-/// The columns of sweep.csv.
-const CSV_COLUMNS: [&str; 13] = [
+/// The columns of sweep.csv, in file order.
+pub const CSV_COLUMNS: [&str; 13] = [
     "seed",
     "max_initial_offset",
     "disturbance_scale",

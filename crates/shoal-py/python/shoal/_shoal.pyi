@@ -58,3 +58,61 @@ def run(
     record_every: Optional[float] = None,
     progress: bool = False,
 ) -> Run: ...
+
+class Controller:
+    """One follower's controller, for a plant of your own (the code `shoal run` steps)."""
+
+    def __init__(self, scenario: Scenario, vehicle: str) -> None: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def leaders_heard(self) -> list[str]: ...
+    @property
+    def neighbours_heard(self) -> list[str]: ...
+    @property
+    def estimate(self) -> npt.NDArray[np.float64]:
+        """The (2, 5) estimate [x̂1; x̂2] it broadcasts at the start of its next step."""
+    @property
+    def last(self) -> Optional[dict[str, Any]]:
+        """The last step's tau, tau_cmd, saturated, qhat, xhat1, gamma_norm (None before)."""
+    def step(
+        self,
+        eta: npt.ArrayLike,
+        nu: npt.ArrayLike,
+        neighbours: Optional[dict[str, npt.ArrayLike]] = None,
+        leaders: Optional[dict[str, npt.ArrayLike]] = None,
+        dt: Optional[float] = None,
+    ) -> npt.NDArray[np.float64]:
+        """One step on the measured eta, nu and the messages by sender; returns tau to apply."""
+
+class Leaders:
+    """The scenario's virtual leaders."""
+
+    def __init__(self, scenario: Scenario) -> None: ...
+    @property
+    def names(self) -> list[str]: ...
+    def at(self, t: float) -> dict[str, npt.NDArray[np.float64]]:
+        """Each leader's (2, 5) state [φ; φ̇] at time t (call at increasing times)."""
+
+class Sweep:
+    """A finished sweep: one row per seed, the columns of sweep.csv."""
+
+    def __getitem__(self, name: str) -> Any: ...
+    def __contains__(self, name: str) -> bool: ...
+    def __len__(self) -> int: ...
+    @property
+    def columns(self) -> list[str]: ...
+    @property
+    def summary(self) -> dict[str, Any]: ...
+    def to_csv(self) -> str:
+        """The table as sweep.csv text."""
+    def to_pandas(self) -> Any:
+        """The table as a pandas DataFrame indexed by seed."""
+
+def sweep(
+    scenario: Scenario,
+    runs: Optional[int] = None,
+    first_seed: Optional[int] = None,
+    threads: Optional[int] = None,
+    progress: bool = False,
+) -> Sweep: ...
