@@ -133,10 +133,28 @@ pub struct PyController {
 #[pymethods]
 impl PyController {
     /// The controller of follower `vehicle` of `scenario`, in its initial state, as `shoal run`
-    /// starts it (the paper's x̂(0) = 0).
+    /// starts it (the paper's x̂(0) = 0). A scenario whose graph switches (`[graph] phases`) or
+    /// depends on range (`[graph] range`) raises ValueError: the controller runs one fixed graph.
     #[new]
     fn new(py: Python<'_>, scenario: &PyScenario, vehicle: &str) -> PyResult<Self> {
         let v = scenario.model(py)?;
+        let changing = if v.schedule.is_some() {
+            Some(("switches between phases", "give it one fixed `edges` list"))
+        } else if v.range.is_some() {
+            Some((
+                "drops edges out of range",
+                "remove `range` to use every edge",
+            ))
+        } else {
+            None
+        };
+        if let Some((what, fix)) = changing {
+            return Err(PyValueError::new_err(format!(
+                "scenario {:?}: its graph {what}, and a Controller runs one fixed graph (it \
+                 needs every in-neighbour's message at every step); in its [graph], {fix}",
+                v.name
+            )));
+        }
         let k = v.follower_index(vehicle).ok_or_else(|| {
             PyValueError::new_err(format!(
                 "the scenario has no follower named {vehicle:?} (it has {})",

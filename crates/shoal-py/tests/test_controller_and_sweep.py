@@ -123,6 +123,14 @@ def test_an_unknown_follower_is_a_value_error():
         shoal.paper().follower("F9")
 
 
+@pytest.mark.parametrize("name, what", [("switching", "switches between phases"),
+                                        ("range-limited", "drops edges out of range")])
+def test_a_graph_that_changes_is_refused_with_its_reason(name, what):
+    s = shoal.load(ROOT / "scenarios" / f"{name}.toml")
+    with pytest.raises(ValueError, match=what):
+        shoal.Controller(s, s.followers[0])
+
+
 def test_the_leaders_are_the_run_s_leaders():
     s = shoal.paper()
     run = shoal.run(s, horizon=20, record_every=1.0)
