@@ -17,7 +17,7 @@ use shoal_core::leader::{Leader, LeaderState};
 use shoal_core::{Estimate, Vec5};
 use shoal_sim::vehicle::{VehicleSim, VehicleStep};
 
-use crate::PyScenario;
+use crate::{follower_index, PyScenario};
 
 /// `obj` as f64 values of shape `shape`, row-major; a ValueError naming `what` otherwise
 /// (not an array of numbers, another shape, NaN or infinity).
@@ -74,6 +74,11 @@ fn pair(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec5, Vec5)> {
 /// Two 5-vectors as the rows of a (2, 5) array.
 fn rows<'py>(py: Python<'py>, a: &Vec5, b: &Vec5) -> Bound<'py, PyArray2<f64>> {
     Array2::from_shape_fn((2, 5), |(i, j)| if i == 0 { a[j] } else { b[j] }).into_pyarray(py)
+}
+
+/// The names at `indices`, in that order.
+fn names_at(names: &[String], indices: &[usize]) -> Vec<String> {
+    indices.iter().map(|&i| names[i].clone()).collect()
 }
 
 /// Reads a dict of messages by sender name into `slots` (indexed like `names`): every name in
@@ -155,12 +160,7 @@ impl PyController {
                 v.name
             )));
         }
-        let k = v.follower_index(vehicle).ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "the scenario has no follower named {vehicle:?} (it has {})",
-                v.follower_names().join(", ")
-            ))
-        })?;
+        let k = follower_index(&v, vehicle)?;
         Ok(PyController {
             sim: VehicleSim::new(&v, k),
             dt: v.simulation.dt,
@@ -181,23 +181,13 @@ impl PyController {
     /// The leaders whose φ, φ̇ `step` needs, in graph order.
     #[getter]
     fn leaders_heard(&self) -> Vec<String> {
-        let names = &self.leader_names;
-        self.sim
-            .leader_in()
-            .iter()
-            .map(|&j| names[j].clone())
-            .collect()
+        names_at(&self.leader_names, self.sim.leader_in())
     }
 
     /// The followers whose estimates `step` needs, in graph order.
     #[getter]
     fn neighbours_heard(&self) -> Vec<String> {
-        let names = &self.follower_names;
-        self.sim
-            .follower_in()
-            .iter()
-            .map(|&i| names[i].clone())
-            .collect()
+        names_at(&self.follower_names, self.sim.follower_in())
     }
 
     /// The estimate this controller broadcasts at the start of its next step: a (2, 5) array,

@@ -139,15 +139,7 @@ impl PyScenario {
     /// (the diagonals, arrays), `k_theta` and `munk_sign`.
     fn follower<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
         let v = self.model(py)?;
-        let f = v
-            .follower_index(name)
-            .map(|k| &v.followers[k])
-            .ok_or_else(|| {
-                PyValueError::new_err(format!(
-                    "the scenario has no follower named {name:?} (it has {})",
-                    v.follower_names().join(", ")
-                ))
-            })?;
+        let f = &v.followers[follower_index(&v, name)?];
         let arr = |x: &shoal_core::Vec5| PyArray1::from_slice(py, x.as_slice());
         let params = |p: &shoal_core::vehicle::VehicleParams| -> PyResult<Bound<'py, PyDict>> {
             let d = PyDict::new(py);
@@ -174,6 +166,16 @@ impl PyScenario {
             self.scenario.simulation.horizon
         )
     }
+}
+
+/// The index of follower `name` of `v`, or a ValueError listing the followers it has.
+pub(crate) fn follower_index(v: &Model, name: &str) -> PyResult<usize> {
+    v.follower_index(name).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "the scenario has no follower named {name:?} (it has {})",
+            v.follower_names().join(", ")
+        ))
+    })
 }
 
 pub(crate) fn runtime(e: impl std::fmt::Display) -> PyErr {
@@ -361,7 +363,7 @@ fn run(
     let v = s.model(py)?;
     let stop = AtomicBool::new(false);
     let columns = v.default_columns();
-    let result = interruptible(py, &stop, || {
+    let (metrics, csv) = interruptible(py, &stop, || {
         let mut sink = Stoppable {
             inner: CsvSink::with_columns(Vec::new(), &columns).with_senders(v.in_neighbour_names()),
             stop: &stop,
@@ -372,7 +374,6 @@ fn run(
         let metrics = shoal_sim::run(&v, &mut sink, &mut |_, _| {});
         (metrics, sink.inner.into_inner())
     })?;
-    let (metrics, csv) = result;
     let metrics = metrics.map_err(runtime)?;
     let rows = claims_table(&v, &metrics);
     let (names, columns) = parse_csv(&csv).map_err(runtime)?;

@@ -129,8 +129,7 @@ pub fn sweep(
         SweepError::Scenario(e) => scenario_error(py, e, &scenario.text, &scenario.source),
         e => PyValueError::new_err(e.to_string()),
     })?;
-    let whole = Shard { index: 1, count: 1 };
-    let seeds = shard_seeds(&spec, whole);
+    let seeds = shard_seeds(&spec, Shard::ALL);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .build()
@@ -155,7 +154,7 @@ pub fn sweep(
         eprintln!();
     }
     let rows = rows.map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let summary = summarise(&s.name, &spec, whole, &rows);
+    let summary = summarise(&s.name, &spec, Shard::ALL, &rows);
     Ok(PySweep {
         summary: serde_json::to_string(&summary).map_err(runtime)?,
         rows,

@@ -71,27 +71,26 @@ def sweep(scenario, runs=None, first_seed=None, threads=None, progress=False):
     return _sweep(scenario, runs=runs, first_seed=first_seed, threads=threads, progress=progress)
 
 
-def _to_pandas(self):
-    """The recorded columns as a pandas DataFrame indexed by time (needs pandas)."""
+def _frame(table, index):
+    """`table`'s columns as a pandas DataFrame indexed by its column `index` (needs pandas)."""
     try:
         import pandas as pd
     except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError("Run.to_pandas needs pandas: pip install pandas") from e
-    data = {name: self[name] for name in self.columns if name != "time"}
-    return pd.DataFrame(data, index=pd.Index(self.time, name="time"))
+        name = type(table).__name__
+        raise ImportError(f"{name}.to_pandas needs pandas: pip install pandas") from e
+    data = {name: table[name] for name in table.columns if name != index}
+    return pd.DataFrame(data, index=pd.Index(table[index], name=index))
 
 
-Run.to_pandas = _to_pandas
+def _run_to_pandas(self):
+    """The recorded columns as a pandas DataFrame indexed by time (needs pandas)."""
+    return _frame(self, "time")
 
 
 def _sweep_to_pandas(self):
     """The sweep table as a pandas DataFrame indexed by seed (needs pandas)."""
-    try:
-        import pandas as pd
-    except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError("Sweep.to_pandas needs pandas: pip install pandas") from e
-    data = {name: self[name] for name in self.columns if name != "seed"}
-    return pd.DataFrame(data, index=pd.Index(self["seed"], name="seed"))
+    return _frame(self, "seed")
 
 
+Run.to_pandas = _run_to_pandas
 Sweep.to_pandas = _sweep_to_pandas

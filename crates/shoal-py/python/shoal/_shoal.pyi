@@ -31,6 +31,8 @@ class Scenario:
     def to_toml(self) -> str: ...
     def check(self) -> list[dict[str, Any]]:
         """The conditions `shoal check` prints: dicts with `source`, `text`, `holds`."""
+    def follower(self, name: str) -> dict[str, Any]:
+        """Follower `name`'s eta0, nu0 and its truth and nominal vehicle parameters."""
 
 class Run:
     """A finished run."""
