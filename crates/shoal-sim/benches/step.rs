@@ -170,6 +170,57 @@ fn network(c: &mut Criterion) {
     g.finish();
 }
 
+/// The paper's disturbance as the built-in model and as the same formula: one follower's force
+/// (its time part given, as the fleet hands it over), and a 16-follower generated fleet's step.
+fn formula(c: &mut Criterion) {
+    use shoal_core::disturbance::DisturbanceModel;
+    use shoal_sim::expr::FormulaDisturbance;
+    use shoal_sim::scenario::DisturbanceSpec;
+    let channels = [
+        "0.5*sgn(u) + 0.6*cos(t/60) + 0.7*sin(t/70)",
+        "0.3*sgn(v) + 0.2*cos(t/60) + 0.3*sin(t/70)",
+        "0.2*sgn(w) + 0.6*cos(t/60) + 0.8*sin(t/70)",
+        "0.6*sgn(q) + 0.5*cos(t/60) + 0.5*sin(t/70)",
+        "0.4*sgn(r) + 0.5*cos(t/60) + 0.2*sin(t/70)",
+    ];
+    let mut g = c.benchmark_group("formula");
+    let nu = Vec5::new(0.4, -0.1, 0.2, 0.01, -0.02);
+    let models: [(&str, Box<dyn DisturbanceModel>); 2] = [
+        ("force_builtin", Box::new(Disturbance::paper())),
+        (
+            "force_formula",
+            Box::new(FormulaDisturbance::new(channels).unwrap()),
+        ),
+    ];
+    for (name, d) in &models {
+        let tp = d.time_part(3.0).unwrap();
+        g.bench_function(*name, |b| {
+            b.iter(|| black_box(d.force_with_time_part(black_box(&tp), 3.0, black_box(&nu))))
+        });
+    }
+    let builtin = random_fleet(&FleetSpec {
+        followers: 16,
+        leaders: 4,
+        seed: 1,
+        horizon: 400.0,
+        mean_in_degree: 2.5,
+    });
+    let mut with_formula = builtin.clone();
+    let [u, v, w, q, r] = channels.map(str::to_string);
+    with_formula.disturbance = DisturbanceSpec::Formula { u, v, w, q, r };
+    g.throughput(Throughput::Elements(16));
+    for (name, s) in [
+        ("fleet16_builtin", builtin),
+        ("fleet16_formula", with_formula),
+    ] {
+        let v = s.validate().unwrap();
+        let mut fleet = Fleet::new(&v);
+        fleet.set_leader_feed(shoal_sim::fleet::LeaderFeedChoice::Inline);
+        g.bench_function(name, |b| b.iter(|| fleet.step().unwrap()));
+    }
+    g.finish();
+}
+
 fn end_to_end(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_550s");
     g.sample_size(10);
@@ -188,5 +239,5 @@ fn end_to_end(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, single, fleet_steps, network, end_to_end);
+criterion_group!(benches, single, fleet_steps, network, formula, end_to_end);
 criterion_main!(benches);

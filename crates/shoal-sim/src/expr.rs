@@ -10,6 +10,8 @@ use exmex::prelude::*;
 use exmex::{FloatOpsFactory, MakeOperators, Operator};
 use shoal_core::sign::sgn;
 
+mod compiled;
+
 /// exmex's float operators plus `sgn` and `pi`.
 #[derive(Clone, Debug)]
 pub struct ShoalOps;
@@ -57,12 +59,19 @@ pub enum FormulaError {
 }
 
 /// A parsed formula over a fixed list of allowed variables.
+///
+/// It is compiled once when it is parsed, into the operations exmex performs, in exmex's order,
+/// on the same functions: it gives exmex's value bit for bit without exmex's walk over nodes and
+/// priorities on every call (a formula disturbance used to double the cost of a fleet step). A
+/// formula that cannot be compiled (none the scenario syntax allows) is evaluated by exmex.
 #[derive(Clone, Debug)]
 pub struct Formula {
     text: String,
     expr: Ex,
     /// For each variable of `expr` (exmex's alphabetical order), its index in the allowed list.
     slots: Vec<usize>,
+    /// `expr` compiled, reading the allowed list's values directly.
+    compiled: Option<compiled::Compiled>,
 }
 
 impl Formula {
@@ -89,7 +98,13 @@ impl Formula {
                 }
             }
         }
-        Ok(Formula { text, expr, slots })
+        let compiled = compiled::Compiled::compile(&text, &slots);
+        Ok(Formula {
+            text,
+            expr,
+            slots,
+            compiled,
+        })
     }
 
     /// The source text.
@@ -100,6 +115,19 @@ impl Formula {
     /// Evaluates with `values[i]` for `allowed[i]` (at most 8 variables).
     #[inline]
     pub fn eval(&self, values: &[f64]) -> f64 {
+        match &self.compiled {
+            Some(compiled) => compiled.eval(values),
+            None => self.eval_exmex(values),
+        }
+    }
+
+    /// Whether the formula runs compiled (otherwise exmex evaluates it).
+    pub fn is_compiled(&self) -> bool {
+        self.compiled.is_some()
+    }
+
+    /// Evaluates with exmex itself, which the compiled form reproduces.
+    pub fn eval_exmex(&self, values: &[f64]) -> f64 {
         let mut buf = [0.0f64; 8];
         for (k, &slot) in self.slots.iter().enumerate() {
             buf[k] = values[slot];
@@ -187,6 +215,10 @@ struct SplitChannel {
     time_terms: Vec<(bool, Formula)>,
     /// The other terms.
     rest_terms: Vec<(bool, Formula)>,
+    /// [`signed_sum`] of the time terms, compiled as one formula.
+    time_compiled: Option<compiled::Compiled>,
+    /// [`signed_sum`] of the other terms, compiled as one formula.
+    rest_compiled: Option<compiled::Compiled>,
 }
 
 /// Σ ±term from 0, in order.
@@ -265,8 +297,37 @@ impl SplitChannel {
                 split.rest_terms.push((negated, term));
             }
         }
+        split.time_compiled = summed_compiled(&split.time_terms);
+        split.rest_compiled = summed_compiled(&split.rest_terms);
         Some(split)
     }
+
+    /// [`signed_sum`] of the time terms at `values`.
+    #[inline]
+    fn time_sum(&self, values: &[f64]) -> f64 {
+        match &self.time_compiled {
+            Some(compiled) => compiled.eval(values),
+            None => signed_sum(&self.time_terms, values),
+        }
+    }
+
+    /// [`signed_sum`] of the other terms at `values`.
+    #[inline]
+    fn rest_sum(&self, values: &[f64]) -> f64 {
+        match &self.rest_compiled {
+            Some(compiled) => compiled.eval(values),
+            None => signed_sum(&self.rest_terms, values),
+        }
+    }
+}
+
+/// [`signed_sum`] of `terms` compiled as one formula: the same operations in the same order.
+fn summed_compiled(terms: &[(bool, Formula)]) -> Option<compiled::Compiled> {
+    let traced = terms
+        .iter()
+        .map(|(negated, f)| Some((*negated, compiled::Traced::new(&f.text, &f.slots)?)))
+        .collect::<Option<Vec<_>>>()?;
+    compiled::Compiled::new(&compiled::Traced::signed_sum(traced)?)
 }
 
 impl FormulaDisturbance {
@@ -297,7 +358,7 @@ fn faithful_split(channels: &[Formula; 5]) -> Option<[SplitChannel; 5]> {
     for values in &points {
         for (whole, s) in channels.iter().zip(&split) {
             let a = whole.eval(values);
-            let b = signed_sum(&s.time_terms, values) + signed_sum(&s.rest_terms, values);
+            let b = s.time_sum(values) + s.rest_sum(values);
             let agree = (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * (1.0 + a.abs());
             if !agree {
                 return None;
@@ -322,9 +383,7 @@ impl shoal_core::disturbance::DisturbanceModel for FormulaDisturbance {
         let split = self.split.as_ref()?;
         // the time terms read only t: the other slots are never looked at
         let vals = [t, 0.0, 0.0, 0.0, 0.0, 0.0];
-        Some(shoal_core::Vec5::from_fn(|i, _| {
-            signed_sum(&split[i].time_terms, &vals)
-        }))
+        Some(shoal_core::Vec5::from_fn(|i, _| split[i].time_sum(&vals)))
     }
 
     fn force_with_time_part(
@@ -337,7 +396,7 @@ impl shoal_core::disturbance::DisturbanceModel for FormulaDisturbance {
             return self.force(t, nu);
         };
         let vals = disturbance_values(t, nu);
-        shoal_core::Vec5::from_fn(|i, _| time_part[i] + signed_sum(&split[i].rest_terms, &vals))
+        shoal_core::Vec5::from_fn(|i, _| time_part[i] + split[i].rest_sum(&vals))
     }
 }
 
@@ -468,6 +527,66 @@ mod tests {
             let whole = f.force(t, &nu);
             let split = f.force_with_time_part(&f.time_part(t).unwrap(), t, &nu);
             assert!((whole - split).abs().max() < 1e-14, "{whole} {split}");
+        }
+    }
+
+    #[test]
+    fn the_split_channels_compiled_sums_equal_the_terms_summed_bit_for_bit() {
+        // what the time part and the rest computed before they were compiled: each term by
+        // exmex, summed from 0 in order
+        fn by_exmex(terms: &[(bool, Formula)], values: &[f64]) -> f64 {
+            terms.iter().fold(0.0, |sum, (negated, term)| {
+                let v = term.eval_exmex(values);
+                if *negated {
+                    sum - v
+                } else {
+                    sum + v
+                }
+            })
+        }
+        let f = FormulaDisturbance::new([
+            "0.5*sgn(u) + 1.8*cos(t/60) + 2.1*sin(t/70)",
+            "-0.3*sgn(v) - 0.6*cos(t/60) + 0.9*sin(t/70) - v*abs(v)",
+            "-0.2*w^2 + 1.8*cos(t/60) - 2.4*sin(t/70) + 0.1",
+            "-q",
+            "0.4*sgn(r)*cos(t) - t/3 + 2^(-r) - (u+v)*w",
+        ])
+        .unwrap();
+        let split = f.split.as_ref().unwrap();
+        for channel in split {
+            assert!(channel.time_compiled.is_some() && channel.rest_compiled.is_some());
+        }
+        for k in 0..500 {
+            let x = k as f64;
+            let values = [
+                x * 1.37,
+                (x * 0.31).sin() * 2.0,
+                (x * 0.17).cos() - 0.5,
+                if k % 7 == 0 { 0.0 } else { (x * 0.05).sin() },
+                -(x * 0.11).cos(),
+                if k % 5 == 0 {
+                    -0.0
+                } else {
+                    (x * 0.07).sin() * 0.3
+                },
+            ];
+            for channel in split {
+                let compiled = (channel.time_sum(&values), channel.rest_sum(&values));
+                let exmex = (
+                    by_exmex(&channel.time_terms, &values),
+                    by_exmex(&channel.rest_terms, &values),
+                );
+                assert_eq!(
+                    compiled.0.to_bits(),
+                    exmex.0.to_bits(),
+                    "time part at {values:?}"
+                );
+                assert_eq!(
+                    compiled.1.to_bits(),
+                    exmex.1.to_bits(),
+                    "rest at {values:?}"
+                );
+            }
         }
     }
 

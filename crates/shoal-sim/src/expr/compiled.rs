@@ -1,0 +1,279 @@
+//! A formula compiled once into closures, bit for bit as exmex evaluates it.
+//!
+//! exmex evaluates a parsed formula by walking its nodes and operator priorities on every call.
+//! The compiled form is what that walk does, written down once. exmex parses the same text over
+//! a *symbolic* number type ([`Sym`]) whose operators record which operator was applied to what
+//! instead of computing; evaluating the symbolic formula returns the very tree of operations
+//! exmex performs on `f64`, in its order: its priorities, its associativity, its compositions of
+//! unary operators and its folding of constants included, without a second parser to keep in
+//! step with exmex's. Each operation of that tree becomes a closure on the same `f64` function
+//! exmex calls (the operator list's own function pointers; `+ − · / ^`, `sgn`, `abs`, `sqrt` and
+//! the unary `−` written out as the list defines them, so that they inline), monomorphised for
+//! where its operands come from: `0.5*sgn(u)` is one call computing `0.5 * sgn(v[1])`. Sub-trees
+//! of numbers are folded with the same functions. The result is exmex's value bit for bit
+//! (a NaN is a NaN; its sign is not part of the value, see the tests).
+//!
+//! A formula that cannot be compiled (an operator list longer than [`MAX_OPERATORS`], a tree
+//! deeper than [`MAX_DEPTH`]) is evaluated by exmex, as before.
+
+use std::fmt;
+use std::rc::Rc;
+use std::str::FromStr;
+use std::sync::Arc;
+
+use exmex::prelude::*;
+use exmex::{BinOp, MakeOperators, Operator};
+
+use super::ShoalOps;
+
+/// The longest operator list whose operators can be traced.
+pub(super) const MAX_OPERATORS: usize = 64;
+
+/// A formula traced through exmex: the operations it performs, its variables already the
+/// positions in the caller's values.
+#[derive(Clone, Debug)]
+pub(super) struct Traced(Sym);
+
+impl Traced {
+    /// `text` as exmex parses it with [`ShoalOps`]; `slots[k]` is where exmex's k-th variable
+    /// (alphabetical order) is found in the values the compiled form will be given. `None` if the text
+    /// does not parse or its operators cannot be traced.
+    pub(super) fn new(text: &str, slots: &[usize]) -> Option<Traced> {
+        if ShoalOps::make().len() > MAX_OPERATORS {
+            return None;
+        }
+        let symbolic = FlatEx::<Sym, SymOps>::parse(text).ok()?;
+        if symbolic.var_names().len() != slots.len() {
+            return None;
+        }
+        let vars: Vec<Sym> = slots.iter().map(|&s| Sym(Rc::new(Node::Var(s)))).collect();
+        symbolic.eval(&vars).ok().map(Traced)
+    }
+
+    /// `Σ ±term` from 0, in order: `((0 ± t₁) ± t₂) ± …`, as a sum folded over its terms
+    /// computes it.
+    pub(super) fn signed_sum(terms: Vec<(bool, Traced)>) -> Option<Traced> {
+        let ops = ShoalOps::make();
+        let index = |repr: &str| ops.iter().position(|o| o.repr() == repr && o.has_bin());
+        let (plus, minus) = (index("+")?, index("-")?);
+        let zero = Sym(Rc::new(Node::Const(0.0)));
+        let sum = terms.into_iter().fold(zero, |sum, (negated, term)| {
+            let op = if negated { minus } else { plus };
+            Sym(Rc::new(Node::Binary(op, sum, term.0)))
+        });
+        Some(Traced(sum))
+    }
+}
+
+/// The deepest formula tree compiled (deeper ones, which nobody writes, stay with exmex).
+const MAX_DEPTH: usize = 64;
+
+/// A compiled formula: closures calling closures, one per operation of the traced tree, each
+/// monomorphised for its operator and for where its operands come from (a number, one of the
+/// caller's values, or another closure), so that `0.5*sgn(u)` is one call doing `0.5 * sgn(v[1])`.
+#[derive(Clone)]
+pub(super) struct Compiled {
+    eval: Eval,
+}
+
+impl fmt::Debug for Compiled {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("Compiled")
+    }
+}
+
+type Eval = Arc<dyn Fn(&[f64]) -> f64 + Send + Sync>;
+
+/// A compiled sub-tree: a number or a caller's value (read in place by the operation that uses
+/// it), or a closure.
+#[derive(Clone)]
+enum Part {
+    Const(f64),
+    Var(usize),
+    Call(Eval),
+}
+
+impl Compiled {
+    /// Compiles `text` (see [`Traced::new`]).
+    pub(super) fn compile(text: &str, slots: &[usize]) -> Option<Compiled> {
+        Compiled::new(&Traced::new(text, slots)?)
+    }
+
+    /// The compiled form of a traced formula; `None` if it names an operator the `f64` list
+    /// lacks or is deeper than [`MAX_DEPTH`].
+    pub(super) fn new(traced: &Traced) -> Option<Compiled> {
+        let f64_ops = ShoalOps::make();
+        let eval: Eval = match compile(&traced.0, &f64_ops, 0)? {
+            Part::Const(c) => Arc::new(move |_: &[f64]| c),
+            Part::Var(slot) => Arc::new(move |v: &[f64]| v[slot]),
+            Part::Call(f) => f,
+        };
+        Some(Compiled { eval })
+    }
+
+    /// The formula's value, `values[slot]` standing for each variable.
+    #[inline]
+    pub(super) fn eval(&self, values: &[f64]) -> f64 {
+        (self.eval)(values)
+    }
+}
+
+/// The compiled sub-tree `node`; sub-trees of numbers are folded with the same `f64`
+/// functions. `None` if the tree names an operator the `f64` list lacks or is too deep.
+fn compile(node: &Sym, f64_ops: &[Operator<'_, f64>], depth: usize) -> Option<Part> {
+    if depth > MAX_DEPTH {
+        return None;
+    }
+    Some(match &*node.0 {
+        Node::Const(c) => Part::Const(*c),
+        Node::Var(slot) => Part::Var(*slot),
+        Node::Unary(k, arg) => {
+            let op = f64_ops.get(*k)?;
+            let f = op.unary().ok()?;
+            let arg = compile(arg, f64_ops, depth + 1)?;
+            // exmex's own functions for these, written out so that they inline
+            match op.repr() {
+                "-" => unary(|x: f64| -x, arg),
+                "sgn" => unary(shoal_core::sign::sgn, arg),
+                "abs" => unary(f64::abs, arg),
+                "sqrt" => unary(f64::sqrt, arg),
+                _ => unary(f, arg),
+            }
+        }
+        Node::Binary(k, a, b) => {
+            let op = f64_ops.get(*k)?;
+            let f = op.bin().ok()?.apply;
+            let a = compile(a, f64_ops, depth + 1)?;
+            let b = compile(b, f64_ops, depth + 1)?;
+            // exmex's float list defines these as these very expressions
+            match op.repr() {
+                "+" => binary(|x: f64, y: f64| x + y, a, b),
+                "-" => binary(|x: f64, y: f64| x - y, a, b),
+                "*" => binary(|x: f64, y: f64| x * y, a, b),
+                "/" => binary(|x: f64, y: f64| x / y, a, b),
+                "^" => binary(f64::powf, a, b),
+                _ => binary(f, a, b),
+            }
+        }
+    })
+}
+
+/// `f(arg)`, folded if `arg` is a number.
+fn unary<F>(f: F, arg: Part) -> Part
+where
+    F: Fn(f64) -> f64 + Copy + Send + Sync + 'static,
+{
+    match arg {
+        Part::Const(c) => Part::Const(f(c)),
+        Part::Var(s) => Part::Call(Arc::new(move |v: &[f64]| f(v[s]))),
+        Part::Call(g) => Part::Call(Arc::new(move |v: &[f64]| f(g(v)))),
+    }
+}
+
+/// `f(a, b)`, folded if both are numbers; `a` is evaluated before `b`, as exmex does.
+fn binary<F>(f: F, a: Part, b: Part) -> Part
+where
+    F: Fn(f64, f64) -> f64 + Copy + Send + Sync + 'static,
+{
+    use Part::{Call, Const, Var};
+    let call = |e: Eval| Call(e);
+    match (a, b) {
+        (Const(x), Const(y)) => Const(f(x, y)),
+        (Const(x), Var(s)) => call(Arc::new(move |v: &[f64]| f(x, v[s]))),
+        (Var(s), Const(y)) => call(Arc::new(move |v: &[f64]| f(v[s], y))),
+        (Var(s), Var(r)) => call(Arc::new(move |v: &[f64]| f(v[s], v[r]))),
+        (Const(x), Call(g)) => call(Arc::new(move |v: &[f64]| f(x, g(v)))),
+        (Call(g), Const(y)) => call(Arc::new(move |v: &[f64]| f(g(v), y))),
+        (Var(s), Call(g)) => call(Arc::new(move |v: &[f64]| f(v[s], g(v)))),
+        (Call(g), Var(s)) => call(Arc::new(move |v: &[f64]| f(g(v), v[s]))),
+        (Call(g), Call(h)) => call(Arc::new(move |v: &[f64]| {
+            let x = g(v);
+            f(x, h(v))
+        })),
+    }
+}
+
+/// A symbolic number: the tree of operations that produced it.
+#[derive(Clone, Debug)]
+struct Sym(Rc<Node>);
+
+#[derive(Debug)]
+enum Node {
+    Const(f64),
+    /// The caller's value at this position.
+    Var(usize),
+    /// Operator `k` of the list, applied as a unary function.
+    Unary(usize, Sym),
+    /// Operator `k` of the list, applied as a binary operator.
+    Binary(usize, Sym, Sym),
+}
+
+impl Default for Sym {
+    /// exmex moves values out of its buffer with `mem::take`; the placeholder is never read.
+    fn default() -> Self {
+        Sym(Rc::new(Node::Const(0.0)))
+    }
+}
+
+impl FromStr for Sym {
+    type Err = std::num::ParseFloatError;
+
+    /// A literal reads as exmex reads it for `f64`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        f64::from_str(s).map(|c| Sym(Rc::new(Node::Const(c))))
+    }
+}
+
+fn record_unary<const K: usize>(a: Sym) -> Sym {
+    Sym(Rc::new(Node::Unary(K, a)))
+}
+
+fn record_binary<const K: usize>(a: Sym, b: Sym) -> Sym {
+    Sym(Rc::new(Node::Binary(K, a, b)))
+}
+
+/// `[f::<0>, f::<1>, …]`: one function per operator index, since exmex's operators are plain
+/// function pointers and cannot carry the index themselves.
+macro_rules! indexed {
+    ($f:ident, $t:ty; $($k:literal)*) => {
+        [$($f::<$k> as $t),*]
+    };
+}
+
+const UNARY: [fn(Sym) -> Sym; MAX_OPERATORS] = indexed!(record_unary, fn(Sym) -> Sym;
+    0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31
+    32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 57 58 59 60 61 62 63);
+
+const BINARY: [fn(Sym, Sym) -> Sym; MAX_OPERATORS] = indexed!(record_binary, fn(Sym, Sym) -> Sym;
+    0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31
+    32 33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 57 58 59 60 61 62 63);
+
+/// [`ShoalOps`] over [`Sym`]: the same names, priorities and kinds, each recording its index.
+#[derive(Clone, Debug)]
+struct SymOps;
+
+impl MakeOperators<Sym> for SymOps {
+    fn make<'a>() -> Vec<Operator<'a, Sym>> {
+        ShoalOps::make()
+            .into_iter()
+            .take(MAX_OPERATORS)
+            .enumerate()
+            .map(|(k, op)| {
+                let repr = op.repr();
+                if let Some(c) = op.constant() {
+                    return Operator::make_constant(repr, Sym(Rc::new(Node::Const(c))));
+                }
+                let bin = op.bin().ok().map(|b| BinOp {
+                    apply: BINARY[k],
+                    prio: b.prio,
+                    is_commutative: b.is_commutative,
+                });
+                match (bin, op.has_unary()) {
+                    (Some(b), true) => Operator::make_bin_unary(repr, b, UNARY[k]),
+                    (Some(b), false) => Operator::make_bin(repr, b),
+                    (None, _) => Operator::make_unary(repr, UNARY[k]),
+                }
+            })
+            .collect()
+    }
+}
