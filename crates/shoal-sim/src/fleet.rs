@@ -9,7 +9,7 @@
 
 use crate::active_graph::ActiveGraph;
 use crate::comm::{LinkCounts, NetworkStep, SendSchedule};
-use crate::leaders::{LeaderFeed, TimeInputs};
+use crate::leaders::{LeaderFeed, SharedFeed, SharedTimeInputs, TimeInputs};
 use crate::model::Model;
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
 use shoal_core::disturbance::DisturbanceModel;
@@ -332,6 +332,42 @@ impl Fleet {
     /// step on).
     pub fn leaders_computed_ahead(&self) -> bool {
         matches!(self.leaders, LeaderFeed::Ahead(_))
+    }
+
+    /// The leaders' states and the disturbances' time parts of steps 0 ..= `steps` of this
+    /// fleet, computed now (at most `max_bytes` of them), for other fleets of the same leaders,
+    /// dt and disturbance groups to read instead of computing them ([`Self::share_time_inputs`]).
+    /// Call it before the first step; `None` after it.
+    pub fn shared_time_inputs(&self, steps: u64, max_bytes: usize) -> Option<SharedTimeInputs> {
+        match &self.leaders {
+            LeaderFeed::Inline(inputs) if self.step_index == 0 => Some(SharedTimeInputs::new(
+                inputs.clone(),
+                self.dt,
+                steps,
+                max_bytes,
+            )),
+            _ => None,
+        }
+    }
+
+    /// Reads the leaders' states and the disturbances' time parts from `table` instead of
+    /// computing them, if it fits this fleet (the same leaders, dt and disturbance groups: its
+    /// first row is checked bit for bit) and the fleet has not stepped yet; returns whether it
+    /// does. The results are the same bit for bit.
+    pub fn share_time_inputs(&mut self, table: &Arc<SharedTimeInputs>) -> bool {
+        let fits = match &self.leaders {
+            LeaderFeed::Inline(inputs) => self.step_index == 0 && table.fits(inputs, self.dt),
+            _ => false,
+        };
+        if fits {
+            self.leaders = LeaderFeed::Shared(Box::new(SharedFeed::new(table.clone())));
+        }
+        fits
+    }
+
+    /// Whether the fleet reads a [`SharedTimeInputs`] table.
+    pub fn reads_shared_time_inputs(&self) -> bool {
+        matches!(self.leaders, LeaderFeed::Shared(_))
     }
 
     /// Before the first step: a fleet too small for parallel follower stepping, with parallelism

@@ -69,6 +69,156 @@ pub(crate) enum LeaderFeed {
     Inline(TimeInputs),
     /// Evaluated ahead on a producer thread, in chunks.
     Ahead(Box<Ahead>),
+    /// Read from a table computed once for several runs ([`SharedTimeInputs`]).
+    Shared(Box<SharedFeed>),
+}
+
+/// The time-only inputs of the first steps of a scenario, t = n·dt for n = 0, 1, …, computed
+/// once and read by every run that shares them: the runs of a sweep differ in their followers
+/// (start positions, masses, the disturbance's factor), never in their leaders or in the time
+/// terms of their disturbances, and evaluating those was a quarter of each run's work.
+///
+/// The table holds at most a bounded number of bytes ([`SharedTimeInputs::new`]); a run longer
+/// than the table evaluates the steps after it itself, starting from the leaders' state at the
+/// table's end (their heading unwrapping included), so that the result is the same bit for bit.
+pub struct SharedTimeInputs {
+    /// Leaders per step.
+    m: usize,
+    /// Disturbance groups per step.
+    g: usize,
+    dt: f64,
+    /// Rows computed.
+    rows: usize,
+    states: Vec<LeaderState>,
+    time_parts: Vec<Option<Vec5>>,
+    /// The failure at row `rows`, if a leader failed there.
+    error: Option<(usize, CoreError)>,
+    /// The inputs as they stand after the last row: where a longer run goes on from.
+    after: TimeInputs,
+}
+
+impl SharedTimeInputs {
+    /// The inputs of steps 0 ..= `steps` (or as many of them as `max_bytes` holds, or up to a
+    /// leader's failure).
+    pub(crate) fn new(mut inputs: TimeInputs, dt: f64, steps: u64, max_bytes: usize) -> Self {
+        let (m, g) = (inputs.leaders.len(), inputs.disturbances.len());
+        let row_bytes =
+            m * std::mem::size_of::<LeaderState>() + g * std::mem::size_of::<Option<Vec5>>();
+        let wanted = usize::try_from(steps).map_or(usize::MAX, |s| s.saturating_add(1));
+        let capacity = wanted.min(max_bytes / row_bytes.max(1));
+        let mut states = vec![LeaderState::default(); capacity * m];
+        let mut time_parts = vec![None; capacity * g];
+        let mut rows = 0;
+        let mut error = None;
+        while rows < capacity {
+            let t = rows as f64 * dt;
+            let r = inputs.eval(
+                t,
+                &mut states[rows * m..(rows + 1) * m],
+                &mut time_parts[rows * g..(rows + 1) * g],
+            );
+            if let Err(e) = r {
+                error = Some(e);
+                break;
+            }
+            rows += 1;
+        }
+        states.truncate(rows * m);
+        time_parts.truncate(rows * g);
+        SharedTimeInputs {
+            m,
+            g,
+            dt,
+            rows,
+            states,
+            time_parts,
+            error,
+            after: inputs,
+        }
+    }
+
+    /// Steps the table holds.
+    pub fn steps(&self) -> usize {
+        self.rows
+    }
+
+    /// Whether a fleet with these inputs and step can read this table: the same number of
+    /// leaders and disturbance groups, the same dt, and the same first row bit for bit.
+    pub(crate) fn fits(&self, inputs: &TimeInputs, dt: f64) -> bool {
+        if inputs.leaders.len() != self.m
+            || inputs.disturbances.len() != self.g
+            || dt.to_bits() != self.dt.to_bits()
+        {
+            return false;
+        }
+        let mut own = inputs.clone();
+        let mut states = vec![LeaderState::default(); self.m];
+        let mut parts = vec![None; self.g];
+        match own.eval(0.0, &mut states, &mut parts) {
+            Err(_) => self.rows == 0 && self.error.is_some(),
+            Ok(()) if self.rows == 0 => false,
+            Ok(()) => {
+                let same_state = |a: &LeaderState, b: &LeaderState| {
+                    let bits = |v: &Vec5| v.map(f64::to_bits);
+                    bits(&a.phi) == bits(&b.phi) && bits(&a.phi_dot) == bits(&b.phi_dot)
+                };
+                let same_part = |a: &Option<Vec5>, b: &Option<Vec5>| match (a, b) {
+                    (Some(a), Some(b)) => a.map(f64::to_bits) == b.map(f64::to_bits),
+                    (None, None) => true,
+                    _ => false,
+                };
+                states
+                    .iter()
+                    .zip(&self.states[..self.m])
+                    .all(|(a, b)| same_state(a, b))
+                    && parts
+                        .iter()
+                        .zip(&self.time_parts[..self.g])
+                        .all(|(a, b)| same_part(a, b))
+            }
+        }
+    }
+}
+
+/// A run's reading position in a [`SharedTimeInputs`], and its own inputs once past its end.
+pub(crate) struct SharedFeed {
+    table: Arc<SharedTimeInputs>,
+    /// The next row to hand out.
+    n: usize,
+    /// Past the table: the table's inputs after its last row, evaluated here.
+    rest: Option<TimeInputs>,
+}
+
+impl SharedFeed {
+    pub(crate) fn new(table: Arc<SharedTimeInputs>) -> Self {
+        SharedFeed {
+            table,
+            n: 0,
+            rest: None,
+        }
+    }
+
+    fn next(
+        &mut self,
+        t: f64,
+        states: &mut [LeaderState],
+        time_parts: &mut [Option<Vec5>],
+    ) -> Result<(), (usize, CoreError)> {
+        let table = &*self.table;
+        let k = self.n;
+        if k < table.rows {
+            self.n += 1;
+            states.copy_from_slice(&table.states[k * table.m..(k + 1) * table.m]);
+            time_parts.copy_from_slice(&table.time_parts[k * table.g..(k + 1) * table.g]);
+            return Ok(());
+        }
+        if let Some(err) = &table.error {
+            return Err(err.clone());
+        }
+        self.rest
+            .get_or_insert_with(|| table.after.clone())
+            .eval(t, states, time_parts)
+    }
 }
 
 pub(crate) struct Ahead {
@@ -153,6 +303,7 @@ impl LeaderFeed {
         match self {
             LeaderFeed::Inline(inputs) => inputs.eval(t, states, time_parts),
             LeaderFeed::Ahead(a) => a.next(states, time_parts),
+            LeaderFeed::Shared(s) => s.next(t, states, time_parts),
         }
     }
 }

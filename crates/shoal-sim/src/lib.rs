@@ -42,6 +42,7 @@ pub mod vehicle;
 
 pub use active_graph::ActiveGraph;
 pub use fleet::{Fleet, FollowerSample, LeaderAccelerations, LeaderFeedChoice, StepError};
+pub use leaders::SharedTimeInputs;
 pub use metrics::{claims_table, ClaimRow, ClaimStatus, ClaimTally, RunMetrics};
 pub use model::Model;
 pub use recorder::{CsvSink, NullSink, Sink};

@@ -2,12 +2,14 @@
 
 use crate::fleet::{Diagnostics, Fleet, FollowerSample, StepError};
 use crate::handoff::{self, Filler};
+use crate::leaders::SharedTimeInputs;
 use crate::metrics::{HullStats, MetricsAccumulator, RunMetrics};
 use crate::recorder::{Recorded, Sink};
 
 use crate::model::Model;
 use shoal_core::hull::distance_to_hull;
 use shoal_core::leader::LeaderState;
+use std::sync::Arc;
 use std::thread::{Scope, ScopedJoinHandle};
 
 /// Why a run stopped early.
@@ -341,7 +343,21 @@ pub fn run(
     sink: &mut (dyn Sink + Send),
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<RunMetrics, RunError> {
+    run_sharing(v, sink, progress, None)
+}
+
+/// [`run`], reading the leaders' states and the disturbances' time parts from `shared` when it
+/// fits the scenario ([`Fleet::share_time_inputs`]): the same results bit for bit.
+pub fn run_sharing(
+    v: &Model,
+    sink: &mut (dyn Sink + Send),
+    progress: &mut dyn FnMut(u64, u64),
+    shared: Option<&Arc<SharedTimeInputs>>,
+) -> Result<RunMetrics, RunError> {
     let mut fleet = Fleet::new(v);
+    if let Some(table) = shared {
+        fleet.share_time_inputs(table);
+    }
     std::thread::scope(|scope| {
         let mut analysis = if fleet.has_idle_core() {
             Analysis::with_worker(v, sink, scope)?

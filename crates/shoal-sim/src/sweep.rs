@@ -6,6 +6,7 @@
 //! (uniform in `disturbance_scale`) and a factor on the true plants' masses (uniform in
 //! `mass_scale`, model mismatch; the controllers keep their nominal model).
 
+use crate::leaders::SharedTimeInputs;
 use crate::model::Model;
 use crate::outcome::{csv_text, RunOutcome};
 use crate::scenario::{Scenario, ScenarioError, SweepSpec};
@@ -13,7 +14,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use shoal_core::disturbance::ScaledDisturbance;
+use shoal_core::disturbance::{DisturbanceModel, ScaledDisturbance};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
@@ -209,11 +210,22 @@ pub fn seed_scenario(
     scenario.claims.containment_after =
         Some(spec.max_ec_after.unwrap_or(s.claims.containment_time()));
     let mut v = scenario.validate()?;
+    // one scaled model per model of the scenario, so that followers sharing a model still share
+    // it (and its time part, computed once per step)
+    let mut scaled: Vec<(*const (), Arc<dyn DisturbanceModel>)> = Vec::new();
     for f in &mut v.followers {
-        f.disturbance = Arc::new(ScaledDisturbance {
-            factor: d_scale,
-            inner: f.disturbance.clone(),
-        });
+        let inner = Arc::as_ptr(&f.disturbance) as *const ();
+        f.disturbance = match scaled.iter().find(|(p, _)| *p == inner) {
+            Some((_, d)) => d.clone(),
+            None => {
+                let d: Arc<dyn DisturbanceModel> = Arc::new(ScaledDisturbance {
+                    factor: d_scale,
+                    inner: f.disturbance.clone(),
+                });
+                scaled.push((inner, d.clone()));
+                d
+            }
+        };
         f.truth.mass *= m_scale;
     }
     let draws = SeedDraws {
@@ -228,9 +240,39 @@ pub fn seed_scenario(
 
 /// One run of the sweep.
 pub fn run_one(s: &Scenario, spec: &SweepSpec, seed: u64) -> Result<SweepRow, ScenarioError> {
+    run_one_sharing(s, spec, seed, None)
+}
+
+/// [`run_one`], reading the leaders' states and the disturbances' time parts from `shared`
+/// ([`shared_time_inputs`]) when it fits: the same row bit for bit.
+pub fn run_one_sharing(
+    s: &Scenario,
+    spec: &SweepSpec,
+    seed: u64,
+    shared: Option<&Arc<SharedTimeInputs>>,
+) -> Result<SweepRow, ScenarioError> {
     let (_, v, draws) = seed_scenario(s, spec, seed)?;
-    let result = crate::run(&v, &mut crate::recorder::NullSink, &mut |_, _| {});
+    let sink = &mut crate::recorder::NullSink;
+    let result = crate::run::run_sharing(&v, sink, &mut |_, _| {}, shared);
     Ok(SweepRow::new(seed, &draws, &RunOutcome::of(&result)))
+}
+
+/// Most bytes the leaders' states and time parts shared by a sweep's runs may take: 256 MiB,
+/// 730 000 steps of the paper's four leaders (a 100 s paper sweep needs 37 MB). A longer run
+/// computes the steps after them itself.
+pub const SHARED_TIME_INPUTS_BYTES: usize = 256 << 20;
+
+/// The leaders' states and the disturbances' time parts every run of the sweep steps through,
+/// computed once (at most [`SHARED_TIME_INPUTS_BYTES`]), from the model of `seed`: the runs'
+/// draws change their followers only.
+pub fn shared_time_inputs(
+    s: &Scenario,
+    spec: &SweepSpec,
+    seed: u64,
+) -> Result<Option<SharedTimeInputs>, ScenarioError> {
+    let (_, v, _) = seed_scenario(s, spec, seed)?;
+    let fleet = crate::fleet::Fleet::new(&v);
+    Ok(fleet.shared_time_inputs(v.simulation.steps, SHARED_TIME_INPUTS_BYTES))
 }
 
 impl SweepRow {
@@ -286,13 +328,18 @@ pub fn run_seeds(
 ) -> Result<Vec<SweepRow>, SweepError> {
     let done = AtomicUsize::new(0);
     let total = seeds.len();
+    // computed once for all the runs (a single run computes its own)
+    let shared = match seeds {
+        [first, _, ..] => shared_time_inputs(s, spec, *first)?.map(Arc::new),
+        _ => None,
+    };
     let rows = seeds
         .par_iter()
         .filter_map(|&seed| {
             if stop() {
                 return None;
             }
-            let r = run_one(s, spec, seed);
+            let r = run_one_sharing(s, spec, seed, shared.as_ref());
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             Some(r)
         })
