@@ -78,7 +78,7 @@ pub(crate) enum LeaderFeed {
 /// (start positions, masses, the disturbance's factor), never in their leaders or in the time
 /// terms of their disturbances, and evaluating those was a quarter of each run's work.
 ///
-/// The table holds at most a bounded number of bytes ([`SharedTimeInputs::new`]); a run longer
+/// The table holds at most a bounded number of bytes (the sweep's bound: 256 MiB); a run longer
 /// than the table evaluates the steps after it itself, starting from the leaders' state at the
 /// table's end (their heading unwrapping included), so that the result is the same bit for bit.
 pub struct SharedTimeInputs {

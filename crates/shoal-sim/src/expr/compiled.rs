@@ -36,8 +36,8 @@ pub(super) struct Traced(Sym);
 
 impl Traced {
     /// `text` as exmex parses it with [`ShoalOps`]; `slots[k]` is where exmex's k-th variable
-    /// (alphabetical order) is found in the values the compiled form will be given. `None` if the text
-    /// does not parse or its operators cannot be traced.
+    /// (alphabetical order) is found in the values the compiled form will be given. `None` if
+    /// the text does not parse or its operators cannot be traced.
     pub(super) fn new(text: &str, slots: &[usize]) -> Option<Traced> {
         if ShoalOps::make().len() > MAX_OPERATORS {
             return None;
