@@ -298,12 +298,27 @@ fn a_killed_agent_restarted_rejoins_and_ends_inside_the_hull() {
         .filter(|e| e.0 == "F3" && e.1 != "started")
         .map(|e| e.1.as_str())
         .collect();
-    // the data is lost (at the first step without telemetry) and found again
+    // the data is lost (at the first step without telemetry) and found again. The log is in
+    // the order the events were noticed: the supervisor's (died, restarted) and the
+    // collector's (lost, rejoined) each in order, but a collector running behind real time on
+    // a loaded machine notices the gap after the supervisor has restarted the process
+    let position = |kind: &str| kinds.iter().position(|k| *k == kind);
+    assert_eq!(kinds.len(), 4, "{ev:?}");
+    let (died_at, restarted_at, lost_at, rejoined_at) = (
+        position("died"),
+        position("restarted"),
+        position("lost"),
+        position("rejoined"),
+    );
     assert!(
-        kinds == ["died", "lost", "restarted", "rejoined"]
-            || kinds == ["lost", "died", "restarted", "rejoined"],
+        died_at < restarted_at && lost_at < rejoined_at && died_at.is_some() && lost_at.is_some(),
         "{ev:?}"
     );
+    let time_of = |kind: &str| {
+        let e = ev.iter().find(|e| e.0 == "F3" && e.1 == kind).unwrap();
+        e.3.unwrap_or_else(|| panic!("{kind} without a simulated time: {ev:?}"))
+    };
+    assert!(time_of("lost") < time_of("rejoined"), "{ev:?}");
     let rejoined = ev.iter().find(|e| e.1 == "rejoined").unwrap().3.unwrap();
     assert!(
         rejoined > died && rejoined < died + 4.0,
