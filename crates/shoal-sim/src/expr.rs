@@ -221,10 +221,14 @@ struct SplitChannel {
     rest_compiled: Option<compiled::Compiled>,
 }
 
-/// Σ ±term from 0, in order.
-fn signed_sum(terms: &[(bool, Formula)], values: &[f64]) -> f64 {
+/// Σ ±term from 0, in order, each term evaluated by `eval` (normally [`Formula::eval`]).
+fn signed_sum(
+    terms: &[(bool, Formula)],
+    values: &[f64],
+    eval: impl Fn(&Formula, &[f64]) -> f64,
+) -> f64 {
     terms.iter().fold(0.0, |sum, (negated, term)| {
-        let v = term.eval(values);
+        let v = eval(term, values);
         if *negated {
             sum - v
         } else {
@@ -307,7 +311,7 @@ impl SplitChannel {
     fn time_sum(&self, values: &[f64]) -> f64 {
         match &self.time_compiled {
             Some(compiled) => compiled.eval(values),
-            None => signed_sum(&self.time_terms, values),
+            None => signed_sum(&self.time_terms, values, Formula::eval),
         }
     }
 
@@ -316,7 +320,7 @@ impl SplitChannel {
     fn rest_sum(&self, values: &[f64]) -> f64 {
         match &self.rest_compiled {
             Some(compiled) => compiled.eval(values),
-            None => signed_sum(&self.rest_terms, values),
+            None => signed_sum(&self.rest_terms, values, Formula::eval),
         }
     }
 }
@@ -534,16 +538,9 @@ mod tests {
     fn the_split_channels_compiled_sums_equal_the_terms_summed_bit_for_bit() {
         // what the time part and the rest computed before they were compiled: each term by
         // exmex, summed from 0 in order
-        fn by_exmex(terms: &[(bool, Formula)], values: &[f64]) -> f64 {
-            terms.iter().fold(0.0, |sum, (negated, term)| {
-                let v = term.eval_exmex(values);
-                if *negated {
-                    sum - v
-                } else {
-                    sum + v
-                }
-            })
-        }
+        let by_exmex = |terms: &[(bool, Formula)], values: &[f64]| {
+            signed_sum(terms, values, Formula::eval_exmex)
+        };
         let f = FormulaDisturbance::new([
             "0.5*sgn(u) + 1.8*cos(t/60) + 2.1*sin(t/70)",
             "-0.3*sgn(v) - 0.6*cos(t/60) + 0.9*sin(t/70) - v*abs(v)",
