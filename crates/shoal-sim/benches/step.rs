@@ -114,7 +114,12 @@ fn fleet_steps(c: &mut Criterion) {
         let mut fleet = Fleet::new(&v);
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| fleet.step().unwrap())
+            if fleet.steps_on_the_pool() {
+                // as `shoal_sim::run` steps such a fleet: from one of the pool's threads
+                rayon::scope(|_| b.iter(|| fleet.step().unwrap()))
+            } else {
+                b.iter(|| fleet.step().unwrap())
+            }
         });
     }
     g.finish();

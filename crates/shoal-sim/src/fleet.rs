@@ -12,7 +12,6 @@ use crate::comm::{LinkCounts, NetworkStep, SendSchedule};
 use crate::leaders::{LeaderFeed, SharedFeed, SharedTimeInputs, TimeInputs};
 use crate::model::Model;
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
-use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::leader::{leader_state, Leader, LeaderState, Path};
 use shoal_core::plant::Integrator;
 use shoal_core::Estimate;
@@ -205,19 +204,10 @@ impl Fleet {
             .collect::<Vec<_>>();
         let mut followers = followers;
         // followers sharing one disturbance model (the usual case) share its time part
-        let mut dist_groups: Vec<Arc<dyn DisturbanceModel>> = Vec::new();
-        for f in &mut followers {
-            let data = Arc::as_ptr(f.vehicle.disturbance()) as *const ();
-            f.dist_group = match dist_groups
-                .iter()
-                .position(|g| Arc::as_ptr(g) as *const () == data)
-            {
-                Some(i) => i,
-                None => {
-                    dist_groups.push(f.vehicle.disturbance().clone());
-                    dist_groups.len() - 1
-                }
-            };
+        let (dist_groups, index) =
+            crate::model::distinct_models(followers.iter().map(|f| f.vehicle.disturbance()));
+        for (f, k) in followers.iter_mut().zip(index) {
+            f.dist_group = k;
         }
         let n = followers.len();
         let m = v.leaders.len();
@@ -307,6 +297,15 @@ impl Fleet {
     /// either way: every follower reads the same step's messages and writes only its own state.
     pub fn set_parallel(&mut self, on: bool) {
         self.parallel = on;
+    }
+
+    /// True when this fleet steps its followers on rayon's pool: parallel stepping is on and it
+    /// has at least [`Self::PARALLEL_THRESHOLD`] followers. Such a fleet is best stepped from
+    /// one of the pool's threads (inside `rayon::scope`, `ThreadPool::install` or a parallel
+    /// job), as [`crate::run::run`] does: from any other thread every step hands the followers
+    /// over to the pool and sleeps until they are done.
+    pub fn steps_on_the_pool(&self) -> bool {
+        self.parallel && self.followers.len() >= Self::PARALLEL_THRESHOLD
     }
 
     /// True when this fleet leaves a core idle: parallel stepping is on but the fleet is too
@@ -433,7 +432,9 @@ impl Fleet {
             leader_stamps: &[],
             follower_stamps: &[],
         });
+        let failed = std::sync::atomic::AtomicBool::new(false);
         let ctx = StepContext {
+            failed: &failed,
             time_parts: &self.time_parts,
             t,
             dt: self.dt,
@@ -448,7 +449,7 @@ impl Fleet {
             diagnostics,
             network: network.as_ref(),
         };
-        if self.parallel && self.followers.len() >= Self::PARALLEL_THRESHOLD {
+        if self.steps_on_the_pool() {
             use rayon::prelude::*;
             self.followers
                 .par_iter_mut()
@@ -460,9 +461,12 @@ impl Fleet {
                 f.step(k, sample, &ctx);
             }
         }
-        // the first failure in follower order, whatever the thread count
-        if let Some(e) = self.followers.iter_mut().find_map(|f| f.error.take()) {
-            return Err(e);
+        // the first failure in follower order, whatever the thread count (looked for only when
+        // there is one: the scan would read a cache line of every follower at every step)
+        if failed.into_inner() {
+            if let Some(e) = self.followers.iter_mut().find_map(|f| f.error.take()) {
+                return Err(e);
+            }
         }
         self.step_index += 1;
         Ok(())
@@ -471,6 +475,8 @@ impl Fleet {
 
 /// What every follower reads during one step (the same for all: Jacobi-style).
 struct StepContext<'a> {
+    /// Set by a follower whose step fails.
+    failed: &'a std::sync::atomic::AtomicBool,
     t: f64,
     dt: f64,
     leader_states: &'a [LeaderState],
@@ -511,6 +517,7 @@ impl Follower {
     /// Steps this follower; a failure is left in `self.error`.
     fn step(&mut self, k: usize, sample: &mut FollowerSample, ctx: &StepContext) {
         if let Err(cause) = self.try_step(k, sample, ctx) {
+            ctx.failed.store(true, std::sync::atomic::Ordering::Relaxed);
             self.error = Some(StepError {
                 vehicle: self.vehicle.name().to_string(),
                 t: ctx.t,

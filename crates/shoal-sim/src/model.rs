@@ -227,3 +227,30 @@ impl Model {
             .collect()
     }
 }
+
+/// The distinct disturbance models among `models`, in order of first use, and the index of each
+/// item's model among them. One model is one `Arc` (its data pointer: the vtable half of a `dyn`
+/// pointer may differ between codegen units for the same object), so followers given the same
+/// model share it, and its time part is computed once per step for all of them.
+pub(crate) fn distinct_models<'a>(
+    models: impl IntoIterator<Item = &'a Arc<dyn DisturbanceModel>>,
+) -> (Vec<Arc<dyn DisturbanceModel>>, Vec<usize>) {
+    let mut distinct: Vec<Arc<dyn DisturbanceModel>> = Vec::new();
+    let index = models
+        .into_iter()
+        .map(|m| {
+            let data = Arc::as_ptr(m) as *const ();
+            match distinct
+                .iter()
+                .position(|d| Arc::as_ptr(d) as *const () == data)
+            {
+                Some(i) => i,
+                None => {
+                    distinct.push(m.clone());
+                    distinct.len() - 1
+                }
+            }
+        })
+        .collect();
+    (distinct, index)
+}

@@ -337,11 +337,13 @@ impl<'s> Analysis<'s> {
 /// Runs a validated scenario from t = 0 to the horizon (both ends included), feeding every
 /// `record_stride`-th step to `sink` (with each follower's distance to the leaders' hull), and
 /// calls `progress(step, steps)` about 200 times. A fleet that leaves a core idle
-/// ([`Fleet::has_idle_core`]) hands its recorded steps to a worker thread on it.
+/// ([`Fleet::has_idle_core`]) hands its recorded steps to a worker thread on it; a fleet that
+/// steps its followers on rayon's pool ([`Fleet::steps_on_the_pool`]) runs its whole step loop
+/// on one of the pool's threads, so that `sink` and `progress` are called from there.
 pub fn run(
     v: &Model,
     sink: &mut (dyn Sink + Send),
-    progress: &mut dyn FnMut(u64, u64),
+    progress: &mut (dyn FnMut(u64, u64) + Send),
 ) -> Result<RunMetrics, RunError> {
     run_sharing(v, sink, progress, None)
 }
@@ -351,13 +353,33 @@ pub fn run(
 pub fn run_sharing(
     v: &Model,
     sink: &mut (dyn Sink + Send),
-    progress: &mut dyn FnMut(u64, u64),
+    progress: &mut (dyn FnMut(u64, u64) + Send),
     shared: Option<&Arc<SharedTimeInputs>>,
 ) -> Result<RunMetrics, RunError> {
     let mut fleet = Fleet::new(v);
     if let Some(table) = shared {
         fleet.share_time_inputs(table);
     }
+    if fleet.steps_on_the_pool() && rayon::current_thread_index().is_none() {
+        // Stepped from a thread outside the pool, every step's fork-join would hand the
+        // followers to the pool and put this thread to sleep until they are done: two futex
+        // round trips a step (on a 2-vCPU VM with a one-thread pool, 50–70 µs of kernel time a
+        // step, where a 1 000-follower step is ≈ 300 µs of work: docs/performance.md). From one
+        // of the pool's own threads the fork-join is rayon's work stealing, and that thread
+        // steps a share of the followers itself. `rayon::scope` runs its closure on a thread of
+        // the global pool.
+        return rayon::scope(|_| step_loop(v, fleet, sink, progress));
+    }
+    step_loop(v, fleet, sink, progress)
+}
+
+/// The steps of [`run_sharing`], on the calling thread.
+fn step_loop(
+    v: &Model,
+    mut fleet: Fleet,
+    sink: &mut (dyn Sink + Send),
+    progress: &mut (dyn FnMut(u64, u64) + Send),
+) -> Result<RunMetrics, RunError> {
     std::thread::scope(|scope| {
         let mut analysis = if fleet.has_idle_core() {
             Analysis::with_worker(v, sink, scope)?

@@ -212,20 +212,18 @@ pub fn seed_scenario(
     let mut v = scenario.validate()?;
     // one scaled model per model of the scenario, so that followers sharing a model still share
     // it (and its time part, computed once per step)
-    let mut scaled: Vec<(*const (), Arc<dyn DisturbanceModel>)> = Vec::new();
-    for f in &mut v.followers {
-        let inner = Arc::as_ptr(&f.disturbance) as *const ();
-        f.disturbance = match scaled.iter().find(|(p, _)| *p == inner) {
-            Some((_, d)) => d.clone(),
-            None => {
-                let d: Arc<dyn DisturbanceModel> = Arc::new(ScaledDisturbance {
-                    factor: d_scale,
-                    inner: f.disturbance.clone(),
-                });
-                scaled.push((inner, d.clone()));
-                d
-            }
-        };
+    let (models, index) = crate::model::distinct_models(v.followers.iter().map(|f| &f.disturbance));
+    let scaled: Vec<Arc<dyn DisturbanceModel>> = models
+        .into_iter()
+        .map(|inner| {
+            Arc::new(ScaledDisturbance {
+                factor: d_scale,
+                inner,
+            }) as Arc<dyn DisturbanceModel>
+        })
+        .collect();
+    for (f, &k) in v.followers.iter_mut().zip(&index) {
+        f.disturbance = scaled[k].clone();
         f.truth.mass *= m_scale;
     }
     let draws = SeedDraws {
@@ -554,6 +552,32 @@ mod tests {
         spec.loss = Some([0.0, 0.6]);
         spec.latency = Some([0.0, 0.3]);
         s
+    }
+
+    #[test]
+    fn seeding_scales_each_model_once_so_followers_sharing_one_still_do() {
+        // F1…F4 share the scenario's model, F5 has its own: after seeding, one scaled model for
+        // the four and another for F5, each wrapping the model it replaced
+        let mut s = small();
+        s.followers[4].disturbance = Some(crate::scenario::DisturbanceSpec::Paper { scale: 2.0 });
+        let spec = s.sweep.clone().unwrap();
+        let (_, v, draws) = seed_scenario(&s, &spec, 101).unwrap();
+        let d: Vec<_> = v.followers.iter().map(|f| f.disturbance.clone()).collect();
+        for k in 1..4 {
+            assert!(
+                Arc::ptr_eq(&d[0], &d[k]),
+                "F{} has a model of its own",
+                k + 1
+            );
+        }
+        assert!(!Arc::ptr_eq(&d[0], &d[4]), "F5 shares F1's model");
+        let nu = shoal_core::Vec5::new(1.0, 0.2, -0.3, 0.05, 0.1);
+        let (t, scale) = (12.5, draws.disturbance_scale);
+        let unseeded = s.validate().unwrap();
+        for k in [0, 4] {
+            let want = unseeded.followers[k].disturbance.force(t, &nu) * scale;
+            assert_eq!(d[k].force(t, &nu), want, "F{}", k + 1);
+        }
     }
 
     #[test]

@@ -27,7 +27,8 @@ pub struct VehicleSim {
     /// How many leader and follower message slots a step's arrays must hold (1 + the largest
     /// index heard).
     slots_needed: (usize, usize),
-    /// The controller's output of the last step (its step buffer).
+    /// The controller's output of the last step of [`Self::control_into`], which returns it
+    /// (a simulated step keeps it on the stack).
     output: StepOutput,
     /// The receiving end of its in-edges on a network other than the ideal one.
     inbox: Option<Inbox>,
@@ -270,8 +271,19 @@ impl VehicleSim {
         out: &mut VehicleStep,
     ) -> Result<(), CoreError> {
         let meas = self.plant.measurement();
-        self.run_controller(&meas, leaders, followers, reference, dt, network)?;
-        let ctl = &self.output;
+        // the controller's output lives on the stack for the step: kept in `self`, its 424
+        // bytes would be 7 more cache lines of every follower touched at every step
+        let mut output = StepOutput::default();
+        self.run_controller(
+            &meas,
+            leaders,
+            followers,
+            reference,
+            dt,
+            network,
+            &mut output,
+        )?;
+        let ctl = &output;
         let q_true = self.plant.step(
             t,
             dt,
@@ -300,13 +312,16 @@ impl VehicleSim {
         network: Option<&NetworkStep>,
         out: &mut VehicleStep,
     ) -> Result<&StepOutput, CoreError> {
-        self.run_controller(meas, leaders, followers, None, dt, network)?;
+        let mut output = self.output;
+        self.run_controller(meas, leaders, followers, None, dt, network, &mut output)?;
+        self.output = output;
         Self::write_step(meas, &self.output, true, out);
         out.q_true = Vec5::repeat(f64::NAN);
         Ok(&self.output)
     }
 
-    /// The controller's step into `self.output`.
+    /// The controller's step into `output`.
+    #[allow(clippy::too_many_arguments)]
     #[inline]
     fn run_controller(
         &mut self,
@@ -316,6 +331,7 @@ impl VehicleSim {
         reference: Option<(Vec5, Vec5)>,
         dt: f64,
         network: Option<&NetworkStep>,
+        output: &mut StepOutput,
     ) -> Result<(), CoreError> {
         let short = |kind, got, needed: usize| {
             if got < needed {
@@ -336,7 +352,7 @@ impl VehicleSim {
                 let position = meas.eta_earth.fixed_rows::<3>(0).into_owned();
                 let (l, f) = inbox.step(net, &own, &position);
                 self.controller
-                    .step_into(meas, l.iter(), f.iter(), reference, dt, &mut self.output)
+                    .step_into(meas, l.iter(), f.iter(), reference, dt, output)
             }
             _ => self.controller.step_into(
                 meas,
@@ -344,7 +360,7 @@ impl VehicleSim {
                 self.follower_in.iter().map(|&i| &followers[i]),
                 reference,
                 dt,
-                &mut self.output,
+                output,
             ),
         }
     }
@@ -386,4 +402,61 @@ pub fn desired_position(w_row: &[f64], leaders: &[LeaderState]) -> Vec5 {
         eta_desired += l.phi * wkj;
     }
     eta_desired
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fleet::Fleet;
+    use crate::Scenario;
+
+    /// An agent's controller (`control_into`, fed the vehicle's measurement) is the simulated
+    /// vehicle's controller: the same τ, estimate and step record, step after step, and the
+    /// output it returns is the one it computed.
+    #[test]
+    fn the_agents_controller_computes_what_the_simulated_step_does() {
+        let v = Scenario::paper().validate().unwrap();
+        let mut fleet = Fleet::new(&v);
+        fleet.step().unwrap();
+        let leaders = fleet.leader_states().to_vec();
+        let estimates = vec![Estimate::default(); v.followers.len()];
+        let dt = v.simulation.dt;
+        for k in 0..v.followers.len() {
+            let (mut simulated, mut agent) = (VehicleSim::new(&v, k), VehicleSim::new(&v, k));
+            let (mut sim_step, mut agent_step) = (VehicleStep::default(), VehicleStep::default());
+            for n in 0..200 {
+                let meas = simulated.measurement();
+                let out = *agent
+                    .control_into(&meas, &leaders, &estimates, dt, None, &mut agent_step)
+                    .unwrap();
+                simulated
+                    .step_into(
+                        n as f64 * dt,
+                        dt,
+                        v.simulation.integrator,
+                        &leaders,
+                        &estimates,
+                        None,
+                        None,
+                        true,
+                        None,
+                        &mut sim_step,
+                    )
+                    .unwrap();
+                let at = format!("F{} step {n}", k + 1);
+                assert_eq!(out.tau_applied, sim_step.tau_applied, "{at}");
+                assert_eq!(out.estimate.xhat1, sim_step.xhat1, "{at}");
+                assert_eq!(agent_step.tau_applied, sim_step.tau_applied, "{at}");
+                assert_eq!(agent_step.qhat, sim_step.qhat, "{at}");
+                assert_eq!(agent_step.eta_earth, sim_step.eta_earth, "{at}");
+                assert!(agent_step.q_true.iter().all(|q| q.is_nan()), "{at}");
+                assert_eq!(agent.estimate(), simulated.estimate(), "{at}");
+            }
+            assert!(
+                sim_step.tau_applied.norm() > 0.0,
+                "F{}: no thrust: not evaluated",
+                k + 1
+            );
+        }
+    }
 }

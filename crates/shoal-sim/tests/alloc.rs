@@ -95,6 +95,24 @@ fn stepping_allocates_nothing() {
                 "{}: {made} allocations in 2000 steps, where rayon's injector makes one per 63",
                 s.name
             );
+            // Stepped from one of the pool's own threads, as `shoal_sim::run` steps such a
+            // fleet, a step's fork-join is work stealing between the pool's deques: nothing is
+            // injected, and nothing allocated.
+            let made = rayon::scope(|_| {
+                for _ in 0..2000 {
+                    fleet.step().unwrap();
+                }
+                let before = ALLOCATIONS.load(Ordering::Relaxed);
+                for _ in 0..2000 {
+                    fleet.step().unwrap();
+                }
+                ALLOCATIONS.load(Ordering::Relaxed) - before
+            });
+            assert_eq!(
+                made, 0,
+                "{}: {made} allocations in 2000 steps on the pool",
+                s.name
+            );
         }
     }
 }

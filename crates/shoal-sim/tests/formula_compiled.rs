@@ -165,3 +165,32 @@ fn shipped_formulas_run_compiled() {
     .unwrap();
     assert!(f.is_compiled());
 }
+
+#[test]
+fn a_tree_deeper_than_the_bound_runs_on_exmex_and_one_at_the_bound_compiles() {
+    // each shape with k operations puts a `t` k levels below the root; the compiler takes trees
+    // of depth 64 and leaves deeper ones to exmex, which must give the same value either way
+    type TextOf = fn(usize) -> String;
+    let shapes: [(&str, TextOf); 3] = [
+        ("calls", |k| {
+            format!("{}t{}", "sin(".repeat(k), ")".repeat(k))
+        }),
+        ("left sums", |k| format!("t{}", "+t".repeat(k))),
+        ("right sums", |k| {
+            format!("{}t{}", "t+(".repeat(k), ")".repeat(k))
+        }),
+    ];
+    for (shape, text_of) in shapes {
+        for (k, compiled) in [(1, true), (63, true), (64, true), (65, false), (80, false)] {
+            let text = text_of(k);
+            let f = Formula::parse(&text, &["t"]).unwrap();
+            assert_eq!(f.is_compiled(), compiled, "{k} {shape}");
+            for t in [0.3, -1.7, 2.0] {
+                assert!(
+                    same_bits(f.eval(&[t]), f.eval_exmex(&[t])),
+                    "{k} {shape} at {t}"
+                );
+            }
+        }
+    }
+}

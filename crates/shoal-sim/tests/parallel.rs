@@ -122,3 +122,97 @@ fn a_failing_leader_stops_both_feeds_at_the_same_step() {
     assert_eq!(e.vehicle, "L6");
     assert!((1400..=1600).contains(n), "failed at step {n}: {e}");
 }
+
+/// Where the step loop runs. A fleet that steps its followers on rayon's pool runs its whole loop
+/// on one of the pool's threads, so that each step's fork-join is rayon's work stealing instead of
+/// a hand-over of the followers to the pool and a sleep of the calling thread until they are done
+/// (two futex round trips a step); `sink` and `progress` are called from there. A small fleet
+/// runs on the calling thread, its recorded steps on a helper thread, neither of them the pool's.
+#[test]
+fn a_fleet_stepped_on_the_pool_runs_its_step_loop_on_a_pool_thread() {
+    use shoal_sim::recorder::{Recorded, Sink};
+    struct Where(Vec<Option<usize>>);
+    impl Sink for Where {
+        fn begin(&mut self, _: &[String], _: &[String]) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn record(&mut self, _: &Recorded) -> std::io::Result<()> {
+            self.0.push(rayon::current_thread_index());
+            Ok(())
+        }
+        fn finish(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    for (followers, on_pool) in [(Fleet::PARALLEL_THRESHOLD, true), (8, false)] {
+        let mut s = random_fleet(&FleetSpec {
+            followers,
+            leaders: 4,
+            seed: 3,
+            horizon: 0.05,
+            mean_in_degree: 2.0,
+        });
+        s.simulation.record_every = 0.01;
+        let v = s.validate().unwrap();
+        assert_eq!(Fleet::new(&v).steps_on_the_pool(), on_pool, "{followers}");
+        let mut sink = Where(Vec::new());
+        let mut progress = Vec::new();
+        shoal_sim::run(&v, &mut sink, &mut |_, _| {
+            progress.push(rayon::current_thread_index())
+        })
+        .unwrap();
+        assert!(
+            sink.0.len() >= 5,
+            "{} rows recorded: not evaluated",
+            sink.0.len()
+        );
+        assert!(!progress.is_empty(), "no progress call: not evaluated");
+        for (what, threads) in [("sink", &sink.0), ("progress", &progress)] {
+            assert!(
+                threads.iter().all(|t| t.is_some() == on_pool),
+                "{followers} followers: {what} called on {threads:?}"
+            );
+        }
+    }
+}
+
+/// A follower whose step fails stops the fleet's step with its name and time: the first in
+/// follower order when several fail, on the serial and on the parallel step alike; the same
+/// fleet without them steps.
+#[test]
+fn a_failing_follower_is_named_first_in_order_on_the_serial_and_the_parallel_step() {
+    use shoal_core::CoreError;
+    for n in [8, 2 * Fleet::PARALLEL_THRESHOLD] {
+        let s = random_fleet(&FleetSpec {
+            followers: n,
+            leaders: 4,
+            seed: 5,
+            horizon: 1.0,
+            mean_in_degree: 2.0,
+        });
+        let mut v = s.validate().unwrap();
+        // two followers start pitched up to 90°: their controllers' first step is singular
+        let (first, second) = (n / 2, n - 1);
+        for k in [second, first] {
+            v.followers[k].eta0[3] = std::f64::consts::FRAC_PI_2;
+        }
+        for parallel in [false, true] {
+            let mut fleet = Fleet::new(&v);
+            fleet.set_parallel(parallel);
+            let err = rayon::scope(|_| fleet.step()).unwrap_err();
+            assert_eq!(err.vehicle, v.followers[first].name, "{n} followers");
+            assert_eq!(err.t, 0.0);
+            assert!(
+                matches!(err.cause, CoreError::SingularPitch { .. }),
+                "{:?}",
+                err.cause
+            );
+        }
+        // without them every follower steps
+        let healthy = s.validate().unwrap();
+        let mut fleet = Fleet::new(&healthy);
+        for _ in 0..3 {
+            rayon::scope(|_| fleet.step()).unwrap();
+        }
+    }
+}
