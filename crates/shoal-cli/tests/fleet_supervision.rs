@@ -598,10 +598,43 @@ fn a_killed_leaders_process_restarted_feeds_the_fleet_again() {
         .filter(|n| v.topology.leader_names().contains(n))
         .count();
     assert_eq!(from_leaders.len(), leader_edges, "{links}");
+    // and was fed by the new one: the ticks without a usable message of the leader are the
+    // ticks the leaders were down, and fewer than half of the ticks after the restart (a
+    // leader that stayed silent leaves all of them unused)
+    let t_of = |kind: &str| {
+        ev.iter()
+            .find(|e| e.0 == "leaders" && e.1 == kind)
+            .and_then(|e| e.3)
+            .unwrap_or_else(|| panic!("no time of the leaders' {kind}: {ev:?}"))
+    };
+    let (t_died, t_restarted) = (t_of("died"), t_of("restarted"));
+    // the run's own step and horizon, as summary.json records them (the --dt and --horizon above)
+    let sim = &s["scenario"]["simulation"];
+    let (dt, horizon) = (
+        sim["dt"].as_f64().unwrap(),
+        sim["horizon"].as_f64().unwrap(),
+    );
+    let down = ((t_restarted - t_died) / dt).ceil() as u64;
+    let after = ((horizon - t_restarted) / dt).floor() as u64;
+    assert!(
+        after >= 200,
+        "the leaders came back at t = {t_restarted} s, too late to judge"
+    );
+    eprintln!("leaders down {t_died}..{t_restarted} s ({down} ticks), {after} ticks after");
     for r in &from_leaders {
         assert_eq!(r[col("restarts")], "1", "{r:?}");
-        let accepted: u64 = r[col("accepted")].parse().unwrap();
-        assert!(accepted > 1_000, "{r:?}");
+        let unused: u64 = r[col("unused_steps")].parse().unwrap();
+        eprintln!(
+            "{} <- {}: {unused} ticks unused",
+            r[col("to")],
+            r[col("from")]
+        );
+        assert!(
+            // the newest message stays usable for max_age (5 ticks) after the death
+            unused + 5 >= down && unused < down + after / 2,
+            "{unused} ticks unused, down {down} ticks ({t_died}..{t_restarted} s), \
+             {after} ticks after: {r:?}"
+        );
     }
 }
 

@@ -39,7 +39,11 @@ use std::time::{Duration, Instant};
 /// What an agent did.
 #[derive(Debug, Clone)]
 pub struct AgentReport {
-    /// Steps taken.
+    /// The step it began at: 0, or later when it started after the common start (a restart,
+    /// or a start that took too long) and joined the fleet at the current step.
+    pub first_step: u64,
+    /// Steps taken (with an external plant in real time: the ticks controlled on a fresh
+    /// measurement).
     pub steps: u64,
     /// Its incoming links.
     pub links: Vec<LinkReport>,
@@ -132,6 +136,18 @@ pub enum AgentEvent {
         /// What it sends meanwhile: "holding τ" or "τ = 0".
         tau: &'static str,
     },
+    /// Real time with an external plant: a fresh measurement came after a silence; the agent
+    /// controls on it again. What the silence cost is in the counts of its ticks.
+    MeasurementBack {
+        /// Time stamp of the newest measurement before the silence (s; 0 if none had come).
+        silent_since: f64,
+        /// The agent's step time (s).
+        now: f64,
+        /// Ticks of the silence at which the last τ was sent again.
+        held: u64,
+        /// Ticks of the silence at which τ = 0 was sent.
+        zeroed: u64,
+    },
 }
 
 impl std::fmt::Display for AgentEvent {
@@ -140,6 +156,16 @@ impl std::fmt::Display for AgentEvent {
             AgentEvent::MeasurementSilent { last, now, tau } => write!(
                 f,
                 "no fresh measurement of the vehicle since t = {last:.2} s (now {now:.2} s): {tau}"
+            ),
+            AgentEvent::MeasurementBack {
+                silent_since,
+                now,
+                held,
+                zeroed,
+            } => write!(
+                f,
+                "fresh measurement of the vehicle again at t = {now:.2} s, after none since \
+                 t = {silent_since:.2} s: τ held {held} ticks, zero {zeroed} ticks"
             ),
             AgentEvent::NeighbourSilent {
                 neighbour,
@@ -283,10 +309,11 @@ pub fn run_agent_with(
     }
     let mut steps = 0;
     let mut step = VehicleStep::default();
-    // external plant, real time: the last τ sent on a fresh measurement, and whether the last
-    // tick had one
+    // external plant, real time: the last τ sent on a fresh measurement
     let mut last_tau: Option<Vec5> = None;
-    let mut measured_fresh = false;
+    // the silence under way: the newest measurement's time when it began, and the plant
+    // counters then
+    let mut silence: Option<(f64, PlantCounters)> = None;
     let mut last_position = me.position();
     let mut lateness: Vec<f32> = Vec::new();
     for n in first..=sim.steps {
@@ -307,14 +334,26 @@ pub fn run_agent_with(
                 },
             ) => match f.newest(start_unix, ages) {
                 Some(m) if t - m.t <= max_age => {
+                    if let Some((silent_since, before)) = silence.take() {
+                        on_event(AgentEvent::MeasurementBack {
+                            silent_since,
+                            now: t,
+                            held: f.counters.held - before.held,
+                            zeroed: f.counters.zeroed - before.zeroed,
+                        });
+                    }
                     f.counters.controlled += 1;
-                    measured_fresh = true;
                     Some(m)
                 }
                 newest => {
                     // hold τ for another max_age, then zero it; the controller waits
                     let hold =
                         last_tau.is_some() && newest.is_some_and(|m| t - m.t <= 2.0 * max_age);
+                    let last = newest.map_or(0.0, |m| m.t);
+                    let silence_begins = silence.is_none();
+                    if silence_begins {
+                        silence = Some((last, f.counters));
+                    }
                     let tau = match last_tau {
                         Some(tau) if hold => {
                             f.counters.held += 1;
@@ -332,14 +371,13 @@ pub fn run_agent_with(
                             tau: tau.into(),
                         }))?;
                     }
-                    if measured_fresh || (n == first && newest.is_none()) {
+                    if silence_begins {
                         on_event(AgentEvent::MeasurementSilent {
-                            last: newest.map_or(0.0, |m| m.t),
+                            last,
                             now: t,
                             tau: if hold { "holding τ" } else { "τ = 0" },
                         });
                     }
-                    measured_fresh = false;
                     // the neighbours still hear this follower's (waiting) estimate
                     drain(&inbox, &mut links, start_unix, ages);
                     let own = me.estimate();
@@ -488,6 +526,7 @@ pub fn run_agent_with(
         steps += 1;
         if drill.stop_after == Some(n) {
             return Ok(AgentReport {
+                first_step: first,
                 steps,
                 links: Vec::new(),
                 plant: None,
@@ -523,6 +562,7 @@ pub fn run_agent_with(
         tick_lateness,
     }))?;
     Ok(AgentReport {
+        first_step: first,
         steps,
         links: reports,
         plant: feed.map(|f| f.counters),

@@ -163,6 +163,15 @@ impl NetOptions {
                 json!(dict.display().to_string()).to_string(),
             )?;
         }
+        // A link's queue holds 2 batches of each priority by default, and a message sent
+        // "express" is a batch of its own: the leaders process sends its 4 leaders' states in one
+        // burst each tick, and a follower hearing all four lost the third and fourth whenever
+        // the link's sender thread was not scheduled within the 1 ms Zenoh waits before
+        // dropping (F3 <- L8 lost 486 of 3 000 on an idle 2-vCPU VM, F3 <- L6 76). 16, Zenoh's
+        // largest, holds a tick's burst; a plan's own `zenoh_config` file decides its queues.
+        if self.zenoh_config.is_none() {
+            set("transport/link/tx/queue/size/data", "16".into())?;
+        }
         // the control loop's messages (leaders' states, estimates, a vehicle's measurements and
         // commands): in lock-step nothing may be lost, in real time a fresh message beats a
         // queued one; telemetry and reports feed the outputs, so they always wait for the queue

@@ -7,8 +7,8 @@ use common::{names, plan, run_fleet, Net};
 use shoal_net::keys::{key, Topic};
 use shoal_net::wire::{Envelope, MeasurementMsg, Payload, SCHEMA_VERSION};
 use shoal_net::{
-    new_incarnation, plant_name, run_plant_with, unix_now, AgentOptions, ClockMode, NetPlan,
-    NodeError, PlantDrill,
+    new_incarnation, plant_name, run_plant_with, unix_now, AgentEvent, AgentOptions, ClockMode,
+    NetPlan, NodeError, PlantDrill,
 };
 use shoal_sim::{Model, Scenario};
 use std::time::Duration;
@@ -33,10 +33,19 @@ fn f3_external(name: &str) -> AgentOptions {
     }
 }
 
+/// A session logged in as `user` that sends every message, even when a loaded machine fills
+/// its queue (a real-time session would drop): what the tests count is the receiver's sorting
+/// of what arrives, not the transport's.
+fn rogue_session(plan: &NetPlan, user: &str, followers: &[String]) -> zenoh::Session {
+    let mut options = plan.options(user, followers).unwrap();
+    options.block_when_congested = true;
+    options.open().unwrap()
+}
+
 /// Logged in as `user`, publishes on F3's measurement key `n` undecodable messages and `n`
 /// well-formed measurements of F4 (another vehicle) with far-off states.
 fn junk_on_f3s_measurements(plan: &NetPlan, user: &str, followers: &[String], n: u64) {
-    let session = plan.options(user, followers).unwrap().open().unwrap();
+    let session = rogue_session(plan, user, followers);
     let k = key(&plan.fleet, Topic::Measurement, "F3").unwrap();
     let publisher = session.declare_publisher(k).wait().unwrap();
     let incarnation = new_incarnation();
@@ -111,10 +120,79 @@ fn realtime_agent_holds_then_zeroes_tau_without_measurements_and_counts_the_bad_
         "F3's plant counters: {counters:?}; plant zeroed {}",
         plant.zero_tau_steps
     );
-    // 50 ticks without a measurement: τ held while the newest is at most 2 × max_age old
-    // (≈ 5 ticks), then zero
-    assert!((3..=8).contains(&counters.held), "{counters:?}");
-    assert!((35..=52).contains(&counters.zeroed), "{counters:?}");
+    // F3's silences in order: (newest measurement's time, first silent tick, first tick
+    // controlled again, ticks held, ticks zeroed); one may be under way at the end. A loaded
+    // machine adds short ones of its own, when a measurement comes late
+    let mut silences: Vec<(f64, f64, f64, u64, u64)> = Vec::new();
+    let mut open: Option<(f64, f64)> = None;
+    for (_, e) in out.events.iter().filter(|(n, _)| n == "F3") {
+        match *e {
+            AgentEvent::MeasurementSilent { last, now, .. } => {
+                assert!(open.is_none(), "a silence begins inside another: {e:?}");
+                open = Some((last, now));
+            }
+            AgentEvent::MeasurementBack {
+                silent_since,
+                now,
+                held,
+                zeroed,
+            } => {
+                let (last, began) = open.take().expect("a silence ends that did not begin");
+                assert_eq!(last, silent_since);
+                silences.push((last, began, now, held, zeroed));
+            }
+            _ => {}
+        }
+    }
+    eprintln!("F3's silences (since, from, back at, held, zeroed): {silences:?}");
+    // each silence, at every tick of it: τ held while the newest measurement is at most
+    // 2 × max_age old, then zero; zero from the agent's first tick on if it began silent,
+    // before any τ was sent
+    let dt = v.simulation.dt;
+    let ClockMode::RealTime { max_age, .. } = p.clock else {
+        unreachable!("a real-time plan")
+    };
+    for &(since, began, back, held, zeroed) in &silences {
+        let ticks = (began / dt).round() as u64..(back / dt).round() as u64;
+        assert_eq!(
+            held + zeroed,
+            ticks.end - ticks.start,
+            "{since} {began} {back}"
+        );
+        let no_tau_yet = ticks.start == f3.first_step;
+        let holding = ticks
+            .filter(|&n| !no_tau_yet && n as f64 * dt - since <= 2.0 * max_age)
+            .count() as u64;
+        assert_eq!(held, holding, "{:?}", (since, began, back, held, zeroed));
+    }
+    // the drill's: the plant publishes nothing for t in [5.00, 5.50); the newest measurement
+    // then is step 499's, and τ is held, then zeroed
+    let drill: Vec<_> = silences
+        .iter()
+        .filter(|&&(since, _, back, _, _)| since < 5.0 && back > 5.0)
+        .collect();
+    assert_eq!(drill.len(), 1, "one silence spans the drill: {silences:?}");
+    let &(since, _, back, held, zeroed) = drill[0];
+    assert!(since > 4.98, "{since}");
+    assert!(held >= 4 && zeroed >= 1, "{:?}", drill[0]);
+    assert!(back < 5.7, "{back}");
+    // the counters count the silences and nothing else
+    let held_all: u64 = silences.iter().map(|s| s.3).sum();
+    let zeroed_all: u64 = silences.iter().map(|s| s.4).sum();
+    if open.is_none() {
+        assert_eq!((held_all, zeroed_all), (counters.held, counters.zeroed));
+    } else {
+        assert!(held_all <= counters.held && zeroed_all < counters.zeroed);
+    }
+    // a tick for each step from the one it began at (0, or later on a machine so loaded
+    // that the agent started after the common start) to the last
+    assert_eq!(
+        counters.controlled + counters.held + counters.zeroed,
+        v.simulation.steps + 1 - f3.first_step,
+        "{counters:?} from step {}",
+        f3.first_step
+    );
+    assert_eq!(counters.controlled, f3.steps);
     assert!(counters.controlled > 1400, "{counters:?}");
     let link = f3
         .links
@@ -197,7 +275,7 @@ fn lockstep_agent_whose_plant_goes_silent_fails_naming_it_and_nobody_hangs() {
 /// Logged in as `user`, publishes on F3's measurement key, for `seconds`, measurements that
 /// claim to be F3's (far-off states, a fresh incarnation).
 fn forged_f3_measurements(plan: &NetPlan, user: &str, followers: &[String], seconds: f64) {
-    let session = plan.options(user, followers).unwrap().open().unwrap();
+    let session = rogue_session(plan, user, followers);
     let k = key(&plan.fleet, Topic::Measurement, "F3").unwrap();
     let publisher = session.declare_publisher(k).wait().unwrap();
     let incarnation = new_incarnation();

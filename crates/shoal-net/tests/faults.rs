@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{direct_csv, names, plan, run_fleet, Net};
+use common::{direct_csv, hears, names, plan, run_fleet, Net};
 use shoal_net::keys::{key, Topic};
 use shoal_net::wire::{Envelope, EstimateMsg, Payload, SCHEMA_VERSION};
 use shoal_net::{new_incarnation, AgentOptions, ClockMode, NetPlan, NodeError};
@@ -15,20 +15,6 @@ fn paper(horizon: f64) -> Model {
     let mut s = Scenario::paper();
     s.simulation.horizon = horizon;
     s.validate().unwrap()
-}
-
-/// F3's out-neighbours in the paper's graph.
-fn hears(v: &Model, from: &str) -> Vec<String> {
-    let i = v.follower_index(from).unwrap();
-    (0..v.topology.followers())
-        .filter(|&k| {
-            v.topology
-                .in_edges(k)
-                .iter()
-                .any(|e| e.from == shoal_core::topology::Node::Follower(i))
-        })
-        .map(|k| v.followers[k].name.clone())
-        .collect()
 }
 
 /// A process logged in as `user` (valid credentials) that publishes, on F3's estimate key,

@@ -21,6 +21,15 @@ fn floor(v: &Model) -> f64 {
     m.fleet_max(|f| f.max_ec_after)
 }
 
+/// At most this many ticks of a run at 100 Hz may find a link with no usable message (none
+/// newer than max_age). A loaded machine delays and loses real messages, but each lost one is
+/// replaced by the next tick's: what the control loop misses is a tick with nothing usable
+/// (1–2 per link on an idle machine; 10 on a link that lost 502 of 3 000 messages to a full
+/// send queue). The count of messages accepted would measure the machine's load instead, and so
+/// does this count when the machine stalls messages past max_age: 17–32 per link in one run
+/// with latency p99 25 ms, which is why the 100 Hz test judges its links by the messages lost.
+const UNUSED_TICKS_MAX: u64 = 30;
+
 #[test]
 fn realtime_100hz_for_30s_ends_inside_the_hull_below_the_dt_floor() {
     let _one_at_a_time = WALL_CLOCK.lock().unwrap_or_else(|e| e.into_inner());
@@ -92,8 +101,15 @@ fn realtime_100hz_for_30s_ends_inside_the_hull_below_the_dt_floor() {
         report.missing_reports
     );
     assert!(!report.links.is_empty());
+    // The links carry the traffic: at most 1 % of a link's messages (one a step) lost. A message
+    // the machine delays is late or stale, not lost; what a link loses is what its transport
+    // dropped (a send queue too small for the leaders' burst lost 486 of 3 000 on one link, and
+    // left only 10 ticks without a usable message). Ticks without a usable message measure the
+    // machine: 17–32 on every link of one run with latency p99 25 ms and 0–12 lost.
+    let lost_max = v.simulation.steps / 100;
     for l in &report.links {
-        assert!(l.stats.malformed == 0 && l.stats.accepted > 2500, "{l:?}");
+        assert!(l.stats.malformed == 0, "{l:?}");
+        assert!(l.stats.lost <= lost_max, "at most {lost_max} lost: {l:?}");
     }
 }
 
@@ -138,9 +154,15 @@ fn a_restarted_agent_rejoins_and_a_silent_one_is_reported() {
     // F3's listeners saw it restart and accepted its new messages
     for l in report.links.iter().filter(|l| l.from == "F3") {
         assert_eq!(l.stats.restarts, 1, "{l:?}");
-        // it sent 601 + 1 201 estimates; what a loaded machine loses or delivers stale is counted
-        assert!(l.stats.accepted > 1500, "{l:?}");
         assert_eq!(l.stats.out_of_order + l.stats.duplicate, 0, "{l:?}");
+        // without a usable message of F3 from max_age after its last step (600) to its first
+        // step back, and then as seldom as on any link
+        let away = rejoined.first_step - 601;
+        assert!(
+            l.unused_steps + 5 >= away && l.unused_steps <= away + UNUSED_TICKS_MAX,
+            "away {away} ticks (rejoined at step {}): {l:?}",
+            rejoined.first_step
+        );
     }
     // the rejoined F3, warm-started from its neighbours, estimates again: ‖E_e‖ at the end is
     // back at the dt floor, and it re-entered the hull
@@ -200,12 +222,13 @@ fn realtime_100hz_over_the_acoustic_model_keeps_the_fleet_in_the_hull_and_counts
     for l in report.links.iter().filter(|l| l.to.starts_with('F')) {
         let model = l.model.unwrap_or_else(|| panic!("no model counts: {l:?}"));
         eprintln!(
-            "{:>3} <- {:<3} real: accepted {:5} late {:4} stale {:3} | model: sent {:3} delivered {:3} lost {:2} mean age {:.2} s",
+            "{:>3} <- {:<3} real: accepted {:5} late {:4} stale {:3} unused {:3} | model: sent {:3} delivered {:3} lost {:2} mean age {:.2} s",
             l.to,
             l.from,
             l.stats.accepted,
             l.stats.late,
             l.stats.stale,
+            l.unused_steps,
             model.sent,
             model.delivered,
             model.lost,
@@ -220,8 +243,8 @@ fn realtime_100hz_over_the_acoustic_model_keeps_the_fleet_in_the_hull_and_counts
             l.from,
             model.sent
         );
-        // and the real network carried a message every tick
-        assert!(l.stats.accepted > 2500, "{l:?}");
+        // and the real network carried a usable message at almost every tick
+        assert!(l.unused_steps <= UNUSED_TICKS_MAX, "{l:?}");
         lost += model.lost;
     }
     assert!(lost > 0, "the bursty loss model dropped nothing");
@@ -286,15 +309,48 @@ fn a_neighbour_key_flooded_with_junk_at_over_10x_its_rate_costs_no_tick_and_no_c
         "only {sent} junk messages"
     );
     let report = out.report.unwrap();
+    // The junk reaches F3's listeners only; the other agents tick beside them on the same
+    // machine, under the same load (the flooder's puts and Zenoh's routing of them included), so
+    // they measure what the machine alone costs a tick in this run. What the flood costs a
+    // listener is the difference.
+    let listeners = common::hears(&v, "F3");
+    assert!(!listeners.is_empty(), "nobody hears F3: nothing to flood");
+    let ticks = v.simulation.steps + 1;
+    let mut flooded = Vec::new();
+    let mut quiet = Vec::new();
     for (name, r) in &out.agents {
         let a = r.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
         let late = a.tick_lateness.unwrap();
+        let hears_junk = listeners.contains(name);
         eprintln!(
-            "{name}: tick lateness p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
-            late.p50_us, late.p99_us, late.max_us
+            "{name}{}: tick lateness p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+            if hears_junk { " (flooded)" } else { "" },
+            late.p50_us,
+            late.p99_us,
+            late.max_us
         );
-        // the tick is kept: 99 % of the ticks start within a period of their time
-        assert!(late.p99_us < 10_000.0, "{name}: {late:?}");
+        // no tick is skipped
+        assert_eq!(late.count, ticks, "{name}: {late:?}");
+        if hears_junk { &mut flooded } else { &mut quiet }.push((name.clone(), late));
+    }
+    assert!(!quiet.is_empty(), "every agent hears F3: no reference");
+    let worst =
+        |f: fn(&shoal_net::Latency) -> f64| quiet.iter().map(|(_, l)| f(l)).fold(0.0, f64::max);
+    let (quiet_p50, quiet_p99) = (worst(|l| l.p50_us), worst(|l| l.p99_us));
+    let period_us = v.simulation.dt * 1e6;
+    for (name, late) in &flooded {
+        // Decoding 20 junk messages takes microseconds. A flood that cost the listener a fifth
+        // of its period every tick (a slow decode, a blocking read) would move its median past
+        // the first bound; one that stalled it for a period now and then, its 99th percentile
+        // past the second.
+        assert!(
+            late.p50_us < quiet_p50 + 0.2 * period_us,
+            "{name}: median tick lateness {late:?}, the agents without junk at most {quiet_p50} µs"
+        );
+        assert!(
+            late.p99_us < quiet_p99 + period_us,
+            "{name}: 99th percentile {late:?}, the agents without junk at most {quiet_p99} µs"
+        );
     }
     // F3's listeners counted the junk (Zenoh may drop some on the way: counted as arrived)
     for l in report

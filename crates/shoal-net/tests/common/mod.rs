@@ -69,8 +69,8 @@ pub fn at_100hz(mut s: shoal_sim::Scenario, horizon: f64) -> Model {
 }
 
 use shoal_net::{
-    run_agent_with, run_collector, run_leaders, AgentOptions, AgentReport, CollectorReport,
-    NodeError,
+    run_agent_with, run_collector, run_leaders, AgentEvent, AgentOptions, AgentReport,
+    CollectorReport, NodeError,
 };
 use shoal_sim::{CsvSink, Model, RunMetrics};
 
@@ -80,6 +80,8 @@ pub struct Outcome {
     pub metrics: Result<RunMetrics, NodeError>,
     pub report: Option<CollectorReport>,
     pub agents: Vec<(String, Result<AgentReport, NodeError>)>,
+    /// What the agents reported on the way, by agent, in the order each heard it.
+    pub events: Vec<(String, AgentEvent)>,
 }
 
 /// Runs the fleet of `v` under `plan`, every participant on its own session and thread;
@@ -109,6 +111,8 @@ pub fn run_fleet_with(
     let followers: Vec<String> = v.follower_names();
     let open = |name: &str| plan.options(name, &followers).unwrap().open().unwrap();
     let _router = plan.participants.contains_key(ROUTER).then(|| open(ROUTER));
+    let events = std::sync::Mutex::new(Vec::new());
+    let events = &events;
     std::thread::scope(|scope| {
         let collector_session = open(COLLECTOR);
         let leaders_session = open(LEADERS);
@@ -120,7 +124,14 @@ pub fn run_fleet_with(
                 let d = drill(f);
                 (
                     f.clone(),
-                    scope.spawn(move || run_agent_with(v, f, &s, plan, d, &mut |_| {})),
+                    scope.spawn(move || {
+                        run_agent_with(v, f, &s, plan, d, &mut |e| {
+                            events
+                                .lock()
+                                .unwrap_or_else(|e| e.into_inner())
+                                .push((f.clone(), e))
+                        })
+                    }),
                 )
             })
             .collect();
@@ -141,6 +152,7 @@ pub fn run_fleet_with(
             metrics,
             report,
             agents,
+            events: std::mem::take(&mut *events.lock().unwrap_or_else(|e| e.into_inner())),
         }
     })
 }
@@ -155,4 +167,18 @@ pub fn direct_csv(v: &Model) -> String {
 /// Followers names.
 pub fn names(v: &Model) -> Vec<String> {
     v.follower_names()
+}
+
+/// The followers that hear follower `from` (its out-neighbours).
+pub fn hears(v: &Model, from: &str) -> Vec<String> {
+    let i = v.follower_index(from).unwrap();
+    (0..v.topology.followers())
+        .filter(|&k| {
+            v.topology
+                .in_edges(k)
+                .iter()
+                .any(|e| e.from == shoal_core::topology::Node::Follower(i))
+        })
+        .map(|k| v.followers[k].name.clone())
+        .collect()
 }
