@@ -30,6 +30,11 @@ mod client {
         child: std::process::Child,
         ws: Socket,
         said: std::thread::JoinHandle<String>,
+        /// The run's output directory, if the test wants its summary on a failure.
+        out: Option<std::path::PathBuf>,
+        /// Binary messages read, and the server's status messages.
+        binary: usize,
+        statuses: Vec<String>,
     }
 
     fn serve(cmd: &mut std::process::Command) -> Served {
@@ -68,10 +73,63 @@ mod client {
             response.headers()["Sec-WebSocket-Protocol"],
             "foxglove.sdk.v1"
         );
-        Served { child, ws, said }
+        Served {
+            child,
+            ws,
+            said,
+            out: None,
+            binary: 0,
+            statuses: Vec::new(),
+        }
     }
 
     impl Served {
+        /// The next message from the server. When the connection fails (the server went away
+        /// before the test had what it waits for), panics with shoal's exit status and what it
+        /// said, which tell why.
+        fn read(&mut self) -> Message {
+            match self.ws.read() {
+                Ok(m) => {
+                    match &m {
+                        Message::Binary(_) => self.binary += 1,
+                        Message::Text(text) if text.contains("\"status\"") => {
+                            self.statuses.push(text.to_string())
+                        }
+                        _ => {}
+                    }
+                    m
+                }
+                Err(e) => {
+                    let deadline = Instant::now() + Duration::from_secs(30);
+                    let status = loop {
+                        match self.child.try_wait() {
+                            Ok(Some(status)) => break status.to_string(),
+                            _ if Instant::now() > deadline => {
+                                let _ = self.child.kill();
+                                break "still running after 30 s (killed)".to_string();
+                            }
+                            _ => std::thread::sleep(Duration::from_millis(50)),
+                        }
+                    };
+                    let said = std::mem::replace(&mut self.said, std::thread::spawn(String::new));
+                    let said = said.join().unwrap_or_default();
+                    // a run that ended normally says in its summary what its processes did
+                    let summary = self
+                        .out
+                        .as_ref()
+                        .and_then(|out| std::fs::read_to_string(out.join("summary.json")).ok())
+                        .and_then(|text| serde_json::from_str::<Value>(&text).ok())
+                        .map(|v| format!("events {}\nnetwork {}", v["events"], v["network"]))
+                        .unwrap_or_default();
+                    panic!(
+                        "the live connection failed ({e}) after {} binary messages; the \
+                         server's status messages: {:?}; shoal: {status}; it said:\n{said}\n{summary}",
+                        self.binary, self.statuses
+                    );
+                }
+            }
+        }
+
         /// Waits for the child; panics with what it said unless it succeeded.
         fn succeeded(mut self) {
             drop(self.ws);
@@ -92,7 +150,6 @@ mod client {
                 .arg(&live_out)
                 .args(["--live-speed", "10"]),
         );
-        let ws = &mut served.ws;
 
         // every channel advertised: topic → (id, encoding, schema name)
         let wanted = [
@@ -109,7 +166,7 @@ mod client {
         let mut server_name = None;
         while !wanted.iter().all(|t| channels.contains_key(*t)) {
             assert!(Instant::now() < deadline, "advertised only {channels:?}");
-            if let Message::Text(text) = ws.read().unwrap() {
+            if let Message::Text(text) = served.read() {
                 let v: Value = serde_json::from_str(&text).unwrap();
                 match v["op"].as_str() {
                     Some("serverInfo") => server_name = v["name"].as_str().map(String::from),
@@ -145,7 +202,9 @@ mod client {
                 {"id": 2, "channelId": channels["/followers/F3"].0},
             ],
         });
-        ws.send(Message::Text(subscribe.to_string().into()))
+        served
+            .ws
+            .send(Message::Text(subscribe.to_string().into()))
             .unwrap();
 
         let mut scenes = Vec::new();
@@ -157,7 +216,7 @@ mod client {
                 scenes.len(),
                 plots.len()
             );
-            let Message::Binary(bytes) = ws.read().unwrap() else {
+            let Message::Binary(bytes) = served.read() else {
                 continue;
             };
             // opcode 1: message data, subscription id, log time, payload
@@ -240,11 +299,11 @@ mod client {
                 .args(["--no-figures", "-q", "--out"])
                 .arg(dir.path().join("fleet")),
         );
-        let ws = &mut served.ws;
+        served.out = Some(dir.path().join("fleet"));
         let deadline = Instant::now() + Duration::from_secs(60);
         let scene_id = loop {
             assert!(Instant::now() < deadline, "no /scene advertised");
-            if let Message::Text(text) = ws.read().unwrap() {
+            if let Message::Text(text) = served.read() {
                 let v: Value = serde_json::from_str(&text).unwrap();
                 if v["op"] == "advertise" {
                     if let Some(c) = v["channels"]
@@ -262,12 +321,14 @@ mod client {
             "op": "subscribe",
             "subscriptions": [{"id": 7, "channelId": scene_id}],
         });
-        ws.send(Message::Text(subscribe.to_string().into()))
+        served
+            .ws
+            .send(Message::Text(subscribe.to_string().into()))
             .unwrap();
         let mut scenes = Vec::new();
         while scenes.len() < 3 {
             assert!(Instant::now() < deadline, "{} scenes", scenes.len());
-            let Message::Binary(bytes) = ws.read().unwrap() else {
+            let Message::Binary(bytes) = served.read() else {
                 continue;
             };
             if bytes[0] == 1 && u32::from_le_bytes(bytes[1..5].try_into().unwrap()) == 7 {
