@@ -282,6 +282,11 @@ mod client {
 
     /// The real-time fleet through OS processes, served live: the collector's view of every
     /// vehicle reaches the client as scenes.
+    ///
+    /// The run is 10 s long, although 3 scenes take 0.3 s (the collector records at 10 Hz): on
+    /// a loaded machine the processes can be ready seconds after the fleet's common start, and
+    /// the collector then catches up on the steps it missed in a burst that the live view, paced
+    /// by the wall clock, shows as one scene. Scenes must still come after that.
     #[test]
     fn a_foxglove_client_sees_the_real_time_fleet() {
         let dir = tempfile::tempdir().unwrap();
@@ -294,7 +299,7 @@ mod client {
                     "--dt",
                     "0.01",
                     "--horizon",
-                    "6",
+                    "10",
                 ])
                 .args(["--no-figures", "-q", "--out"])
                 .arg(dir.path().join("fleet")),
