@@ -410,6 +410,86 @@ mod tests {
     use crate::fleet::Fleet;
     use crate::Scenario;
 
+    /// Whom each follower hears, as an agent and `shoal.Controller` read it (`leader_in`,
+    /// `follower_in`): leaders and followers by their index in the scenario, in the order the
+    /// receiver's graph line lists them. The paper's Fig. 3, then F3's leaders listed backwards.
+    #[test]
+    fn each_follower_hears_its_graph_lines_senders_in_their_order() {
+        // F1 <- F2, L6; F2 <- F3, L6, L9; F3 <- L6, L7, L8, L9; F4 <- F3, L8; F5 <- F4, L9
+        let fig3: [(&[usize], &[usize]); 5] = [
+            (&[0], &[1]),
+            (&[0, 3], &[2]),
+            (&[0, 1, 2, 3], &[]),
+            (&[2], &[2]),
+            (&[3], &[3]),
+        ];
+        let v = Scenario::paper().validate().unwrap();
+        for (k, (leaders, followers)) in fig3.iter().enumerate() {
+            let sim = VehicleSim::new(&v, k);
+            assert_eq!(sim.leader_in(), *leaders, "F{}'s leaders", k + 1);
+            assert_eq!(sim.follower_in(), *followers, "F{}'s followers", k + 1);
+        }
+        let mut s = Scenario::paper();
+        s.graph.edges[2] = "F3 <- L9, L8, L7, L6".into();
+        s.graph.edges[0] = "F1 <- L6, F2".into();
+        let v = s.validate().unwrap();
+        assert_eq!(VehicleSim::new(&v, 2).leader_in(), [3, 2, 1, 0]);
+        assert_eq!(VehicleSim::new(&v, 0).leader_in(), [0]);
+        assert_eq!(VehicleSim::new(&v, 0).follower_in(), [1]);
+    }
+
+    /// η_d = Σ_j w_kj φ_j and η̇_d = Σ_j w_kj φ̇_j on a row of weights that are not 1 (a weight
+    /// divided instead of multiplied, or a term subtracted, changes both), by hand.
+    #[test]
+    fn the_desired_state_is_the_weighted_sum_of_the_leaders_states() {
+        let leader = |phi: [f64; 5], phi_dot: [f64; 5]| LeaderState {
+            phi: Vec5::from_column_slice(&phi),
+            phi_dot: Vec5::from_column_slice(&phi_dot),
+        };
+        let leaders = [
+            leader([4.0, -8.0, 2.0, 0.0, 1.0], [1.0, 2.0, -4.0, 0.5, 0.0]),
+            leader([8.0, 4.0, -2.0, 1.0, -1.0], [-2.0, 0.0, 4.0, 1.0, 2.0]),
+        ];
+        let w_row = [0.25, 0.75];
+        let (eta_d, eta_d_dot) = desired(&w_row, &leaders);
+        assert_eq!(eta_d, Vec5::new(7.0, 1.0, -1.0, 0.75, -0.5));
+        assert_eq!(eta_d_dot, Vec5::new(-1.25, 0.5, 2.0, 0.875, 1.5));
+        assert_eq!(desired_position(&w_row, &leaders), eta_d);
+    }
+
+    /// A vehicle warm-started from an estimate (an agent joining a running fleet) broadcasts it
+    /// and steps from it: the next step's x̂1 is that estimate, not the x̂(0) = 0 of t = 0.
+    #[test]
+    fn a_warm_started_vehicle_broadcasts_and_steps_from_the_estimate_given() {
+        let v = Scenario::paper().validate().unwrap();
+        let mut fleet = Fleet::new(&v);
+        fleet.step().unwrap();
+        let leaders = fleet.leader_states().to_vec();
+        let estimates = vec![Estimate::default(); v.followers.len()];
+        let given = Estimate {
+            xhat1: Vec5::new(1.5, -2.0, 30.0, 0.1, -0.2),
+            xhat2: Vec5::new(0.3, 0.0, -0.1, 0.0, 0.05),
+        };
+        let mut sim = VehicleSim::new(&v, 2);
+        assert_eq!(sim.estimate(), Estimate::default());
+        sim.warm_start(given);
+        assert_eq!(sim.estimate(), given);
+        let meas = sim.measurement();
+        let mut step = VehicleStep::default();
+        let out = *sim
+            .control_into(
+                &meas,
+                &leaders,
+                &estimates,
+                v.simulation.dt,
+                None,
+                &mut step,
+            )
+            .unwrap();
+        assert_eq!(out.estimate, given);
+        assert_eq!(step.xhat1, given.xhat1);
+    }
+
     /// An agent's controller (`control_into`, fed the vehicle's measurement) is the simulated
     /// vehicle's controller: the same τ, estimate and step record, step after step, and the
     /// output it returns is the one it computed.
