@@ -410,6 +410,17 @@ mod tests {
     use crate::fleet::Fleet;
     use crate::Scenario;
 
+    /// The paper scenario, its leaders' states after one step and an estimate of zero from
+    /// every follower: messages a vehicle can be stepped on.
+    fn paper_messages() -> (Model, Vec<LeaderState>, Vec<Estimate>) {
+        let v = Scenario::paper().validate().unwrap();
+        let mut fleet = Fleet::new(&v);
+        fleet.step().unwrap();
+        let leaders = fleet.leader_states().to_vec();
+        let estimates = vec![Estimate::default(); v.followers.len()];
+        (v, leaders, estimates)
+    }
+
     /// Whom each follower hears, as an agent and `shoal.Controller` read it (`leader_in`,
     /// `follower_in`): leaders and followers by their index in the scenario, in the order the
     /// receiver's graph line lists them. The paper's Fig. 3, then F3's leaders listed backwards.
@@ -461,11 +472,7 @@ mod tests {
     /// and steps from it: the next step's x̂1 is that estimate, not the x̂(0) = 0 of t = 0.
     #[test]
     fn a_warm_started_vehicle_broadcasts_and_steps_from_the_estimate_given() {
-        let v = Scenario::paper().validate().unwrap();
-        let mut fleet = Fleet::new(&v);
-        fleet.step().unwrap();
-        let leaders = fleet.leader_states().to_vec();
-        let estimates = vec![Estimate::default(); v.followers.len()];
+        let (v, leaders, estimates) = paper_messages();
         let given = Estimate {
             xhat1: Vec5::new(1.5, -2.0, 30.0, 0.1, -0.2),
             xhat2: Vec5::new(0.3, 0.0, -0.1, 0.0, 0.05),
@@ -495,11 +502,7 @@ mod tests {
     /// output it returns is the one it computed.
     #[test]
     fn the_agents_controller_computes_what_the_simulated_step_does() {
-        let v = Scenario::paper().validate().unwrap();
-        let mut fleet = Fleet::new(&v);
-        fleet.step().unwrap();
-        let leaders = fleet.leader_states().to_vec();
-        let estimates = vec![Estimate::default(); v.followers.len()];
+        let (v, leaders, estimates) = paper_messages();
         let dt = v.simulation.dt;
         for k in 0..v.followers.len() {
             let (mut simulated, mut agent) = (VehicleSim::new(&v, k), VehicleSim::new(&v, k));
