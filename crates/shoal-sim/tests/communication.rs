@@ -1,7 +1,8 @@
 //! The communication model in the in-process fleet: the ideal network described explicitly is
 //! today's run byte for byte (through the fast path, and through the general one), results
 //! depend on the seed and not on the thread count, a link's draws do not depend on the rest of
-//! the fleet, and what the links counted is what the model says.
+//! the fleet, what the links counted is what the model says, and the leaders' messages carry
+//! their paths' φ̈ for receivers that predict.
 
 use shoal_sim::gen::{random_fleet, FleetSpec};
 use shoal_sim::{run, CsvSink, Model, NullSink, RunMetrics, Scenario, PAPER_TOML};
@@ -168,5 +169,54 @@ fn the_links_columns_hold_each_in_neighbours_message_age() {
     for l in &m.links {
         assert!((7..=8).contains(&l.sent), "{l:?}");
         assert!(l.max_age < 0.7 + 1e-9);
+    }
+}
+
+/// The φ̈ that the leaders' messages carry for receivers that predict: at each leader's sending
+/// steps the acceleration of its path, at every other step the one it sent last. Table 2's
+/// leaders move as x = 0.6 t + a, y = 280 sin(πt/560) + b, z = −0.25 t + c: ẍ = z̈ = 0 and
+/// ÿ = −280 (π/560)² sin(πt/560).
+#[test]
+fn leaders_accelerations_are_their_paths_at_their_sending_steps_and_held_between() {
+    let v = paper_with(
+        5.0,
+        "compensation = \"predict\"\nsend = { mode = \"tdma\", slot = 0.2 }",
+    );
+    let (_, send) = v.send_schedules();
+    let mut accel = shoal_sim::LeaderAccelerations::new(&v);
+    let m = v.leaders.len();
+    let mut last = accel.get().to_vec();
+    assert_eq!(last.len(), m);
+    let omega = std::f64::consts::PI / 560.0;
+    let mut sent = vec![0u64; m];
+    let steps = v.simulation.steps;
+    for n in 0..steps {
+        let t = n as f64 * v.simulation.dt;
+        accel.update(n, t);
+        let now = accel.get();
+        for j in 0..m {
+            let name = &v.leaders[j].name;
+            if send[j].sends_at(n) {
+                sent[j] += 1;
+                let y = -280.0 * omega * omega * (omega * t).sin();
+                assert!(
+                    (now[j][1] - y).abs() < 1e-9,
+                    "{name} at step {n}: ÿ = {}, the path's {y}",
+                    now[j][1]
+                );
+                assert!(now[j][0].abs() < 1e-9 && now[j][2].abs() < 1e-9, "{name}");
+            } else {
+                assert_eq!(now[j], last[j], "{name} changed at step {n}, not sending");
+            }
+        }
+        last = now.to_vec();
+    }
+    // each leader sent, and was silent in between (else nothing was held)
+    for (leader, &sent) in v.leaders.iter().zip(&sent) {
+        assert!(
+            sent > 0 && sent < steps,
+            "{} sent at {sent} of {steps} steps: not evaluated",
+            leader.name
+        );
     }
 }
