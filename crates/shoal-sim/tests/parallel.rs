@@ -216,3 +216,28 @@ fn a_failing_follower_is_named_first_in_order_on_the_serial_and_the_parallel_ste
         }
     }
 }
+
+/// `set_parallel` decides: a fleet at the threshold steps its followers on the pool only while
+/// parallel stepping is on, and below the threshold never.
+#[test]
+fn set_parallel_turns_stepping_on_the_pool_off_and_on() {
+    for (followers, can) in [(Fleet::PARALLEL_THRESHOLD, true), (8, false)] {
+        let s = random_fleet(&FleetSpec {
+            followers,
+            leaders: 4,
+            seed: 3,
+            horizon: 0.05,
+            mean_in_degree: 2.0,
+        });
+        let mut fleet = Fleet::new(&s.validate().unwrap());
+        assert_eq!(fleet.steps_on_the_pool(), can, "{followers}: the default");
+        fleet.set_parallel(false);
+        assert!(!fleet.steps_on_the_pool(), "{followers}: turned off");
+        fleet.set_parallel(true);
+        assert_eq!(
+            fleet.steps_on_the_pool(),
+            can,
+            "{followers}: turned on again"
+        );
+    }
+}

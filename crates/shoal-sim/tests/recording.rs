@@ -231,3 +231,16 @@ fn diagnostics_change_no_state_and_are_nan_where_skipped() {
         }
     }
 }
+
+/// A fleet names its followers and leaders as the scenario does, in its order (the names a
+/// caller stepping a fleet by hand labels its columns with).
+#[test]
+fn a_fleet_names_its_vehicles_in_the_scenarios_order() {
+    let mut s = Scenario::paper();
+    s.followers.swap(0, 4);
+    let v = s.validate().unwrap();
+    let fleet = Fleet::new(&v);
+    let followers: Vec<&str> = fleet.follower_names().collect();
+    assert_eq!(followers, ["F5", "F2", "F3", "F4", "F1"]);
+    assert_eq!(fleet.leader_names(), ["L6", "L7", "L8", "L9"]);
+}
