@@ -241,3 +241,34 @@ fn set_parallel_turns_stepping_on_the_pool_off_and_on() {
         );
     }
 }
+
+/// Where a fleet's helpers run (the results are the same either way; this is which threads do
+/// the work): a small fleet with parallel stepping on, stepped outside any pool, has an idle
+/// core exactly when the machine has a second one; inside a pool's job (a sweep's run), with
+/// parallel stepping off, or at the threshold (its followers keep every core busy) it has none.
+#[test]
+fn a_small_fleet_outside_a_pool_has_an_idle_core_when_the_machine_has_two() {
+    let fleet_of = |followers| {
+        let s = random_fleet(&FleetSpec {
+            followers,
+            leaders: 4,
+            seed: 3,
+            horizon: 0.05,
+            mean_in_degree: 2.0,
+        });
+        Fleet::new(&s.validate().unwrap())
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut small = fleet_of(8);
+    assert_eq!(small.has_idle_core(), cores >= 2, "{cores} cores");
+    assert!(
+        !rayon::scope(|_| small.has_idle_core()),
+        "inside a pool's job"
+    );
+    small.set_parallel(false);
+    assert!(!small.has_idle_core(), "parallel stepping off");
+    assert!(
+        !fleet_of(Fleet::PARALLEL_THRESHOLD).has_idle_core(),
+        "at the threshold"
+    );
+}
