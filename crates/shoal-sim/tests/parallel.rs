@@ -123,6 +123,17 @@ fn a_failing_leader_stops_both_feeds_at_the_same_step() {
     assert!((1400..=1600).contains(n), "failed at step {n}: {e}");
 }
 
+/// A generated fleet of `followers` over 0.05 s: enough to see where its steps run.
+fn short_fleet(followers: usize) -> shoal_sim::Scenario {
+    random_fleet(&FleetSpec {
+        followers,
+        leaders: 4,
+        seed: 3,
+        horizon: 0.05,
+        mean_in_degree: 2.0,
+    })
+}
+
 /// Where the step loop runs. A fleet that steps its followers on rayon's pool runs its whole loop
 /// on one of the pool's threads, so that each step's fork-join is rayon's work stealing instead of
 /// a hand-over of the followers to the pool and a sleep of the calling thread until they are done
@@ -145,13 +156,7 @@ fn a_fleet_stepped_on_the_pool_runs_its_step_loop_on_a_pool_thread() {
         }
     }
     for (followers, on_pool) in [(Fleet::PARALLEL_THRESHOLD, true), (8, false)] {
-        let mut s = random_fleet(&FleetSpec {
-            followers,
-            leaders: 4,
-            seed: 3,
-            horizon: 0.05,
-            mean_in_degree: 2.0,
-        });
+        let mut s = short_fleet(followers);
         s.simulation.record_every = 0.01;
         let v = s.validate().unwrap();
         assert_eq!(Fleet::new(&v).steps_on_the_pool(), on_pool, "{followers}");
@@ -222,13 +227,7 @@ fn a_failing_follower_is_named_first_in_order_on_the_serial_and_the_parallel_ste
 #[test]
 fn set_parallel_turns_stepping_on_the_pool_off_and_on() {
     for (followers, can) in [(Fleet::PARALLEL_THRESHOLD, true), (8, false)] {
-        let s = random_fleet(&FleetSpec {
-            followers,
-            leaders: 4,
-            seed: 3,
-            horizon: 0.05,
-            mean_in_degree: 2.0,
-        });
+        let s = short_fleet(followers);
         let mut fleet = Fleet::new(&s.validate().unwrap());
         assert_eq!(fleet.steps_on_the_pool(), can, "{followers}: the default");
         fleet.set_parallel(false);
@@ -249,13 +248,7 @@ fn set_parallel_turns_stepping_on_the_pool_off_and_on() {
 #[test]
 fn a_small_fleet_outside_a_pool_has_an_idle_core_when_the_machine_has_two() {
     let fleet_of = |followers| {
-        let s = random_fleet(&FleetSpec {
-            followers,
-            leaders: 4,
-            seed: 3,
-            horizon: 0.05,
-            mean_in_degree: 2.0,
-        });
+        let s = short_fleet(followers);
         Fleet::new(&s.validate().unwrap())
     };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
