@@ -3,6 +3,7 @@
 //! the end of a table that holds fewer steps than the run, and a table must be refused by a
 //! fleet it does not fit.
 
+use shoal_sim::fleet::LeaderFeedChoice;
 use shoal_sim::sweep::{
     rows_to_csv, run_one, run_one_sharing, run_seeds, seed_scenario, shared_time_inputs,
     validate_spec,
@@ -136,4 +137,27 @@ fn a_table_of_other_leaders_is_refused_and_changes_nothing() {
     assert!(!Fleet::new(&finer).share_time_inputs(&table));
     let mut own = Fleet::new(&v);
     assert_same_steps(&mut own, &mut refused, v.simulation.steps);
+}
+
+/// A table is made only by a fleet that has not stepped yet (its leaders at step 0): after one
+/// step, whether its leaders are computed inline or ahead, it makes none.
+#[test]
+fn a_fleet_that_has_stepped_makes_no_table() {
+    let mut s = Scenario::paper();
+    s.simulation.horizon = 1.0;
+    let v = s.validate().unwrap();
+    let steps = v.simulation.steps;
+    for feed in [LeaderFeedChoice::Inline, LeaderFeedChoice::Ahead] {
+        let mut fleet = Fleet::new(&v);
+        fleet.set_leader_feed(feed);
+        assert!(
+            fleet.shared_time_inputs(steps, 1 << 20).is_some(),
+            "{feed:?}"
+        );
+        fleet.step().unwrap();
+        assert!(
+            fleet.shared_time_inputs(steps, 1 << 20).is_none(),
+            "{feed:?}"
+        );
+    }
 }
