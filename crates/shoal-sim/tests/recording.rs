@@ -219,7 +219,8 @@ fn diagnostics_change_no_state_and_are_nan_where_skipped() {
                 (b.eta_earth, b.nu_body, b.xhat1)
             );
             assert_eq!((a.tau_applied, a.qhat), (b.tau_applied, b.qhat));
-            if choice.includes(k) {
+            // the followers asked for, written out (not `choice.includes(k)`, the code tested)
+            if choice == Diagnostics::One(2) && k == 2 {
                 assert_eq!(
                     (a.q_true, a.gamma_norm),
                     (b.q_true, b.gamma_norm),
