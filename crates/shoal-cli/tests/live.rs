@@ -29,7 +29,8 @@ mod client {
     struct Served {
         child: std::process::Child,
         ws: Socket,
-        said: std::thread::JoinHandle<String>,
+        /// Taken once, by the read that fails or by `succeeded`.
+        said: Option<std::thread::JoinHandle<String>>,
         /// The run's output directory, if the test wants its summary on a failure.
         out: Option<std::path::PathBuf>,
         /// Binary messages read, and the server's status messages.
@@ -76,7 +77,7 @@ mod client {
         Served {
             child,
             ws,
-            said,
+            said: Some(said),
             out: None,
             binary: 0,
             statuses: Vec::new(),
@@ -111,8 +112,8 @@ mod client {
                             _ => std::thread::sleep(Duration::from_millis(50)),
                         }
                     };
-                    let said = std::mem::replace(&mut self.said, std::thread::spawn(String::new));
-                    let said = said.join().unwrap_or_default();
+                    let said = self.said.take().and_then(|h| h.join().ok());
+                    let said = said.unwrap_or_default();
                     // a run that ended normally says in its summary what its processes did
                     let summary = self
                         .out
@@ -134,7 +135,7 @@ mod client {
         fn succeeded(mut self) {
             drop(self.ws);
             let status = self.child.wait().unwrap();
-            let said = self.said.join().unwrap();
+            let said = self.said.take().unwrap().join().unwrap();
             assert!(status.success(), "shoal failed: {said}");
         }
     }
