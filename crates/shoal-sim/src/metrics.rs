@@ -174,7 +174,7 @@ pub struct RunMetrics {
     pub followers: Vec<FollowerMetrics>,
     /// Fleet-wide saturated shares.
     pub saturation: Vec<SaturationWindow>,
-    /// Saturated share of all input channel-samples of the run.
+    /// Saturated share of all input channel-samples of the run (NaN without a sample).
     pub saturated_share: f64,
     /// max |ω3 − Q| in the observer claim's channel and follower over t ≥ after (`None` without
     /// an observer claim or before its time).
@@ -454,17 +454,10 @@ impl MetricsAccumulator {
         }
         self.m.samples.containment_recorded = hull.recorded_after;
         let (sat, total) = self.saturated_all;
-        self.m.saturated_share = if total > 0 {
-            sat as f64 / total as f64
-        } else {
-            0.0
-        };
+        // 0 / 0 is NaN: no sample, no share
+        self.m.saturated_share = sat as f64 / total as f64;
         for w in &mut self.m.saturation {
-            w.share = if w.total > 0 {
-                w.saturated as f64 / w.total as f64
-            } else {
-                f64::NAN
-            };
+            w.share = w.saturated as f64 / w.total as f64;
         }
         self.m
     }
@@ -827,21 +820,4 @@ fn fmt_vec(v: &shoal_core::Vec5) -> String {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn norm_matches_nalgebra_bit_for_bit() {
-        // magnitudes from 1e-100 to 1e100 and both signs, so that rounding and the order of
-        // the additions show
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let mut next = || rng.gen_range(-0.5..0.5) * 10f64.powi(rng.gen_range(-100..=100));
-        for _ in 0..100_000 {
-            let v = Vec5::new(next(), next(), next(), next(), next());
-            assert_eq!(norm(&v).to_bits(), v.norm().to_bits(), "{v:?}");
-        }
-        assert_eq!(norm(&Vec5::zeros()).to_bits(), 0.0f64.to_bits());
-        assert!(norm(&Vec5::new(f64::NAN, 0.0, 0.0, 0.0, 0.0)).is_nan());
-    }
-}
+mod tests;
