@@ -4,8 +4,8 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shoal_core::params::{
-    AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, E2Reference, ObserverVariant, Reference,
-    VirtualControlForm,
+    AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, E2Reference, EstimatorStart,
+    ObserverVariant, Reference, VirtualControlForm,
 };
 use shoal_core::plant::Integrator;
 use shoal_core::Vec5;
@@ -397,6 +397,11 @@ pub(crate) struct ControllerOverrides {
     /// `centralised` (η_d given exactly, a baseline).
     #[arg(long, value_enum)]
     reference: Option<Reference>,
+    /// Override where the estimator starts: `zero` (as printed, x̂(0) = 0) or `own_state` (each
+    /// follower's own pose and velocity, so that it does not chase an estimate that starts at
+    /// the origin).
+    #[arg(long, value_enum)]
+    estimator_start: Option<EstimatorStart>,
 }
 
 /// One number (every channel) or five separated by commas, as a diagonal gain in a file.
@@ -437,6 +442,7 @@ impl ControllerOverrides {
         set(&mut c.observer, self.observer);
         set(&mut c.alpha_derivative, self.alpha_derivative);
         set(&mut c.reference, self.reference);
+        set(&mut c.estimator_start, self.estimator_start);
     }
 }
 

@@ -327,6 +327,50 @@ fn check_warns_about_a_follower_that_may_pitch_over() {
     assert!(!stderr(&o).contains("pitch"), "{}", stderr(&o));
 }
 
+/// `--estimator-start own_state` reaches every follower's controller: at t = 0 its estimate is
+/// where it is, so ‖E_e(0)‖ = ‖x̂1 − η_d‖ equals ‖E_c(0)‖ = ‖η − η_d‖; as printed (x̂ = 0) it
+/// does not.
+#[test]
+fn the_estimator_start_flag_starts_each_estimate_at_its_follower() {
+    let dir = tempfile::tempdir().unwrap();
+    let first_row = |extra: &[&str], out: &str| -> Vec<(f64, f64)> {
+        let mut args = vec![
+            "run",
+            "-q",
+            "--no-figures",
+            "--horizon",
+            "0.1",
+            "--out",
+            out,
+        ];
+        args.extend_from_slice(extra);
+        let o = shoal(&args, dir.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let csv = std::fs::read_to_string(dir.path().join(out).join("timeseries.csv")).unwrap();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let row: Vec<f64> = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .map(|x| x.parse().unwrap())
+            .collect();
+        let col = |name: String| row[header.iter().position(|h| *h == name).unwrap()];
+        (1..=5)
+            .map(|k| (col(format!("F{k}.ec_norm")), col(format!("F{k}.ee_norm"))))
+            .collect()
+    };
+    for (ec, ee) in first_row(&["--estimator-start", "own_state"], "own") {
+        assert!(ec > 1.0 && ee == ec, "‖E_c(0)‖ {ec}, ‖E_e(0)‖ {ee}");
+    }
+    for (ec, ee) in first_row(&[], "zero") {
+        assert!(
+            ec > 1.0 && (ee - ec).abs() > 1.0,
+            "‖E_c(0)‖ {ec}, ‖E_e(0)‖ {ee}"
+        );
+    }
+}
+
 /// A value of the wrong type is a parse error with its line and column, printed once (the
 /// chain of causes does not repeat it), exit 2.
 #[test]

@@ -16,7 +16,7 @@ use crate::blocks::virtual_control::{VirtualCommand, VirtualControl};
 use crate::error::ensure_finite;
 use crate::kinematics::Attitude;
 use crate::leader::LeaderState;
-use crate::params::{ControllerParams, Reference};
+use crate::params::{ControllerParams, EstimatorStart, Reference};
 use crate::vehicle::VehicleParams;
 use crate::{CoreError, Vec5};
 
@@ -78,6 +78,9 @@ pub struct Controller {
     control_law: ControlLaw,
     auxiliary: AuxiliarySystem,
     reference: Reference,
+    /// The estimator is still to be started at the follower's own state
+    /// ([`EstimatorStart::OwnState`], before its first broadcast or at its first step).
+    start_at_own_state: bool,
     nominal: VehicleParams,
     /// 1 / diag(M_nominal), cached: B x = J (x ∘ inv_mass).
     inv_mass: Vec5,
@@ -86,8 +89,9 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// A controller with the paper's initial conditions: x̂1 = x̂2 = 0, ω1 = ω3 = 0, γ = 0;
-    /// the differentiator starts on α(0) at the first step.
+    /// A controller with the paper's initial conditions: x̂1 = x̂2 = 0 (or, with
+    /// [`EstimatorStart::OwnState`], the follower's own η and η̇: [`Self::start_from`]),
+    /// ω1 = ω3 = 0, γ = 0; the differentiator starts on α(0) at the first step.
     pub fn new(config: ControllerConfig) -> Self {
         let p = &config.params;
         Controller {
@@ -99,6 +103,7 @@ impl Controller {
             control_law: ControlLaw::new(p.h2, p.h3, p.tau_max),
             auxiliary: AuxiliarySystem::new(p.h4, p.b, p.auxiliary),
             reference: p.reference,
+            start_at_own_state: p.estimator_start == EstimatorStart::OwnState,
             inv_mass: config.nominal.inverse_mass(),
             nominal: config.nominal,
             leader_weights: config.leader_weights,
@@ -113,8 +118,34 @@ impl Controller {
 
     /// Replaces the estimator's state (x̂1, x̂2): a follower that joins a running fleet starts
     /// from its neighbours' messages instead of the paper's x̂(0) = 0, which only suits t = 0.
+    /// It takes the place of [`EstimatorStart::OwnState`]'s start.
     pub fn warm_start(&mut self, estimate: Estimate) {
         self.estimator.estimate = estimate;
+        self.start_at_own_state = false;
+    }
+
+    /// With [`EstimatorStart::OwnState`], starts the estimator at the follower's own state in
+    /// `meas`: x̂1 = η, x̂2 = η̇ = J(η)ν, so that its first broadcast is where it is. Call it
+    /// before the first broadcast; without the call the first step does it (after a first
+    /// broadcast of x̂ = 0). Nothing happens with [`EstimatorStart::Zero`], after a
+    /// [`Self::warm_start`] or once done.
+    pub fn start_from(&mut self, meas: &Measurement) -> Result<(), CoreError> {
+        if self.start_at_own_state {
+            ensure_finite("eta_earth", &meas.eta_earth)?;
+            ensure_finite("nu_body", &meas.nu_body)?;
+            let att = Attitude::of(&meas.eta_earth)?;
+            self.start_at_own_state_with(&meas.eta_earth, &att.apply(&meas.nu_body));
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn start_at_own_state_with(&mut self, x1_earth: &Vec5, x2_earth: &Vec5) {
+        self.estimator.estimate = Estimate {
+            xhat1: *x1_earth,
+            xhat2: *x2_earth,
+        };
+        self.start_at_own_state = false;
     }
 
     /// Read access to the observer (ω1, ω3).
@@ -218,6 +249,9 @@ impl Controller {
         let att = Attitude::of(&meas.eta_earth)?;
         let x1 = meas.eta_earth;
         let x2 = att.apply(&meas.nu_body);
+        if self.start_at_own_state {
+            self.start_at_own_state_with(&x1, &x2);
+        }
 
         // (9) distributed estimator, or the exact reference of the centralised baseline
         let rates = match (self.reference, reference) {
@@ -296,6 +330,87 @@ mod tests {
             leader_weights: vec![1.0; leaders],
             follower_weights: vec![1.0; followers],
         }
+    }
+
+    fn own_state_config() -> ControllerConfig {
+        let mut c = config(1, 0);
+        c.params.estimator_start = EstimatorStart::OwnState;
+        c
+    }
+
+    /// With `own_state` the estimate starts at the follower's pose and earth-frame velocity,
+    /// once; `zero` and a warm start keep theirs.
+    #[test]
+    fn the_own_state_start_puts_the_estimate_where_the_follower_is() {
+        let meas = Measurement {
+            eta_earth: Vec5::new(3.0, -2.0, 10.0, 0.3, 1.2),
+            nu_body: Vec5::new(1.0, 0.1, -0.2, 0.05, 0.02),
+        };
+        let x2_earth = Attitude::of(&meas.eta_earth).unwrap().apply(&meas.nu_body);
+        assert_ne!(x2_earth, meas.nu_body, "a pitched and turned vehicle");
+        let mut c = Controller::new(own_state_config());
+        assert_eq!(c.estimate(), Estimate::default());
+        c.start_from(&meas).unwrap();
+        let started = Estimate {
+            xhat1: meas.eta_earth,
+            xhat2: x2_earth,
+        };
+        assert_eq!(c.estimate(), started);
+        // once: a second call and a step do not start it again
+        c.start_from(&Measurement::default()).unwrap();
+        assert_eq!(c.estimate(), started);
+
+        let mut zero = Controller::new(config(1, 0));
+        zero.start_from(&meas).unwrap();
+        assert_eq!(zero.estimate(), Estimate::default());
+
+        let mut warm = Controller::new(own_state_config());
+        let given = Estimate {
+            xhat1: Vec5::repeat(7.0),
+            xhat2: Vec5::zeros(),
+        };
+        warm.warm_start(given);
+        warm.start_from(&meas).unwrap();
+        assert_eq!(warm.estimate(), given);
+
+        // a singular start pitch is an error, and leaves the start to do
+        let mut singular = Controller::new(own_state_config());
+        let upright = Measurement {
+            eta_earth: Vec5::new(0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0),
+            ..meas
+        };
+        assert!(singular.start_from(&upright).is_err());
+        singular.start_from(&meas).unwrap();
+        assert_eq!(singular.estimate(), started);
+    }
+
+    /// Without `start_from`, the first step starts the estimate at the follower's state: with
+    /// its one leader exactly there (every difference of (9) zero), the step integrates
+    /// x̂̇1 = x̂2 from it.
+    #[test]
+    fn an_own_state_start_not_made_is_made_by_the_first_step() {
+        let meas = Measurement {
+            eta_earth: Vec5::new(3.0, -2.0, 10.0, 0.0, 0.0),
+            nu_body: Vec5::new(0.5, 0.25, -1.0, 0.0, 0.0),
+        };
+        let leader = LeaderState {
+            phi: meas.eta_earth,
+            phi_dot: meas.nu_body,
+        };
+        let mut c = Controller::new(own_state_config());
+        let out = c.step(&meas, &[leader], &[], 0.5).unwrap();
+        assert_eq!(out.estimate.xhat1, meas.eta_earth);
+        assert_eq!(out.e1, Vec5::zeros());
+        assert_eq!(
+            c.estimate(),
+            Estimate {
+                xhat1: meas.eta_earth + meas.nu_body * 0.5,
+                xhat2: meas.nu_body,
+            }
+        );
+        let mut zero = Controller::new(config(1, 0));
+        let out = zero.step(&meas, &[leader], &[], 0.5).unwrap();
+        assert_eq!(out.estimate, Estimate::default());
     }
 
     /// A warm-started estimator starts from the given state: with its one leader exactly where

@@ -72,6 +72,9 @@ pub struct ControllerParams {
     /// Where the desired position comes from (default: the distributed estimator (9)).
     #[serde(default)]
     pub reference: Reference,
+    /// Where the estimator (9) starts (default: `zero`, the paper's x̂(0) = 0).
+    #[serde(default)]
+    pub estimator_start: EstimatorStart,
 }
 
 impl ControllerParams {
@@ -100,6 +103,7 @@ impl ControllerParams {
             observer: ObserverVariant::default(),
             alpha_derivative: AlphaDerivative::default(),
             reference: Reference::default(),
+            estimator_start: EstimatorStart::default(),
         }
     }
 
@@ -111,6 +115,7 @@ impl ControllerParams {
             virtual_control: VirtualControlForm::Linear,
             e2_reference: E2Reference::Alpha,
             auxiliary: AuxiliaryVariant::Paper,
+            estimator_start: EstimatorStart::Zero,
             ..Self::paper()
         }
     }
@@ -267,6 +272,28 @@ pub enum Reference {
     Distributed,
     /// η_d and η̇_d given exactly to every follower (a centralised baseline; ablation).
     Centralised,
+}
+
+/// Where the estimator (9) starts.
+///
+/// The paper starts every estimate at the origin, x̂1(0) = x̂2(0) = 0, wherever its follower is.
+/// The estimates then cross the fleet's space in the first seconds to reach the desired points,
+/// and every follower chases its own estimate from metres away: with the linear virtual control
+/// (21) that chase is what pitches a slender vehicle over (docs/paper.md, "Pitching over").
+/// Started at its follower's own state, an estimate travels only from where the follower is to
+/// where it should be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[cfg_attr(feature = "clap", value(rename_all = "snake_case"))]
+pub enum EstimatorStart {
+    /// As printed: x̂1(0) = x̂2(0) = 0.
+    #[default]
+    Zero,
+    /// x̂1(0) = η(0) and x̂2(0) = η̇(0) = J(η(0))ν(0): the follower's own pose and velocity at its
+    /// first step, so that e1(0) = 0.
+    #[cfg_attr(feature = "clap", value(alias = "own-state"))]
+    OwnState,
 }
 
 /// Serde form of a diagonal gain: one number (that multiple of I5) or five. Written back as one

@@ -169,10 +169,15 @@ impl VehicleSim {
             leader_weights,
             follower_weights,
         };
+        let plant = PlantSim::new(v, k);
+        let mut controller = Controller::new(config);
+        // `estimator_start = "own_state"`: the first broadcast is the follower's start state (a
+        // start at a singular pitch is left to fail the first step, with its own error)
+        let _ = controller.start_from(&plant.measurement());
         VehicleSim {
             name: spec.name.clone(),
-            controller: Controller::new(config),
-            plant: PlantSim::new(v, k),
+            controller,
+            plant,
             slots_needed: (
                 leader_in.iter().max().map_or(0, |&j| j + 1),
                 follower_in.iter().max().map_or(0, |&i| i + 1),
@@ -495,6 +500,29 @@ mod tests {
             .unwrap();
         assert_eq!(out.estimate, given);
         assert_eq!(step.xhat1, given.xhat1);
+    }
+
+    /// `estimator_start = "own_state"`: a vehicle's first broadcast is its start pose (the
+    /// paper's vehicles start at rest), not the paper's x̂(0) = 0.
+    #[test]
+    fn an_own_state_start_is_the_vehicles_first_broadcast() {
+        let mut s = Scenario::paper();
+        s.controller.estimator_start = shoal_core::params::EstimatorStart::OwnState;
+        let v = s.validate().unwrap();
+        for k in 0..v.followers.len() {
+            let sim = VehicleSim::new(&v, k);
+            let start = sim.measurement();
+            assert_ne!(start.eta_earth, Vec5::zeros());
+            assert_eq!(
+                sim.estimate(),
+                Estimate {
+                    xhat1: start.eta_earth,
+                    xhat2: Vec5::zeros(),
+                },
+                "F{}",
+                k + 1
+            );
+        }
     }
 
     /// An agent's controller (`control_into`, fed the vehicle's measurement) is the simulated

@@ -2,7 +2,8 @@
 //! shifted by up to ±5 m) with the linear virtual control as printed and with the bounded one,
 //! and the pitch-authority check of `shoal check` on the same set-ups.
 
-use shoal_core::params::VirtualControlForm;
+use shoal_core::params::{EstimatorStart, VirtualControlForm};
+use shoal_core::Vec5;
 use shoal_sim::check::pitch_authority;
 use shoal_sim::sweep::{run_sweep, seed_scenario, validate_spec, Shard, SweepRow};
 use shoal_sim::Scenario;
@@ -20,11 +21,34 @@ fn quantile(mut v: Vec<f64>, p: f64) -> f64 {
     v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
-/// The 200 draws both ways: the linear form loses runs to a follower pitching over in the first
+/// A quantity's values over the runs that settle in both sweeps: (first sweep, second sweep).
+fn over_runs_settled_both(
+    a: &[SweepRow],
+    b: &[SweepRow],
+    f: impl Fn(&SweepRow) -> Option<f64>,
+) -> (Vec<f64>, Vec<f64>) {
+    let both: Vec<(&SweepRow, &SweepRow)> = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| x.settle_time.is_some() && y.settle_time.is_some())
+        .collect();
+    assert!(both.len() >= 100, "{} runs settle both ways", both.len());
+    both.iter()
+        .map(|(x, y)| (f(x).unwrap(), f(y).unwrap()))
+        .unzip()
+}
+
+fn failed_seeds(rows: &[SweepRow]) -> Vec<u64> {
+    rows.iter().filter(|r| r.diverged).map(|r| r.seed).collect()
+}
+
+/// The 200 draws three ways: the linear form loses runs to a follower pitching over in the first
 /// seconds; the bounded form loses none, and over the runs both complete its worst containment
-/// error and its slowest settling are no worse.
+/// error and its slowest settling are no worse; the bounded form at 1.1 m/s with the estimate
+/// started at each follower's own state loses none either and settles no slower at every
+/// quantile.
 #[test]
-fn the_bounded_virtual_control_keeps_every_run_of_the_paper_sweep_upright() {
+fn the_repairs_keep_every_run_of_the_paper_sweep_upright() {
     let none = |_: usize, _: usize| {};
     let linear = run_sweep(
         &sweep_scenario(VirtualControlForm::Linear),
@@ -50,46 +74,90 @@ fn the_bounded_virtual_control_keeps_every_run_of_the_paper_sweep_upright() {
         );
         assert!(r.failed_at.unwrap() < 10.0, "seed {}", r.seed);
     }
-    let bounded_failed: Vec<u64> = bounded
-        .iter()
-        .filter(|r| r.diverged)
-        .map(|r| r.seed)
-        .collect();
+    let bounded_failed = failed_seeds(&bounded);
     assert!(
         bounded_failed.is_empty(),
         "bounded runs failed: {bounded_failed:?}"
     );
 
-    let both: Vec<(&SweepRow, &SweepRow)> = linear
-        .iter()
-        .zip(&bounded)
-        .filter(|(l, b)| l.settle_time.is_some() && b.settle_time.is_some())
-        .collect();
-    assert!(both.len() >= 100, "{} runs settle both ways", both.len());
-    let column = |f: &dyn Fn(&SweepRow) -> Option<f64>, pick: usize| -> Vec<f64> {
-        both.iter()
-            .map(|pair| f(if pick == 0 { pair.0 } else { pair.1 }).unwrap())
-            .collect()
-    };
     let ec = |r: &SweepRow| Some(r.max_ec_after).filter(|x| x.is_finite());
     let settle = |r: &SweepRow| r.settle_time;
+    let (ec_l, ec_b) = over_runs_settled_both(&linear, &bounded, ec);
+    let (settle_l, settle_b) = over_runs_settled_both(&linear, &bounded, settle);
     for p in [0.5, 0.95, 1.0] {
-        let (l, b) = (quantile(column(&ec, 0), p), quantile(column(&ec, 1), p));
+        let (l, b) = (quantile(ec_l.clone(), p), quantile(ec_b.clone(), p));
         assert!(
             b <= l * 1.01,
             "max ‖E_c‖ after 40 s, quantile {p}: bounded {b} > linear {l}"
         );
     }
     for p in [0.95, 1.0] {
-        let (l, b) = (
-            quantile(column(&settle, 0), p),
-            quantile(column(&settle, 1), p),
-        );
+        let (l, b) = (quantile(settle_l.clone(), p), quantile(settle_b.clone(), p));
         assert!(
             b <= l,
             "settling time, quantile {p}: bounded {b} > linear {l}"
         );
     }
+
+    // the estimate started at each follower's own state, with the bound at 1.1 m/s: no run
+    // pitches over, and every settling quantile is no worse than the printed law's
+    let mut own = sweep_scenario(VirtualControlForm::Bounded);
+    own.controller.estimator_start = EstimatorStart::OwnState;
+    own.controller.alpha_bound = Vec5::new(1.1, 1.1, 1.1, f64::INFINITY, f64::INFINITY);
+    let own = run_sweep(&own, Shard::ALL, &none).unwrap();
+    let own_failed = failed_seeds(&own);
+    assert!(own_failed.is_empty(), "runs failed: {own_failed:?}");
+    let (settle_l, settle_o) = over_runs_settled_both(&linear, &own, settle);
+    for p in [0.05, 0.5, 0.95, 1.0] {
+        let (l, o) = (quantile(settle_l.clone(), p), quantile(settle_o.clone(), p));
+        assert!(
+            o <= l,
+            "settling time, quantile {p}: own start {o} > linear {l}"
+        );
+    }
+    // its containment floor is higher than the zero start's (the estimator's chattering
+    // settles into a larger cycle), but inside the paper's 0.01 m in every run, where the
+    // printed law leaves runs that have not arrived at 40 s
+    let (ec_l, ec_o) = over_runs_settled_both(&linear, &own, ec);
+    let (l, o) = (quantile(ec_l, 1.0), quantile(ec_o, 1.0));
+    assert!(
+        o < 0.01 && o < l,
+        "max ‖E_c‖ after 40 s: own start {o}, linear {l}"
+    );
+}
+
+/// The paper scenario with the estimate started at each follower's own state and the bound at
+/// 1.1 m/s meets every claim, and settles: the start changes the run (every ‖E_c(0)‖ is the
+/// paper's, the chase is not).
+#[test]
+fn the_paper_scenario_meets_its_claims_with_the_own_state_start() {
+    use shoal_sim::metrics::claims_table;
+    use shoal_sim::{run, ClaimStatus, NullSink};
+    let mut s = Scenario::from_toml(shoal_sim::PAPER_TOML).unwrap();
+    let zero = s.validate().unwrap();
+    s.controller.estimator_start = EstimatorStart::OwnState;
+    s.controller.virtual_control = VirtualControlForm::Bounded;
+    s.controller.alpha_bound = Vec5::new(1.1, 1.1, 1.1, f64::INFINITY, f64::INFINITY);
+    let v = s.validate().unwrap();
+    let m = run(&v, &mut NullSink, &mut |_, _| {}).unwrap();
+    let rows = claims_table(&v, &m);
+    let passed = rows
+        .iter()
+        .filter(|r| r.status == ClaimStatus::Pass)
+        .count();
+    for r in &rows {
+        assert!(
+            matches!(r.status, ClaimStatus::Pass | ClaimStatus::Info),
+            "{r:?}"
+        );
+    }
+    assert_eq!(passed, 19, "{rows:#?}");
+    let m_zero = run(&zero, &mut NullSink, &mut |_, _| {}).unwrap();
+    for (a, b) in m.followers.iter().zip(&m_zero.followers) {
+        assert_eq!(a.ec0, b.ec0, "{}", a.name);
+    }
+    assert_ne!(m.fleet_settle_time(), m_zero.fleet_settle_time());
+    assert!(m.fleet_settle_time().unwrap() < 20.0);
 }
 
 /// The check flags the follower that pitches over in the failing draws it is given, and
