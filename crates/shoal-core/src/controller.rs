@@ -131,10 +131,8 @@ impl Controller {
     /// [`Self::warm_start`] or once done.
     pub fn start_from(&mut self, meas: &Measurement) -> Result<(), CoreError> {
         if self.start_at_own_state {
-            ensure_finite("eta_earth", &meas.eta_earth)?;
-            ensure_finite("nu_body", &meas.nu_body)?;
-            let att = Attitude::of(&meas.eta_earth)?;
-            self.start_at_own_state_with(&meas.eta_earth, &att.apply(&meas.nu_body));
+            let (_, x2) = earth_velocity(meas)?;
+            self.start_at_own_state_with(&meas.eta_earth, &x2);
         }
         Ok(())
     }
@@ -244,11 +242,8 @@ impl Controller {
                 expected: self.follower_weights.len(),
             });
         }
-        ensure_finite("eta_earth", &meas.eta_earth)?;
-        ensure_finite("nu_body", &meas.nu_body)?;
-        let att = Attitude::of(&meas.eta_earth)?;
+        let (att, x2) = earth_velocity(meas)?;
         let x1 = meas.eta_earth;
-        let x2 = att.apply(&meas.nu_body);
         if self.start_at_own_state {
             self.start_at_own_state_with(&x1, &x2);
         }
@@ -316,6 +311,16 @@ impl Controller {
         out.attitude = att;
         Ok(())
     }
+}
+
+/// A measurement checked (finite, away from θ = ±90°), with its J(η) and x2 = η̇ = J(η)ν.
+#[inline]
+fn earth_velocity(meas: &Measurement) -> Result<(Attitude, Vec5), CoreError> {
+    ensure_finite("eta_earth", &meas.eta_earth)?;
+    ensure_finite("nu_body", &meas.nu_body)?;
+    let att = Attitude::of(&meas.eta_earth)?;
+    let x2 = att.apply(&meas.nu_body);
+    Ok((att, x2))
 }
 
 #[cfg(test)]

@@ -172,8 +172,9 @@ fn steps() -> Vec<[S; 3]> {
     ]
 }
 
-fn samples(three: &[S; 3]) -> Vec<FollowerSample> {
-    let mut out: Vec<FollowerSample> = three.iter().map(S::sample).collect();
+/// The five followers' samples: the first ones given, the rest quiet.
+fn samples(first: &[S]) -> Vec<FollowerSample> {
+    let mut out: Vec<FollowerSample> = first.iter().map(S::sample).collect();
     out.resize(5, QUIET.sample());
     out
 }
@@ -518,10 +519,8 @@ fn a_followers_missing_steps_are_left_out_and_named() {
     ];
     let mut acc = MetricsAccumulator::new(&v);
     for (n, (s, absent)) in f1.iter().enumerate() {
-        let mut all = vec![s.sample()];
-        all.resize(5, QUIET.sample());
         // a slice shorter than the fleet: the others are present
-        acc.update_with_absent(n as f64 * 0.5, &all, &[*absent]);
+        acc.update_with_absent(n as f64 * 0.5, &samples(&[*s]), &[*absent]);
     }
     let mut hull = acc.hull_stats();
     hull.update(1.0, &[0.0; 5]);
@@ -596,10 +595,8 @@ fn settle_times_are_the_step_after_the_last_one_above_rounded_to_the_nanosecond(
         ec: [1.0, 0.0, 0.0, 0.0, 0.0],
         ..QUIET
     };
-    for (n, s) in [&above, &above, &above, &QUIET].into_iter().enumerate() {
-        let mut all = vec![s.sample()];
-        all.resize(5, QUIET.sample());
-        acc.update(n as f64 * 0.1, &all);
+    for (n, s) in [above, above, above, QUIET].into_iter().enumerate() {
+        acc.update(n as f64 * 0.1, &samples(&[s]));
     }
     let hull = acc.hull_stats();
     let m = acc.finish(&hull);
