@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shoal_core::params::{
     AlphaDerivative, AlphaFeedforward, AuxiliaryVariant, E2Reference, EstimatorStart,
-    ObserverVariant, Reference, VirtualControlForm,
+    EstimatorStep, ObserverVariant, Reference, VirtualControlForm,
 };
 use shoal_core::plant::Integrator;
 use shoal_core::Vec5;
@@ -402,6 +402,11 @@ pub(crate) struct ControllerOverrides {
     /// the origin).
     #[arg(long, value_enum)]
     estimator_start: Option<EstimatorStart>,
+    /// Override how a step of the estimator takes its sign terms: `explicit` (as printed) or
+    /// `implicit` (at the step's end, which lands an estimate on its neighbours' consensus
+    /// instead of chattering across it).
+    #[arg(long, value_enum)]
+    estimator_step: Option<EstimatorStep>,
 }
 
 /// One number (every channel) or five separated by commas, as a diagonal gain in a file.
@@ -443,6 +448,7 @@ impl ControllerOverrides {
         set(&mut c.alpha_derivative, self.alpha_derivative);
         set(&mut c.reference, self.reference);
         set(&mut c.estimator_start, self.estimator_start);
+        set(&mut c.estimator_step, self.estimator_step);
     }
 }
 

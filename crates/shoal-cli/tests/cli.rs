@@ -327,6 +327,40 @@ fn check_warns_about_a_follower_that_may_pitch_over() {
     assert!(!stderr(&o).contains("pitch"), "{}", stderr(&o));
 }
 
+/// The paper scenario run for `horizon` seconds with the `extra` arguments into `dir/out`: its
+/// timeseries.csv as the header and the rows of numbers.
+fn paper_timeseries(
+    dir: &Path,
+    horizon: &str,
+    extra: &[&str],
+    out: &str,
+) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut args = vec![
+        "run",
+        "-q",
+        "--no-figures",
+        "--horizon",
+        horizon,
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    let o = shoal(&args, dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.join(out).join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+/// The index of column `name`.
+fn column(header: &[String], name: &str) -> usize {
+    header.iter().position(|h| h == name).unwrap()
+}
+
 /// `--estimator-start own_state` reaches every follower's controller: at t = 0 its estimate is
 /// where it is, so ‖E_e(0)‖ = ‖x̂1 − η_d‖ equals ‖E_c(0)‖ = ‖η − η_d‖; as printed (x̂ = 0) it
 /// does not.
@@ -334,30 +368,13 @@ fn check_warns_about_a_follower_that_may_pitch_over() {
 fn the_estimator_start_flag_starts_each_estimate_at_its_follower() {
     let dir = tempfile::tempdir().unwrap();
     let first_row = |extra: &[&str], out: &str| -> Vec<(f64, f64)> {
-        let mut args = vec![
-            "run",
-            "-q",
-            "--no-figures",
-            "--horizon",
-            "0.1",
-            "--out",
-            out,
-        ];
-        args.extend_from_slice(extra);
-        let o = shoal(&args, dir.path());
-        assert!(o.status.success(), "{}", stderr(&o));
-        let csv = std::fs::read_to_string(dir.path().join(out).join("timeseries.csv")).unwrap();
-        let mut lines = csv.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let row: Vec<f64> = lines
-            .next()
-            .unwrap()
-            .split(',')
-            .map(|x| x.parse().unwrap())
-            .collect();
-        let col = |name: String| row[header.iter().position(|h| *h == name).unwrap()];
+        let (header, rows) = paper_timeseries(dir.path(), "0.1", extra, out);
+        let row = &rows[0];
         (1..=5)
-            .map(|k| (col(format!("F{k}.ec_norm")), col(format!("F{k}.ee_norm"))))
+            .map(|k| {
+                let ec = row[column(&header, &format!("F{k}.ec_norm"))];
+                (ec, row[column(&header, &format!("F{k}.ee_norm"))])
+            })
             .collect()
     };
     for (ec, ee) in first_row(&["--estimator-start", "own_state"], "own") {
@@ -368,6 +385,31 @@ fn the_estimator_start_flag_starts_each_estimate_at_its_follower() {
             ec > 1.0 && (ee - ec).abs() > 1.0,
             "‖E_c(0)‖ {ec}, ‖E_e(0)‖ {ee}"
         );
+    }
+}
+
+/// `--estimator-step implicit` reaches every follower's controller: once its estimate has
+/// converged it sits on its desired point (‖E_e‖ below a micrometre from 7 s on), where the
+/// explicit step chatters by millimetres.
+#[test]
+fn the_estimator_step_flag_reaches_every_estimator() {
+    let dir = tempfile::tempdir().unwrap();
+    let max_ee_after_7_s = |extra: &[&str], out: &str| -> Vec<f64> {
+        let (header, rows) = paper_timeseries(dir.path(), "10", extra, out);
+        let late: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] >= 7.0).collect();
+        assert!(late.len() >= 20, "{} rows from 7 s on", late.len());
+        (1..=5)
+            .map(|k| {
+                let c = column(&header, &format!("F{k}.ee_norm"));
+                late.iter().map(|r| r[c]).fold(0.0, f64::max)
+            })
+            .collect()
+    };
+    for ee in max_ee_after_7_s(&["--estimator-step", "implicit"], "implicit") {
+        assert!(ee < 1e-6, "max ‖E_e‖ from 7 s on: {ee}");
+    }
+    for ee in max_ee_after_7_s(&[], "explicit") {
+        assert!(ee > 1e-3, "max ‖E_e‖ from 7 s on: {ee}");
     }
 }
 

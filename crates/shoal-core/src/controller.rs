@@ -95,7 +95,7 @@ impl Controller {
     pub fn new(config: ControllerConfig) -> Self {
         let p = &config.params;
         Controller {
-            estimator: Estimator::new(p.delta1, p.delta2),
+            estimator: Estimator::new(p.delta1, p.delta2).with_step(p.estimator_step),
             virtual_control: VirtualControl::new(p.h1, p.alpha_feedforward, p.e2_reference)
                 .with_form(p.virtual_control, p.alpha_bound),
             differentiator: Differentiator::new(p.eps_d, p.alpha_derivative),
@@ -253,6 +253,7 @@ impl Controller {
             (Reference::Distributed, _) => self.estimator.rates(
                 self.leader_weights.iter().copied().zip(leaders),
                 self.follower_weights.iter().copied().zip(followers),
+                dt,
             ),
             (Reference::Centralised, Some((eta_d, eta_d_dot))) => {
                 self.estimator.estimate = Estimate {
@@ -593,6 +594,7 @@ mod tests {
             let rates = est.rates(
                 [(1.0, &leaders[0]), (2.0, &leaders[1])].into_iter(),
                 [(0.5, &neighbour)].into_iter(),
+                dt,
             );
             est.advance(&rates, dt);
             assert_eq!(c.estimate(), est.estimate);

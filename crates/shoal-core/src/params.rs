@@ -75,6 +75,9 @@ pub struct ControllerParams {
     /// Where the estimator (9) starts (default: `zero`, the paper's x̂(0) = 0).
     #[serde(default)]
     pub estimator_start: EstimatorStart,
+    /// How a step of the estimator (9) takes its sign terms (default: `explicit`, as printed).
+    #[serde(default)]
+    pub estimator_step: EstimatorStep,
 }
 
 impl ControllerParams {
@@ -104,6 +107,7 @@ impl ControllerParams {
             alpha_derivative: AlphaDerivative::default(),
             reference: Reference::default(),
             estimator_start: EstimatorStart::default(),
+            estimator_step: EstimatorStep::default(),
         }
     }
 
@@ -116,6 +120,7 @@ impl ControllerParams {
             e2_reference: E2Reference::Alpha,
             auxiliary: AuxiliaryVariant::Paper,
             estimator_start: EstimatorStart::Zero,
+            estimator_step: EstimatorStep::Explicit,
             ..Self::paper()
         }
     }
@@ -294,6 +299,30 @@ pub enum EstimatorStart {
     /// first step, so that e1(0) = 0.
     #[cfg_attr(feature = "clap", value(alias = "own-state"))]
     OwnState,
+}
+
+/// How one step of the estimator (9) takes its sign terms.
+///
+/// (9) is a sliding-mode law: in continuous time each estimate reaches its neighbours' consensus
+/// in finite time and stays there. A step of explicit Euler evaluates sgn(·) at the step's start,
+/// so near consensus every step moves the estimate by the full δ·dt, past the point where the sum
+/// changes sign, and back: the estimates chatter in a cycle of several steps, and the followers
+/// track the chattering. Taking the sign at the step's end instead (implicit Euler of the
+/// set-valued sign, in the follower's own estimate, with its neighbours' messages carried
+/// forward by their velocity) gives the same step wherever the sum keeps its sign over the
+/// step, and otherwise lands the estimate on the point where it vanishes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[cfg_attr(feature = "clap", value(rename_all = "snake_case"))]
+pub enum EstimatorStep {
+    /// As printed, by explicit Euler: x̂̇ takes sgn(s) of the sums s of (9) at the step's start.
+    #[default]
+    Explicit,
+    /// sgn(s) taken at the step's end: with d = Σ a the follower's in-weight, sgn(s) becomes
+    /// sat(s⁺ / (d·δ·dt)), where s⁺ is the sum one step ahead (s1 + dt·s2 for x̂1, s2 for x̂2).
+    /// Identical to `explicit` while |s⁺| > d·δ·dt.
+    Implicit,
 }
 
 /// Serde form of a diagonal gain: one number (that multiple of I5) or five. Written back as one

@@ -84,14 +84,30 @@ fn sink_with_ages(v: &shoal_sim::Model) -> CsvSink<Vec<u8>> {
     CsvSink::with_columns(Vec::new(), &groups).with_senders(v.in_neighbour_names())
 }
 
+/// The scenario file `name` cut to `horizon` seconds, in the upright form: the estimate started
+/// at each follower's own state, the virtual control bounded at 1.1 m/s and the estimator's
+/// sign terms taken at the step's end.
+fn upright_example(name: &str, horizon: f64) -> shoal_sim::Model {
+    use shoal_core::params::{EstimatorStart, EstimatorStep, VirtualControlForm};
+    let mut v = example(name, horizon);
+    let c = &mut v.controller;
+    c.estimator_start = EstimatorStart::OwnState;
+    c.estimator_step = EstimatorStep::Implicit;
+    c.virtual_control = VirtualControlForm::Bounded;
+    c.alpha_bound = shoal_core::Vec5::new(1.1, 1.1, 1.1, f64::INFINITY, f64::INFINITY);
+    v
+}
+
+/// Each networked model, and the lossy acoustic one again in the upright form (whose own-state
+/// start and implicit step each agent takes from its own measurement and inbox).
 #[test]
 fn lockstep_over_zenoh_equals_shoal_run_on_tdma_switching_and_range_limited_networks() {
-    for (name, horizon) in [
-        ("acoustic", 4.0),
-        ("switching", 3.0),
-        ("range-limited", 2.0),
+    for (name, v) in [
+        ("acoustic", example("acoustic", 4.0)),
+        ("switching", example("switching", 3.0)),
+        ("range-limited", example("range-limited", 2.0)),
+        ("acoustic-upright", upright_example("acoustic", 4.0)),
     ] {
-        let v = example(name, horizon);
         assert!(!v.ideal_network(), "{name}");
         let dir = tempfile::tempdir().unwrap();
         let plan = common::plan(
@@ -127,7 +143,7 @@ fn lockstep_over_zenoh_equals_shoal_run_on_tdma_switching_and_range_limited_netw
         };
         // the networks are not ideal in what they did
         match name {
-            "acoustic" => {
+            "acoustic" | "acoustic-upright" => {
                 assert!(total(|l| l.lost) > 0 && total(|l| l.sent) < total(|l| l.used_steps))
             }
             _ => assert!(total(|l| l.inactive_steps) > 0, "{name}"),

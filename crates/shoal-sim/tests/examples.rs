@@ -1,7 +1,8 @@
 //! Every scenario shipped in `scenarios/` validates, runs, meets its own claims, and ends with
 //! every follower inside the leaders' convex hull.
 
-use shoal_core::params::VirtualControlForm;
+use shoal_core::params::{EstimatorStart, EstimatorStep, VirtualControlForm};
+use shoal_core::Vec5;
 use shoal_sim::metrics::claims_table;
 use shoal_sim::recorder::NullSink;
 use shoal_sim::{run, ClaimStatus, Scenario};
@@ -22,20 +23,18 @@ fn check_example_within(
     name: &str,
     final_tolerance: f64,
 ) -> (shoal_sim::Model, shoal_sim::RunMetrics) {
-    check_example_as(name, final_tolerance, None)
+    check_example_as(name, final_tolerance, |_| {})
 }
 
-/// [`check_example_within`] with the scenario's virtual control replaced by `form`, if given.
+/// [`check_example_within`] with the scenario changed by `change` first.
 fn check_example_as(
     name: &str,
     final_tolerance: f64,
-    form: Option<VirtualControlForm>,
+    change: impl Fn(&mut Scenario),
 ) -> (shoal_sim::Model, shoal_sim::RunMetrics) {
     let text = std::fs::read_to_string(scenarios_dir().join(format!("{name}.toml"))).unwrap();
     let mut scenario = Scenario::from_toml(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
-    if let Some(form) = form {
-        scenario.controller.virtual_control = form;
-    }
+    change(&mut scenario);
     let v = scenario
         .validate()
         .unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -77,6 +76,18 @@ fn check_example_as(
 /// from x̂(0) = 0 makes the bound active for seconds — so do the paper's claims.
 #[test]
 fn every_shipped_scenario_meets_its_claims_with_the_bounded_virtual_control() {
+    for name in &shipped_scenarios() {
+        // the follower of range-limited whose desired point lies on the hull chatters around it
+        let tolerance = if name == "range-limited" { 0.01 } else { 1e-9 };
+        let (v, _) = check_example_as(name, tolerance, |s| {
+            s.controller.virtual_control = VirtualControlForm::Bounded
+        });
+        assert_eq!(v.controller.virtual_control, VirtualControlForm::Bounded);
+    }
+}
+
+/// The names of every scenario file in `scenarios/`.
+fn shipped_scenarios() -> Vec<String> {
     let mut names: Vec<String> = std::fs::read_dir(scenarios_dir())
         .unwrap()
         .filter_map(|e| {
@@ -86,11 +97,26 @@ fn every_shipped_scenario_meets_its_claims_with_the_bounded_virtual_control() {
         .collect();
     names.sort();
     assert!(names.len() >= 10, "{names:?}");
-    for name in &names {
-        // the follower of range-limited whose desired point lies on the hull chatters around it
-        let tolerance = if name == "range-limited" { 0.01 } else { 1e-9 };
-        let (v, _) = check_example_as(name, tolerance, Some(VirtualControlForm::Bounded));
-        assert_eq!(v.controller.virtual_control, VirtualControlForm::Bounded);
+    names
+}
+
+/// The upright form — the estimate started at each follower's own state, the virtual control
+/// bounded at 1.1 m/s and the estimator's sign terms taken at the step's end — on every shipped
+/// scenario: each meets its own claims and stays in the hull (range-limited's follower whose
+/// desired point lies on the hull within 1 mm of it: 0.18 mm measured, where the explicit
+/// step's chattering takes it 4.2 mm out).
+#[test]
+fn every_shipped_scenario_meets_its_claims_in_the_upright_form() {
+    for name in &shipped_scenarios() {
+        let tolerance = if name == "range-limited" { 1e-3 } else { 1e-9 };
+        let (v, _) = check_example_as(name, tolerance, |s| {
+            let c = &mut s.controller;
+            c.estimator_start = EstimatorStart::OwnState;
+            c.estimator_step = EstimatorStep::Implicit;
+            c.virtual_control = VirtualControlForm::Bounded;
+            c.alpha_bound = Vec5::new(1.1, 1.1, 1.1, f64::INFINITY, f64::INFINITY);
+        });
+        assert_eq!(v.controller.estimator_step, EstimatorStep::Implicit);
     }
 }
 

@@ -2,7 +2,7 @@
 //! shifted by up to ±5 m) with the linear virtual control as printed and with the bounded one,
 //! and the pitch-authority check of `shoal check` on the same set-ups.
 
-use shoal_core::params::{EstimatorStart, VirtualControlForm};
+use shoal_core::params::{EstimatorStart, EstimatorStep, VirtualControlForm};
 use shoal_core::Vec5;
 use shoal_sim::check::pitch_authority;
 use shoal_sim::sweep::{run_sweep, seed_scenario, validate_spec, Shard, SweepRow};
@@ -44,9 +44,9 @@ fn failed_seeds(rows: &[SweepRow]) -> Vec<u64> {
 
 /// The 200 draws three ways: the linear form loses runs to a follower pitching over in the first
 /// seconds; the bounded form loses none, and over the runs both complete its worst containment
-/// error and its slowest settling are no worse; the bounded form at 1.1 m/s with the estimate
-/// started at each follower's own state loses none either and settles no slower at every
-/// quantile.
+/// error and its slowest settling are no worse; the upright form (the bound at 1.1 m/s, the
+/// estimate started at each follower's own state and stepped implicitly) loses none either and
+/// is no worse at every quantile of both.
 #[test]
 fn the_repairs_keep_every_run_of_the_paper_sweep_upright() {
     let none = |_: usize, _: usize| {};
@@ -99,31 +99,33 @@ fn the_repairs_keep_every_run_of_the_paper_sweep_upright() {
         );
     }
 
-    // the estimate started at each follower's own state, with the bound at 1.1 m/s: no run
-    // pitches over, and every settling quantile is no worse than the printed law's
-    let mut own = sweep_scenario(VirtualControlForm::Bounded);
-    own.controller.estimator_start = EstimatorStart::OwnState;
-    own.controller.alpha_bound = Vec5::new(1.1, 1.1, 1.1, f64::INFINITY, f64::INFINITY);
-    let own = run_sweep(&own, Shard::ALL, &none).unwrap();
-    let own_failed = failed_seeds(&own);
-    assert!(own_failed.is_empty(), "runs failed: {own_failed:?}");
-    let (settle_l, settle_o) = over_runs_settled_both(&linear, &own, settle);
+    // the upright form: the estimate started at each follower's own state, the bound at
+    // 1.1 m/s and the estimator's sign terms taken at the step's end. No run pitches over, and
+    // over the runs both complete every quantile of the settling time and of the worst
+    // containment error after 40 s is no worse than the printed law's (measured: settling
+    // 10.9 / 15.7 / 20.3 / 23.1 s against 14.0 / 15.8 / 32.7 / 51.2 s at p05 / p50 / p95 /
+    // max; max ‖E_c‖ 0.5 / 0.6 / 0.7 / 0.8 mm against 5.8 / 5.9 / 6.0 / 860 mm)
+    let mut upright = sweep_scenario(VirtualControlForm::Bounded);
+    upright.controller.estimator_start = EstimatorStart::OwnState;
+    upright.controller.estimator_step = EstimatorStep::Implicit;
+    upright.controller.alpha_bound = Vec5::new(1.1, 1.1, 1.1, f64::INFINITY, f64::INFINITY);
+    let upright = run_sweep(&upright, Shard::ALL, &none).unwrap();
+    let upright_failed = failed_seeds(&upright);
+    assert!(upright_failed.is_empty(), "runs failed: {upright_failed:?}");
+    let (settle_l, settle_u) = over_runs_settled_both(&linear, &upright, settle);
+    let (ec_l, ec_u) = over_runs_settled_both(&linear, &upright, ec);
     for p in [0.05, 0.5, 0.95, 1.0] {
-        let (l, o) = (quantile(settle_l.clone(), p), quantile(settle_o.clone(), p));
+        let (l, u) = (quantile(settle_l.clone(), p), quantile(settle_u.clone(), p));
         assert!(
-            o <= l,
-            "settling time, quantile {p}: own start {o} > linear {l}"
+            u <= l,
+            "settling time, quantile {p}: upright {u} > linear {l}"
+        );
+        let (l, u) = (quantile(ec_l.clone(), p), quantile(ec_u.clone(), p));
+        assert!(
+            u <= l,
+            "max ‖E_c‖ after 40 s, quantile {p}: upright {u} > linear {l}"
         );
     }
-    // its containment floor is higher than the zero start's (the estimator's chattering
-    // settles into a larger cycle), but inside the paper's 0.01 m in every run, where the
-    // printed law leaves runs that have not arrived at 40 s
-    let (ec_l, ec_o) = over_runs_settled_both(&linear, &own, ec);
-    let (l, o) = (quantile(ec_l, 1.0), quantile(ec_o, 1.0));
-    assert!(
-        o < 0.01 && o < l,
-        "max ‖E_c‖ after 40 s: own start {o}, linear {l}"
-    );
 }
 
 /// The paper scenario with the estimate started at each follower's own state and the bound at

@@ -7,9 +7,15 @@
 //! Only in-neighbours' estimates (followers i) and in-neighbour leaders' φ, φ̇ (leaders j) enter.
 //! Theorem 1: with δ1 > 0 and δ2 > μ ≥ ‖φ̈‖, x̂1 → η_d and x̂2 → η̇_d in finite time.
 //! x̂1(0) = x̂2(0) = 0.
+//!
+//! A step takes the sign terms at its start (explicit Euler, as printed) or, with
+//! [`EstimatorStep::Implicit`], at its end: with d = Σ a the follower's in-weight and s⁺ the sum
+//! one step ahead, sgn(s) becomes sat(s⁺ / (d·δ·dt)), the same step wherever |s⁺| > d·δ·dt and
+//! otherwise the step that makes the sum vanish (docs/paper.md, "The estimator's chattering").
 
 use crate::leader::LeaderState;
-use crate::sign::sgn_vec;
+use crate::params::EstimatorStep;
+use crate::sign::{sgn, sgn_vec};
 use crate::Vec5;
 
 /// What a follower broadcasts to its out-neighbours: its estimate of its desired position.
@@ -26,6 +32,7 @@ pub struct Estimate {
 pub struct Estimator {
     delta1: f64,
     delta2: f64,
+    step: EstimatorStep,
     /// Current estimate.
     pub estimate: Estimate,
 }
@@ -40,37 +47,60 @@ pub struct EstimatorRates {
 }
 
 impl Estimator {
-    /// An estimator with gains δ1, δ2 at the paper's x̂(0) = 0.
+    /// An estimator with gains δ1, δ2 at the paper's x̂(0) = 0, stepped as printed
+    /// ([`EstimatorStep::Explicit`]).
     pub fn new(delta1: f64, delta2: f64) -> Self {
         Estimator {
             delta1,
             delta2,
+            step: EstimatorStep::Explicit,
             estimate: Estimate::default(),
         }
     }
 
-    /// Eq. (9) at the current estimate. `leaders` and `followers` pair each in-neighbour's
-    /// weight a_kj with its message.
+    /// The same estimator with its sign terms taken as `step` says.
+    pub fn with_step(mut self, step: EstimatorStep) -> Self {
+        self.step = step;
+        self
+    }
+
+    /// Eq. (9) at the current estimate, for a step of `dt`. `leaders` and `followers` pair each
+    /// in-neighbour's weight a_kj with its message.
     #[inline]
     pub fn rates<'a>(
         &self,
         leaders: impl Iterator<Item = (f64, &'a LeaderState)>,
         followers: impl Iterator<Item = (f64, &'a Estimate)>,
+        dt: f64,
     ) -> EstimatorRates {
         let me = &self.estimate;
         let mut s1 = Vec5::zeros();
         let mut s2 = Vec5::zeros();
+        let mut in_weight = 0.0;
         for (a, f) in followers {
             s1 += (me.xhat1 - f.xhat1) * a;
             s2 += (me.xhat2 - f.xhat2) * a;
+            in_weight += a;
         }
         for (a, l) in leaders {
             s1 += (me.xhat1 - l.phi) * a;
             s2 += (me.xhat2 - l.phi_dot) * a;
+            in_weight += a;
         }
-        EstimatorRates {
-            xhat1_dot: me.xhat2 - sgn_vec(&s1) * self.delta1,
-            xhat2_dot: -sgn_vec(&s2) * self.delta2,
+        match self.step {
+            EstimatorStep::Explicit => EstimatorRates {
+                xhat1_dot: me.xhat2 - sgn_vec(&s1) * self.delta1,
+                xhat2_dot: -sgn_vec(&s2) * self.delta2,
+            },
+            EstimatorStep::Implicit => {
+                // s1 one step ahead: every x̂1 and φ carried forward by its own x̂2 or φ̇
+                let s1_ahead = s1 + s2 * dt;
+                EstimatorRates {
+                    xhat1_dot: me.xhat2
+                        - sgn_at_step_end(&s1_ahead, in_weight * self.delta1 * dt) * self.delta1,
+                    xhat2_dot: -sgn_at_step_end(&s2, in_weight * self.delta2 * dt) * self.delta2,
+                }
+            }
         }
     }
 
@@ -80,6 +110,21 @@ impl Estimator {
         self.estimate.xhat1 += rates.xhat1_dot * dt;
         self.estimate.xhat2 += rates.xhat2_dot * dt;
     }
+}
+
+/// The sign of (9) taken at the step's end, componentwise. A step moves the sum s⁺ by
+/// −`reach`·σ (σ the sign term, `reach` = d·δ·dt); where |s⁺| ≤ `reach` the σ ∈ [−1, 1] that
+/// makes it vanish is s⁺ / `reach`, elsewhere the sign of s⁺. A non-positive or NaN reach (no
+/// in-neighbour, δ = 0) leaves sgn, and a NaN sum stays NaN.
+#[inline]
+fn sgn_at_step_end(s_ahead: &Vec5, reach: f64) -> Vec5 {
+    s_ahead.map(|s| {
+        if reach > 0.0 && s.abs() <= reach {
+            s / reach
+        } else {
+            sgn(s)
+        }
+    })
 }
 
 #[cfg(test)]
@@ -122,6 +167,7 @@ mod tests {
         let rates = est.rates(
             [(0.5, &l1), (2.0, &l2)].into_iter(),
             [(3.0, &f1), (0.25, &f2)].into_iter(),
+            0.25,
         );
         // Σ a (x̂1 − x̂1,i) + Σ a (x̂1 − φ), channel 0: 3·(3−0) + 0.25·(3+2) + 0.5·(3−1) +
         // 2·(3−2) = 13.25; all channels: [13.25, −4, 9.75, −1.5, −5.75], signs [+ − + − −]
@@ -135,6 +181,81 @@ mod tests {
         est.advance(&rates, 0.25);
         assert_eq!(est.estimate.xhat1, v([2.75, 0.25, 1.75, 2.25, -1.25]));
         assert_eq!(est.estimate.xhat2, v([-0.25, 1.75, -0.25, 1.75, 2.25]));
+    }
+
+    /// One implicit step, by hand: δ1 = 1, δ2 = 2, dt = 0.25, a leader of weight 1.5 and a
+    /// follower of weight 0.5 (d = 2), so that the reach d·δ·dt is 0.5 for x̂1 and 1 for x̂2.
+    /// Where the sum one step ahead is within reach the step lands the estimate where the sum,
+    /// with every message carried forward by its velocity, vanishes; elsewhere it is the
+    /// explicit step.
+    #[test]
+    fn an_implicit_step_lands_on_the_consensus_it_can_reach() {
+        let me = Estimate {
+            xhat1: v([0.125, 0.0, -1.0, 1.0, 0.5]),
+            xhat2: v([0.5, 0.25, 0.0, 0.0, 0.0]),
+        };
+        let follower = Estimate {
+            xhat1: v([0.0, 0.0, 0.0, 1.5, 0.0]),
+            xhat2: Vec5::zeros(),
+        };
+        let leader = LeaderState {
+            phi: v([0.0, 0.0, 0.0, 0.875, 0.0]),
+            phi_dot: v([0.0, 0.0, 0.0, 0.25, 0.0]),
+        };
+        let dt = 0.25;
+        let step = |kind: EstimatorStep| {
+            let mut est = Estimator::new(1.0, 2.0).with_step(kind);
+            est.estimate = me;
+            let rates = est.rates(
+                [(1.5, &leader)].into_iter(),
+                [(0.5, &follower)].into_iter(),
+                dt,
+            );
+            est.advance(&rates, dt);
+            (rates, est.estimate)
+        };
+        let (rates, after) = step(EstimatorStep::Implicit);
+        // s1 = [0.25, 0, −2, −0.0625, 1], s2 = [1, 0.5, 0, −0.375, 0]; s1 + dt·s2 =
+        // [0.5, 0.125, −2, −0.15625, 1] over reach 0.5 → σ1 = [1, 0.25, −1, −0.3125, 1];
+        // s2 over reach 1 → σ2 = [1, 0.5, 0, −0.375, 0]
+        assert_eq!(rates.xhat1_dot, v([-0.5, 0.0, 1.0, 0.3125, -1.0]));
+        assert_eq!(rates.xhat2_dot, v([-2.0, -1.0, 0.0, 0.75, 0.0]));
+        assert_eq!(after.xhat1, v([0.0, 0.0, -0.75, 1.078125, 0.25]));
+        assert_eq!(after.xhat2, v([0.0, 0.0, 0.0, 0.1875, 0.0]));
+        // at the step's end, against the messages carried forward, the sums of the channels
+        // within reach vanish (x̂1: 0, 1, 3; x̂2: all but 4, which was at consensus already)
+        let ahead = |x: f64, rate: f64| x + dt * rate;
+        for j in [0, 1, 3] {
+            let s1 = 1.5 * (after.xhat1[j] - ahead(leader.phi[j], leader.phi_dot[j]))
+                + 0.5 * (after.xhat1[j] - ahead(follower.xhat1[j], follower.xhat2[j]));
+            assert_eq!(s1, 0.0, "x̂1 channel {j}");
+        }
+        for j in 0..5 {
+            let s2 = 1.5 * (after.xhat2[j] - leader.phi_dot[j])
+                + 0.5 * (after.xhat2[j] - follower.xhat2[j]);
+            assert_eq!(s2, 0.0, "x̂2 channel {j}");
+        }
+        // the explicit step differs only where the implicit one was within reach
+        let (explicit, _) = step(EstimatorStep::Explicit);
+        assert_eq!(explicit.xhat1_dot, v([-0.5, 0.25, 1.0, 1.0, -1.0]));
+        assert_eq!(explicit.xhat2_dot, v([-2.0, -2.0, 0.0, 2.0, 0.0]));
+    }
+
+    /// A NaN message stays NaN through the implicit step, and a zero step (no reach) is the
+    /// explicit step.
+    #[test]
+    fn the_implicit_step_propagates_nan_and_falls_back_on_sgn_without_reach() {
+        let mut est = Estimator::new(1.0, 2.0).with_step(EstimatorStep::Implicit);
+        est.estimate.xhat1 = v([0.125, 0.0, 0.0, 0.0, 0.0]);
+        let bad = LeaderState {
+            phi: v([f64::NAN, 0.0, 0.0, 0.0, 0.0]),
+            phi_dot: v([0.0, f64::NAN, 0.0, 0.0, 0.0]),
+        };
+        let rates = est.rates([(1.0, &bad)].into_iter(), std::iter::empty(), 0.25);
+        assert!(rates.xhat1_dot[0].is_nan() && rates.xhat2_dot[1].is_nan());
+        let leader = LeaderState::default();
+        let at_zero = est.rates([(1.0, &leader)].into_iter(), std::iter::empty(), 0.0);
+        assert_eq!(at_zero.xhat1_dot, v([-1.0, 0.0, 0.0, 0.0, 0.0]));
     }
 
     /// On consensus — the estimate equal to every neighbour's message — the switching terms
@@ -151,7 +272,7 @@ mod tests {
             phi: at.xhat1,
             phi_dot: at.xhat2,
         };
-        let rates = est.rates([(2.0, &leader)].into_iter(), [(0.5, &at)].into_iter());
+        let rates = est.rates([(2.0, &leader)].into_iter(), [(0.5, &at)].into_iter(), 0.1);
         assert_eq!(rates.xhat1_dot, at.xhat2);
         assert_eq!(rates.xhat2_dot, Vec5::zeros());
     }
