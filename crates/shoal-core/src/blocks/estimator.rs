@@ -183,8 +183,8 @@ mod tests {
         assert_eq!(est.estimate.xhat2, v([-0.25, 1.75, -0.25, 1.75, 2.25]));
     }
 
-    /// One implicit step, by hand: δ1 = 1, δ2 = 2, dt = 0.25, a leader of weight 1.5 and a
-    /// follower of weight 0.5 (d = 2), so that the reach d·δ·dt is 0.5 for x̂1 and 1 for x̂2.
+    /// One implicit step, by hand: δ1 = 0.5, δ2 = 2, dt = 0.25, a leader of weight 1.5 and a
+    /// follower of weight 0.5 (d = 2), so that the reach d·δ·dt is 0.25 for x̂1 and 1 for x̂2.
     /// Where the sum one step ahead is within reach the step lands the estimate where the sum,
     /// with every message carried forward by its velocity, vanishes; elsewhere it is the
     /// explicit step.
@@ -204,7 +204,7 @@ mod tests {
         };
         let dt = 0.25;
         let step = |kind: EstimatorStep| {
-            let mut est = Estimator::new(1.0, 2.0).with_step(kind);
+            let mut est = Estimator::new(0.5, 2.0).with_step(kind);
             est.estimate = me;
             let rates = est.rates(
                 [(1.5, &leader)].into_iter(),
@@ -216,16 +216,16 @@ mod tests {
         };
         let (rates, after) = step(EstimatorStep::Implicit);
         // s1 = [0.25, 0, −2, −0.0625, 1], s2 = [1, 0.5, 0, −0.375, 0]; s1 + dt·s2 =
-        // [0.5, 0.125, −2, −0.15625, 1] over reach 0.5 → σ1 = [1, 0.25, −1, −0.3125, 1];
+        // [0.5, 0.125, −2, −0.15625, 1] over reach 0.25 → σ1 = [1, 0.5, −1, −0.625, 1];
         // s2 over reach 1 → σ2 = [1, 0.5, 0, −0.375, 0]
-        assert_eq!(rates.xhat1_dot, v([-0.5, 0.0, 1.0, 0.3125, -1.0]));
+        assert_eq!(rates.xhat1_dot, v([0.0, 0.0, 0.5, 0.3125, -0.5]));
         assert_eq!(rates.xhat2_dot, v([-2.0, -1.0, 0.0, 0.75, 0.0]));
-        assert_eq!(after.xhat1, v([0.0, 0.0, -0.75, 1.078125, 0.25]));
+        assert_eq!(after.xhat1, v([0.125, 0.0, -0.875, 1.078125, 0.375]));
         assert_eq!(after.xhat2, v([0.0, 0.0, 0.0, 0.1875, 0.0]));
         // at the step's end, against the messages carried forward, the sums of the channels
-        // within reach vanish (x̂1: 0, 1, 3; x̂2: all but 4, which was at consensus already)
+        // within reach vanish (x̂1: 1 and 3; x̂2: every channel, 4 at consensus already)
         let ahead = |x: f64, rate: f64| x + dt * rate;
-        for j in [0, 1, 3] {
+        for j in [1, 3] {
             let s1 = 1.5 * (after.xhat1[j] - ahead(leader.phi[j], leader.phi_dot[j]))
                 + 0.5 * (after.xhat1[j] - ahead(follower.xhat1[j], follower.xhat2[j]));
             assert_eq!(s1, 0.0, "x̂1 channel {j}");
@@ -237,7 +237,7 @@ mod tests {
         }
         // the explicit step differs only where the implicit one was within reach
         let (explicit, _) = step(EstimatorStep::Explicit);
-        assert_eq!(explicit.xhat1_dot, v([-0.5, 0.25, 1.0, 1.0, -1.0]));
+        assert_eq!(explicit.xhat1_dot, v([0.0, 0.25, 0.5, 0.5, -0.5]));
         assert_eq!(explicit.xhat2_dot, v([-2.0, -2.0, 0.0, 2.0, 0.0]));
     }
 
