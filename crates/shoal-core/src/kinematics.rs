@@ -6,6 +6,7 @@
 //! J1 is a rotation (orthogonal); J2 is singular at θ = ±90°, reported as
 //! [`CoreError::SingularPitch`].
 
+use crate::lane::{Lane, LaneFault, LaneMask, Vec5Of};
 use crate::{CoreError, Mat5, Vec5};
 use nalgebra::Matrix3;
 
@@ -18,35 +19,40 @@ use nalgebra::Matrix3;
 pub const MIN_COS_PITCH: f64 = 1e-6;
 
 /// The trigonometric state of J(η): everything J, J⁻¹ and J̇ need, computed once per step
-/// (private, so that the cached values cannot disagree with each other).
+/// (private, so that the cached values cannot disagree with each other), for one follower
+/// ([`Attitude`]) or for the followers of a lane set (`T` a [`Lane`] type).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Attitude {
+pub struct AttitudeOf<T: Lane> {
     /// cos θ
-    c_theta: f64,
+    c_theta: T,
     /// sin θ
-    s_theta: f64,
+    s_theta: T,
     /// cos ψ
-    c_psi: f64,
+    c_psi: T,
     /// sin ψ
-    s_psi: f64,
+    s_psi: T,
     /// 1 / cos θ, cached: J2's (2, 2) entry, used by every J ν and J̇ ν (a division costs
     /// several multiplications).
-    inv_c_theta: f64,
+    inv_c_theta: T,
     /// The (θ, ψ) this attitude was computed from, so that a caller handed an attitude can
     /// check it belongs to its own η ([`Self::is_of`]).
-    angles: (f64, f64),
+    angles: (T, T),
 }
 
-impl Default for Attitude {
+/// The attitude of one follower.
+pub type Attitude = AttitudeOf<f64>;
+
+impl<T: Lane> Default for AttitudeOf<T> {
     /// The level attitude θ = ψ = 0 (J = I), the same as `Attitude::of` of a zero η.
     fn default() -> Self {
-        Attitude {
-            c_theta: 1.0,
-            s_theta: 0.0,
-            c_psi: 1.0,
-            s_psi: 0.0,
-            inv_c_theta: 1.0,
-            angles: (0.0, 0.0),
+        let (zero, one) = (T::splat(0.0), T::splat(1.0));
+        AttitudeOf {
+            c_theta: one,
+            s_theta: zero,
+            c_psi: one,
+            s_psi: zero,
+            inv_c_theta: one,
+            angles: (zero, zero),
         }
     }
 }
@@ -55,48 +61,121 @@ impl Attitude {
     /// Builds the attitude of η = [x, y, z, θ, ψ]; errors at the pitch singularity or on NaN.
     #[inline]
     pub fn of(eta_earth: &Vec5) -> Result<Self, CoreError> {
+        Self::of_lanes(eta_earth).map_err(|f| f.error)
+    }
+}
+
+impl<T: Lane> AttitudeOf<T> {
+    /// Builds the attitude of each lane's η = [x, y, z, θ, ψ]. A NaN or infinite angle, or a
+    /// pitch at the singularity, is an error naming the first lane that has one (a non-finite
+    /// angle before a singular pitch within a lane, as [`Attitude::of`] checks them).
+    #[inline]
+    pub fn of_lanes(eta_earth: &Vec5Of<T>) -> Result<Self, LaneFault> {
         let (theta, psi) = (eta_earth[3], eta_earth[4]);
-        if !theta.is_finite() || !psi.is_finite() {
-            return Err(CoreError::NonFinite {
-                quantity: "attitude (theta, psi)",
-                value: if theta.is_finite() { psi } else { theta },
+        let non_finite = theta.is_finite().not().or(psi.is_finite().not());
+        if let Some(lane) = non_finite.first() {
+            return Err(non_finite_angle(theta, psi, lane));
+        }
+        let (s_theta, c_theta) = theta.sin_cos();
+        if let Some(lane) = c_theta.lt(T::splat(MIN_COS_PITCH)).first() {
+            return Err(LaneFault {
+                lane,
+                error: CoreError::SingularPitch {
+                    theta: theta.lane(lane),
+                },
             });
         }
-        let (s_theta, c_theta) = libm::sincos(theta);
-        if c_theta < MIN_COS_PITCH {
-            return Err(CoreError::SingularPitch { theta });
-        }
-        let (s_psi, c_psi) = libm::sincos(psi);
-        Ok(Attitude {
+        let (s_psi, c_psi) = psi.sin_cos();
+        Ok(AttitudeOf {
             c_theta,
             s_theta,
             c_psi,
             s_psi,
-            inv_c_theta: 1.0 / c_theta,
+            inv_c_theta: T::splat(1.0) / c_theta,
             angles: (theta, psi),
         })
     }
 
     /// (sin θ, cos θ).
     #[inline]
-    pub fn sin_cos_theta(&self) -> (f64, f64) {
+    pub fn sin_cos_theta(&self) -> (T, T) {
         (self.s_theta, self.c_theta)
     }
 
     /// (sin ψ, cos ψ).
     #[inline]
-    pub fn sin_cos_psi(&self) -> (f64, f64) {
+    pub fn sin_cos_psi(&self) -> (T, T) {
         (self.s_psi, self.c_psi)
     }
 
-    /// True when this attitude was computed from exactly this η's (θ, ψ): a shared attitude
-    /// (the controller's, handed to the plant) is only reused when it is the right one.
+    /// True when this attitude was computed from exactly this η's (θ, ψ), in every lane: a
+    /// shared attitude (the controller's, handed to the plant) is only reused when it is the
+    /// right one.
     #[inline]
-    pub fn is_of(&self, eta_earth: &Vec5) -> bool {
-        self.angles.0.to_bits() == eta_earth[3].to_bits()
-            && self.angles.1.to_bits() == eta_earth[4].to_bits()
+    pub fn is_of(&self, eta_earth: &Vec5Of<T>) -> bool {
+        self.angles.0.bits_eq(eta_earth[3]) && self.angles.1.bits_eq(eta_earth[4])
     }
 
+    /// J(η) ν: the earth-frame rates η̇ of body velocities ν (eq. 5).
+    #[inline]
+    pub fn apply(&self, nu_body: &Vec5Of<T>) -> Vec5Of<T> {
+        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
+        let (u, v, w) = (nu_body[0], nu_body[1], nu_body[2]);
+        Vec5Of::new(
+            ct * cp * u - sp * v + st * cp * w,
+            ct * sp * u + cp * v + st * sp * w,
+            -st * u + ct * w,
+            nu_body[3],
+            nu_body[4] * self.inv_c_theta,
+        )
+    }
+
+    /// J(η)⁻¹ x = blkdiag(J1ᵀ, diag(1, cos θ)) x.
+    #[inline]
+    pub fn apply_inverse(&self, x_earth: &Vec5Of<T>) -> Vec5Of<T> {
+        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
+        let (a, b, c) = (x_earth[0], x_earth[1], x_earth[2]);
+        Vec5Of::new(
+            ct * cp * a + ct * sp * b - st * c,
+            -sp * a + cp * b,
+            st * cp * a + st * sp * b + ct * c,
+            x_earth[3],
+            x_earth[4] * self.c_theta,
+        )
+    }
+
+    /// J̇(η, ν) ν, the velocity-dependent part of the earth-frame acceleration.
+    #[inline]
+    pub fn j_dot_times(&self, nu_body: &Vec5Of<T>) -> Vec5Of<T> {
+        // Written out: same as `self.j_dot(nu) * nu` without building the matrix.
+        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
+        let (u, v, w, q, r) = (nu_body[0], nu_body[1], nu_body[2], nu_body[3], nu_body[4]);
+        let td = q;
+        let pd = r * self.inv_c_theta;
+        Vec5Of::new(
+            td * (-st * cp * u + ct * cp * w) + pd * (-ct * sp * u - cp * v - st * sp * w),
+            td * (-st * sp * u + ct * sp * w) + pd * (ct * cp * u - sp * v + st * cp * w),
+            td * (-ct * u - st * w),
+            T::splat(0.0),
+            st * self.inv_c_theta * self.inv_c_theta * td * r,
+        )
+    }
+}
+
+/// The error of a non-finite θ or ψ in `lane`, naming the angle that is (θ first).
+#[cold]
+fn non_finite_angle<T: Lane>(theta: T, psi: T, lane: usize) -> LaneFault {
+    let (theta, psi) = (theta.lane(lane), psi.lane(lane));
+    LaneFault {
+        lane,
+        error: CoreError::NonFinite {
+            quantity: "attitude (theta, psi)",
+            value: if theta.is_finite() { psi } else { theta },
+        },
+    }
+}
+
+impl Attitude {
     /// J1(η), the body-to-earth rotation with roll φ ≡ 0.
     pub fn j1(&self) -> Matrix3<f64> {
         let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
@@ -110,34 +189,6 @@ impl Attitude {
         j[(3, 3)] = 1.0;
         j[(4, 4)] = self.inv_c_theta;
         j
-    }
-
-    /// J(η) ν: the earth-frame rates η̇ of body velocities ν (eq. 5).
-    #[inline]
-    pub fn apply(&self, nu_body: &Vec5) -> Vec5 {
-        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
-        let (u, v, w) = (nu_body[0], nu_body[1], nu_body[2]);
-        Vec5::new(
-            ct * cp * u - sp * v + st * cp * w,
-            ct * sp * u + cp * v + st * sp * w,
-            -st * u + ct * w,
-            nu_body[3],
-            nu_body[4] * self.inv_c_theta,
-        )
-    }
-
-    /// J(η)⁻¹ x = blkdiag(J1ᵀ, diag(1, cos θ)) x.
-    #[inline]
-    pub fn apply_inverse(&self, x_earth: &Vec5) -> Vec5 {
-        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
-        let (a, b, c) = (x_earth[0], x_earth[1], x_earth[2]);
-        Vec5::new(
-            ct * cp * a + ct * sp * b - st * c,
-            -sp * a + cp * b,
-            st * cp * a + st * sp * b + ct * c,
-            x_earth[3],
-            x_earth[4] * self.c_theta,
-        )
     }
 
     /// J̇(η, ν) as a 5×5 matrix, with θ̇ = q and ψ̇ = r / cos θ from (5).
@@ -172,23 +223,6 @@ impl Attitude {
             .copy_from(&(d_theta * theta_dot + d_psi * psi_dot));
         jd[(4, 4)] = st * self.inv_c_theta * self.inv_c_theta * theta_dot;
         jd
-    }
-
-    /// J̇(η, ν) ν, the velocity-dependent part of the earth-frame acceleration.
-    #[inline]
-    pub fn j_dot_times(&self, nu_body: &Vec5) -> Vec5 {
-        // Written out: same as `self.j_dot(nu) * nu` without building the matrix.
-        let (ct, st, cp, sp) = (self.c_theta, self.s_theta, self.c_psi, self.s_psi);
-        let (u, v, w, q, r) = (nu_body[0], nu_body[1], nu_body[2], nu_body[3], nu_body[4]);
-        let td = q;
-        let pd = r * self.inv_c_theta;
-        Vec5::new(
-            td * (-st * cp * u + ct * cp * w) + pd * (-ct * sp * u - cp * v - st * sp * w),
-            td * (-st * sp * u + ct * sp * w) + pd * (ct * cp * u - sp * v + st * cp * w),
-            td * (-ct * u - st * w),
-            0.0,
-            st * self.inv_c_theta * self.inv_c_theta * td * r,
-        )
     }
 }
 
@@ -300,6 +334,58 @@ mod tests {
             let err_vec = (jd * nu - a0.j_dot_times(&nu)).abs().max();
             assert!(err_vec < 1e-13, "j_dot_times differs from J̇ν by {err_vec}");
         }
+    }
+
+    /// Four followers' attitudes in lanes are each follower's own, bit for bit, in J ν, J⁻¹ x
+    /// and J̇ ν; a failing lane is named, the first one if several fail.
+    #[test]
+    fn attitudes_in_lanes_are_each_followers_own_bit_for_bit() {
+        use crate::lane::{gather5, lane5, F64x4};
+        let etas = [eta(0.3, -1.2), eta(-1.4, 2.9), eta(1.2, 3.1), eta(0.0, 0.0)];
+        let nus = [
+            Vec5::new(1.1, -0.4, 0.6, 0.35, -0.7),
+            Vec5::new(-0.2, 0.9, 0.1, -0.05, 0.3),
+            Vec5::new(2.5, 0.0, -1.0, 0.2, 0.1),
+            Vec5::new(0.3, 0.2, 0.1, 0.0, -0.01),
+        ];
+        let eta4 = gather5([&etas[0], &etas[1], &etas[2], &etas[3]]);
+        let nu4 = gather5([&nus[0], &nus[1], &nus[2], &nus[3]]);
+        let a4 = AttitudeOf::<F64x4>::of_lanes(&eta4).unwrap();
+        assert!(a4.is_of(&eta4));
+        let bits = |v: Vec5| v.map(f64::to_bits);
+        for i in 0..4 {
+            let a = Attitude::of(&etas[i]).unwrap();
+            assert_eq!(
+                bits(lane5(&a4.apply(&nu4), i)),
+                bits(a.apply(&nus[i])),
+                "lane {i}"
+            );
+            assert_eq!(
+                bits(lane5(&a4.apply_inverse(&nu4), i)),
+                bits(a.apply_inverse(&nus[i])),
+                "lane {i}"
+            );
+            assert_eq!(
+                bits(lane5(&a4.j_dot_times(&nu4), i)),
+                bits(a.j_dot_times(&nus[i])),
+                "lane {i}"
+            );
+        }
+        let mut bad = etas;
+        bad[2][3] = std::f64::consts::FRAC_PI_2;
+        bad[3][4] = f64::NAN;
+        let f = AttitudeOf::<F64x4>::of_lanes(&gather5([&bad[0], &bad[1], &bad[2], &bad[3]]))
+            .unwrap_err();
+        assert_eq!(
+            f.lane, 3,
+            "a non-finite angle is found before a singular pitch"
+        );
+        assert!(matches!(f.error, CoreError::NonFinite { .. }));
+        bad[3] = etas[3];
+        let f = AttitudeOf::<F64x4>::of_lanes(&gather5([&bad[0], &bad[1], &bad[2], &bad[3]]))
+            .unwrap_err();
+        assert_eq!(f.lane, 2);
+        assert!(matches!(f.error, CoreError::SingularPitch { theta } if theta == bad[2][3]));
     }
 
     #[test]

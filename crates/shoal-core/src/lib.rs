@@ -36,6 +36,7 @@ pub mod disturbance;
 pub mod error;
 pub mod hull;
 pub mod kinematics;
+pub mod lane;
 pub mod leader;
 pub mod params;
 pub mod plant;

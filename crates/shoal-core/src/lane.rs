@@ -1,0 +1,383 @@
+//! Lanes: the number type the vehicle's and the controller's mathematics are written over, so
+//! that one piece of code steps one follower (`f64`) or several at once ([`F64x4`], one follower
+//! per lane, one instruction for the four).
+//!
+//! Every operation of a lane type is the IEEE-754 operation of `f64` on each lane, in the same
+//! order, without contraction into fused multiply-adds: a lane of a lane-stepped run equals the
+//! one-follower run bit for bit. Functions that are not single instructions (sin, cos, tanh) are
+//! called once per lane, with the same `libm`/`std` function the scalar code calls.
+//!
+//! A comparison gives a [`LaneMask`] (one truth value per lane), so that a branch of the scalar
+//! code becomes a `select` and a check that fails names the lane (the follower) it failed in.
+
+use nalgebra::{ClosedAddAssign, ClosedDivAssign, ClosedMulAssign, ClosedSubAssign};
+use std::fmt::Debug;
+use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// One truth value per lane.
+pub trait LaneMask: Copy + Debug {
+    /// True in some lane.
+    fn any(self) -> bool;
+    /// The first lane in which it is true.
+    fn first(self) -> Option<usize>;
+    /// True in this lane or in the other's.
+    fn or(self, other: Self) -> Self;
+    /// True where this is false.
+    fn not(self) -> Self;
+}
+
+impl LaneMask for bool {
+    #[inline]
+    fn any(self) -> bool {
+        self
+    }
+    #[inline]
+    fn first(self) -> Option<usize> {
+        self.then_some(0)
+    }
+    #[inline]
+    fn or(self, other: Self) -> Self {
+        self | other
+    }
+    #[inline]
+    fn not(self) -> Self {
+        !self
+    }
+}
+
+/// A number of one or more lanes: `f64` (one follower) or [`F64x4`] (four).
+pub trait Lane:
+    nalgebra::Scalar
+    + Copy
+    + Send
+    + Sync
+    + num_traits::Zero
+    + ClosedAddAssign
+    + ClosedSubAssign
+    + ClosedMulAssign
+    + ClosedDivAssign
+    + Neg<Output = Self>
+{
+    /// How many followers one value carries.
+    const WIDTH: usize;
+    /// Its comparisons' result.
+    type Mask: LaneMask;
+
+    /// The same number in every lane.
+    fn splat(x: f64) -> Self;
+    /// Lane `i` (`i < WIDTH`).
+    fn lane(self, i: usize) -> f64;
+    /// `f` of each lane, called once per lane.
+    fn map_lanes(self, f: impl Fn(f64) -> f64) -> Self;
+    /// sin and cos of each lane (`libm::sincos`, one argument reduction for both).
+    fn sin_cos(self) -> (Self, Self);
+    /// |x| of each lane.
+    fn abs(self) -> Self;
+    /// √x of each lane (IEEE-754: correctly rounded, as `f64::sqrt`).
+    fn sqrt(self) -> Self;
+    /// sgn(x) with sgn(0) = 0 and sgn(NaN) = NaN ([`crate::sign::sgn`]).
+    fn sgn(self) -> Self;
+    /// x < y, per lane (false with a NaN).
+    fn lt(self, other: Self) -> Self::Mask;
+    /// x ≤ y, per lane (false with a NaN).
+    fn le(self, other: Self) -> Self::Mask;
+    /// Not ±∞ or NaN, per lane.
+    fn is_finite(self) -> Self::Mask;
+    /// `if mask { a } else { b }`, per lane.
+    fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+    /// The same bits in every lane (NaN equal to the same NaN, 0 unequal to −0).
+    fn bits_eq(self, other: Self) -> bool;
+}
+
+/// A check that failed in one lane: the follower of lane `lane`, and what failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaneFault {
+    /// The lane (the follower's place in its lane set; 0 for one follower).
+    pub lane: usize,
+    /// What failed there.
+    pub error: crate::CoreError,
+}
+
+impl Lane for f64 {
+    const WIDTH: usize = 1;
+    type Mask = bool;
+
+    #[inline]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline]
+    fn lane(self, _: usize) -> f64 {
+        self
+    }
+    #[inline]
+    fn map_lanes(self, f: impl Fn(f64) -> f64) -> Self {
+        f(self)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        libm::sincos(self)
+    }
+    #[inline]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline]
+    fn sgn(self) -> Self {
+        crate::sign::sgn(self)
+    }
+    #[inline]
+    fn lt(self, other: Self) -> bool {
+        self < other
+    }
+    #[inline]
+    fn le(self, other: Self) -> bool {
+        self <= other
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    #[inline]
+    fn select(mask: bool, a: Self, b: Self) -> Self {
+        if mask {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline]
+    fn bits_eq(self, other: Self) -> bool {
+        self.to_bits() == other.to_bits()
+    }
+}
+
+/// Four followers' numbers, one per lane: a plain array whose element-wise loops the compiler
+/// turns into one AVX2 instruction each (x86-64-v3, `.cargo/config.toml`), or two SSE2 ones.
+#[derive(Clone, Copy, PartialEq, Debug, Default)]
+#[repr(C, align(32))]
+pub struct F64x4(pub [f64; 4]);
+
+/// A truth value per lane of an [`F64x4`].
+#[derive(Clone, Copy, PartialEq, Eq, Debug, Default)]
+pub struct Mask4(pub [bool; 4]);
+
+impl LaneMask for Mask4 {
+    #[inline]
+    fn any(self) -> bool {
+        self.0.iter().any(|&b| b)
+    }
+    #[inline]
+    fn first(self) -> Option<usize> {
+        self.0.iter().position(|&b| b)
+    }
+    #[inline]
+    fn or(self, other: Self) -> Self {
+        Mask4(std::array::from_fn(|i| self.0[i] | other.0[i]))
+    }
+    #[inline]
+    fn not(self) -> Self {
+        Mask4(self.0.map(|b| !b))
+    }
+}
+
+impl F64x4 {
+    #[inline(always)]
+    fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        F64x4(std::array::from_fn(|i| f(self.0[i], other.0[i])))
+    }
+    #[inline(always)]
+    fn test(self, other: Self, f: impl Fn(f64, f64) -> bool) -> Mask4 {
+        Mask4(std::array::from_fn(|i| f(self.0[i], other.0[i])))
+    }
+}
+
+macro_rules! lane_op {
+    ($trait:ident, $method:ident, $assign:ident, $assign_method:ident, $op:tt) => {
+        impl $trait for F64x4 {
+            type Output = F64x4;
+            #[inline(always)]
+            fn $method(self, other: F64x4) -> F64x4 {
+                self.zip(other, |a, b| a $op b)
+            }
+        }
+        impl $assign for F64x4 {
+            #[inline(always)]
+            fn $assign_method(&mut self, other: F64x4) {
+                *self = *self $op other;
+            }
+        }
+    };
+}
+lane_op!(Add, add, AddAssign, add_assign, +);
+lane_op!(Sub, sub, SubAssign, sub_assign, -);
+lane_op!(Mul, mul, MulAssign, mul_assign, *);
+lane_op!(Div, div, DivAssign, div_assign, /);
+
+impl Neg for F64x4 {
+    type Output = F64x4;
+    #[inline(always)]
+    fn neg(self) -> F64x4 {
+        F64x4(self.0.map(|a| -a))
+    }
+}
+
+impl num_traits::Zero for F64x4 {
+    #[inline]
+    fn zero() -> Self {
+        F64x4([0.0; 4])
+    }
+    #[inline]
+    fn is_zero(&self) -> bool {
+        self.0.iter().all(|a| *a == 0.0)
+    }
+}
+
+impl Lane for F64x4 {
+    const WIDTH: usize = 4;
+    type Mask = Mask4;
+
+    #[inline]
+    fn splat(x: f64) -> Self {
+        F64x4([x; 4])
+    }
+    #[inline]
+    fn lane(self, i: usize) -> f64 {
+        self.0[i]
+    }
+    #[inline]
+    fn map_lanes(self, f: impl Fn(f64) -> f64) -> Self {
+        F64x4(self.0.map(f))
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        let sc = self.0.map(libm::sincos);
+        (F64x4(sc.map(|p| p.0)), F64x4(sc.map(|p| p.1)))
+    }
+    #[inline]
+    fn abs(self) -> Self {
+        F64x4(self.0.map(f64::abs))
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        F64x4(self.0.map(f64::sqrt))
+    }
+    #[inline]
+    fn sgn(self) -> Self {
+        F64x4(self.0.map(crate::sign::sgn))
+    }
+    #[inline]
+    fn lt(self, other: Self) -> Mask4 {
+        self.test(other, |a, b| a < b)
+    }
+    #[inline]
+    fn le(self, other: Self) -> Mask4 {
+        self.test(other, |a, b| a <= b)
+    }
+    #[inline]
+    fn is_finite(self) -> Mask4 {
+        Mask4(self.0.map(f64::is_finite))
+    }
+    #[inline]
+    fn select(mask: Mask4, a: Self, b: Self) -> Self {
+        F64x4(std::array::from_fn(
+            |i| if mask.0[i] { a.0[i] } else { b.0[i] },
+        ))
+    }
+    #[inline]
+    fn bits_eq(self, other: Self) -> bool {
+        (0..4).all(|i| self.0[i].to_bits() == other.0[i].to_bits())
+    }
+}
+
+/// A 5-vector of lanes: η, ν or a force of `T::WIDTH` followers.
+pub type Vec5Of<T> = nalgebra::SVector<T, 5>;
+
+/// Four followers' 5-vectors in lanes: lane `i` of every component is `vs[i]`.
+pub fn gather5(vs: [&crate::Vec5; 4]) -> Vec5Of<F64x4> {
+    Vec5Of::from_fn(|r, _| F64x4(std::array::from_fn(|i| vs[i][r])))
+}
+
+/// Lane `i` of a 5-vector of lanes, as one follower's 5-vector.
+pub fn lane5<T: Lane>(v: &Vec5Of<T>, i: usize) -> crate::Vec5 {
+    v.map(|x| x.lane(i))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn special() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            any::<f64>(),
+            -1e3..1e3f64,
+            Just(0.0),
+            Just(-0.0),
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(f64::NEG_INFINITY),
+            Just(f64::MIN_POSITIVE / 2.0),
+        ]
+    }
+
+    fn lanes() -> impl Strategy<Value = [f64; 4]> {
+        [special(), special(), special(), special()]
+    }
+
+    fn same(a: f64, b: f64) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    proptest! {
+        /// Every operation of F64x4 is the f64 operation of each lane, bit for bit.
+        #[test]
+        fn each_lane_is_the_scalar_operation(a in lanes(), b in lanes()) {
+            let (x, y) = (F64x4(a), F64x4(b));
+            for i in 0..4 {
+                let (p, q) = (a[i], b[i]);
+                prop_assert!(same((x + y).lane(i), p + q));
+                prop_assert!(same((x - y).lane(i), p - q));
+                prop_assert!(same((x * y).lane(i), p * q));
+                prop_assert!(same((x / y).lane(i), p / q));
+                prop_assert!(same((-x).lane(i), -p));
+                prop_assert!(same(x.abs().lane(i), p.abs()));
+                prop_assert!(same(x.sqrt().lane(i), p.sqrt()));
+                prop_assert!(same(x.sgn().lane(i), Lane::sgn(p)));
+                let (s, c) = x.sin_cos();
+                let (sp, cp) = Lane::sin_cos(p);
+                prop_assert!(same(s.lane(i), sp) && same(c.lane(i), cp));
+                prop_assert_eq!(x.lt(y).0[i], p < q);
+                prop_assert_eq!(x.le(y).0[i], p <= q);
+                prop_assert_eq!(x.is_finite().0[i], p.is_finite());
+                let smaller = if p < q { p } else { q };
+                prop_assert!(same(F64x4::select(x.lt(y), x, y).lane(i), smaller));
+            }
+        }
+    }
+
+    #[test]
+    fn masks_say_where() {
+        let m = Mask4([false, false, true, true]);
+        assert!(m.any() && !Mask4::default().any());
+        assert_eq!(m.first(), Some(2));
+        assert_eq!(Mask4::default().first(), None);
+        assert_eq!(m.or(Mask4([true, false, false, false])).first(), Some(0));
+        assert_eq!(true.first(), Some(0));
+        assert_eq!(false.first(), None);
+    }
+
+    #[test]
+    fn gather_and_lane_are_inverse() {
+        let vs: [crate::Vec5; 4] =
+            std::array::from_fn(|i| crate::Vec5::from_fn(|r, _| (10 * i + r) as f64));
+        let g = gather5([&vs[0], &vs[1], &vs[2], &vs[3]]);
+        for (i, v) in vs.iter().enumerate() {
+            assert_eq!(lane5(&g, i), *v);
+        }
+    }
+}
