@@ -1,6 +1,8 @@
 //! Typed errors of the core math. They carry numbers, never vehicle names: the layer that owns
 //! the names (the simulator, the agent) wraps them.
 
+use crate::lane::{Lane, LaneFault, LaneMask, Vec5Of};
+
 /// An error raised by a block of the scheme while stepping.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CoreError {
@@ -61,11 +63,23 @@ impl CoreError {
 /// component looked for.
 #[inline(always)]
 pub fn ensure_finite(quantity: &'static str, v: &crate::Vec5) -> Result<(), CoreError> {
-    let probe = (v * 0.0).sum();
-    if probe == 0.0 {
-        Ok(())
-    } else {
-        Err(non_finite(quantity, v))
+    ensure_finite_lanes(quantity, v).map_err(|f| f.error)
+}
+
+/// [`ensure_finite`] in every lane of a lane set's 5-vector: the error names the first lane with
+/// a non-finite component.
+#[inline(always)]
+pub fn ensure_finite_lanes<T: Lane>(
+    quantity: &'static str,
+    v: &Vec5Of<T>,
+) -> Result<(), LaneFault> {
+    let probe = (v * T::splat(0.0)).sum();
+    match probe.eq(T::splat(0.0)).not().first() {
+        None => Ok(()),
+        Some(lane) => Err(LaneFault {
+            lane,
+            error: non_finite(quantity, &crate::lane::lane5(v, lane)),
+        }),
     }
 }
 

@@ -69,7 +69,7 @@ impl<T: Lane> AttitudeOf<T> {
     /// Builds the attitude of each lane's η = [x, y, z, θ, ψ]. A NaN or infinite angle, or a
     /// pitch at the singularity, is an error naming the first lane that has one (a non-finite
     /// angle before a singular pitch within a lane, as [`Attitude::of`] checks them).
-    #[inline]
+    #[inline(always)]
     pub fn of_lanes(eta_earth: &Vec5Of<T>) -> Result<Self, LaneFault> {
         let (theta, psi) = (eta_earth[3], eta_earth[4]);
         let non_finite = theta.is_finite().not().or(psi.is_finite().not());

@@ -77,6 +77,8 @@ pub trait Lane:
     fn sqrt(self) -> Self;
     /// sgn(x) with sgn(0) = 0 and sgn(NaN) = NaN ([`crate::sign::sgn`]).
     fn sgn(self) -> Self;
+    /// x = y, per lane (false with a NaN; 0 = −0).
+    fn eq(self, other: Self) -> Self::Mask;
     /// x < y, per lane (false with a NaN).
     fn lt(self, other: Self) -> Self::Mask;
     /// x ≤ y, per lane (false with a NaN).
@@ -129,6 +131,10 @@ impl Lane for f64 {
     #[inline]
     fn sgn(self) -> Self {
         crate::sign::sgn(self)
+    }
+    #[inline]
+    fn eq(self, other: Self) -> bool {
+        self == other
     }
     #[inline]
     fn lt(self, other: Self) -> bool {
@@ -271,6 +277,10 @@ impl Lane for F64x4 {
         F64x4(self.0.map(crate::sign::sgn))
     }
     #[inline]
+    fn eq(self, other: Self) -> Mask4 {
+        self.test(other, |a, b| a == b)
+    }
+    #[inline]
     fn lt(self, other: Self) -> Mask4 {
         self.test(other, |a, b| a < b)
     }
@@ -351,6 +361,7 @@ mod tests {
                 let (s, c) = x.sin_cos();
                 let (sp, cp) = Lane::sin_cos(p);
                 prop_assert!(same(s.lane(i), sp) && same(c.lane(i), cp));
+                prop_assert_eq!(x.eq(y).0[i], p == q);
                 prop_assert_eq!(x.lt(y).0[i], p < q);
                 prop_assert_eq!(x.le(y).0[i], p <= q);
                 prop_assert_eq!(x.is_finite().0[i], p.is_finite());

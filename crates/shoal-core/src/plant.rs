@@ -2,9 +2,10 @@
 //! held constant (zero-order hold, as a real actuator loop would apply it).
 
 use crate::disturbance::DisturbanceModel;
-use crate::error::ensure_finite;
-use crate::kinematics::Attitude;
-use crate::vehicle::VehicleParams;
+use crate::error::{ensure_finite, ensure_finite_lanes};
+use crate::kinematics::{Attitude, AttitudeOf};
+use crate::lane::{gather5, lane5, F64x4, Lane, LaneFault, Vec5Of};
+use crate::vehicle::{VehicleLanes, VehicleOf, VehicleParams};
 use crate::{CoreError, Vec5};
 use serde::{Deserialize, Serialize};
 
@@ -22,15 +23,59 @@ pub enum Integrator {
 }
 
 /// The plant's rates at the start of a step (the first stage of any integrator): what the
-/// simulator needs to compute the true composite disturbance Q without evaluating them again.
+/// simulator needs to compute the true composite disturbance Q without evaluating them again;
+/// for one follower ([`PlantRates`]) or for a lane set.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlantRates {
+pub struct PlantRatesOf<T: Lane> {
     /// J(η) at the start of the step.
-    pub attitude: Attitude,
+    pub attitude: AttitudeOf<T>,
     /// τ_d(t, ν).
-    pub tau_disturbance: Vec5,
+    pub tau_disturbance: Vec5Of<T>,
     /// ν̇ under the applied τ.
-    pub nu_dot: Vec5,
+    pub nu_dot: Vec5Of<T>,
+}
+
+/// The rates of one follower's plant at the start of a step.
+pub type PlantRates = PlantRatesOf<f64>;
+
+/// The first stage of a step, written once for one follower and for a lane set: J(η) (the one
+/// given if it is η's own), ν̇ under τ + τ_d, and η̇.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn start_of_step<T: Lane>(
+    vehicle: VehicleOf<'_, T>,
+    inverse_mass: &Vec5Of<T>,
+    (eta, nu): (&Vec5Of<T>, &Vec5Of<T>),
+    attitude: Option<&AttitudeOf<T>>,
+    tau_applied: &Vec5Of<T>,
+    tau_disturbance: &Vec5Of<T>,
+) -> Result<(AttitudeOf<T>, Vec5Of<T>, Vec5Of<T>), LaneFault> {
+    let attitude = match attitude {
+        Some(a) if a.is_of(eta) => *a,
+        _ => AttitudeOf::of_lanes(eta)?,
+    };
+    let nu_dot = vehicle.nu_dot_at(
+        &attitude,
+        nu,
+        &(tau_applied + tau_disturbance),
+        inverse_mass,
+    );
+    let eta_dot = attitude.apply(nu);
+    Ok((attitude, nu_dot, eta_dot))
+}
+
+/// One explicit Euler step of (η, ν) from their rates, checked finite.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn euler_step<T: Lane>(
+    (eta, nu): (&Vec5Of<T>, &Vec5Of<T>),
+    (eta_dot, nu_dot): (&Vec5Of<T>, &Vec5Of<T>),
+    dt: T,
+) -> Result<(Vec5Of<T>, Vec5Of<T>), LaneFault> {
+    let (eta_new, nu_new) = (eta + eta_dot * dt, nu + nu_dot * dt);
+    ensure_finite_lanes("eta_earth", &eta_new)?;
+    ensure_finite_lanes("nu_body", &nu_new)?;
+    Ok((eta_new, nu_new))
 }
 
 /// The state of one vehicle: η (earth, NED) and ν (body), and its true parameters.
@@ -124,19 +169,19 @@ impl Plant {
         integrator: Integrator,
     ) -> Result<PlantRates, CoreError> {
         let (eta, nu) = (self.eta_earth, self.nu_body);
-        let attitude = match attitude {
-            Some(a) if a.is_of(&eta) => *a,
-            _ => Attitude::of(&eta)?,
-        };
-        let nu_dot = self.params.nu_dot_at(
-            &attitude,
-            &nu,
-            &(tau_applied + tau_disturbance),
+        let (attitude, nu_dot, eta_dot) = start_of_step(
+            self.params.as_lanes(),
             &self.inverse_mass,
-        );
-        let eta_dot = attitude.apply(&nu);
+            (&eta, &nu),
+            attitude,
+            tau_applied,
+            &tau_disturbance,
+        )
+        .map_err(|f| f.error)?;
         let (eta_new, nu_new) = match integrator {
-            Integrator::Euler => (eta + eta_dot * dt, nu + nu_dot * dt),
+            Integrator::Euler => {
+                euler_step((&eta, &nu), (&eta_dot, &nu_dot), dt).map_err(|f| f.error)?
+            }
             Integrator::Rk4 => {
                 let h = dt;
                 let (k1e, k1n) = (eta_dot, nu_dot);
@@ -156,17 +201,79 @@ impl Plant {
                 )?;
                 let (k4e, k4n) =
                     self.rates(dist, t + h, &(eta + k3e * h), &(nu + k3n * h), tau_applied)?;
-                (
+                let (eta_new, nu_new) = (
                     eta + (k1e + k2e * 2.0 + k3e * 2.0 + k4e) * (h / 6.0),
                     nu + (k1n + k2n * 2.0 + k3n * 2.0 + k4n) * (h / 6.0),
-                )
+                );
+                ensure_finite("eta_earth", &eta_new)?;
+                ensure_finite("nu_body", &nu_new)?;
+                (eta_new, nu_new)
             }
         };
-        ensure_finite("eta_earth", &eta_new)?;
-        ensure_finite("nu_body", &nu_new)?;
         self.eta_earth = eta_new;
         self.nu_body = nu_new;
         Ok(PlantRates {
+            attitude,
+            tau_disturbance,
+            nu_dot,
+        })
+    }
+}
+
+/// Four followers' plants in lanes, stepped by explicit Euler with the operations of
+/// [`Plant::step_with_attitude`] (the same code), so that each lane is its follower's
+/// one-follower step bit for bit. RK4 steps one follower at a time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantLanes {
+    vehicle: VehicleLanes,
+    inverse_mass: Vec5Of<F64x4>,
+    /// η of each lane.
+    pub eta_earth: Vec5Of<F64x4>,
+    /// ν of each lane.
+    pub nu_body: Vec5Of<F64x4>,
+}
+
+impl PlantLanes {
+    /// Lane i holds `plants[i]`.
+    pub fn gather(plants: [&Plant; 4]) -> Self {
+        let vehicle = VehicleLanes::gather(plants.map(|p| &p.params));
+        PlantLanes {
+            inverse_mass: gather5(plants.map(|p| &p.inverse_mass)),
+            vehicle,
+            eta_earth: gather5(plants.map(|p| &p.eta_earth)),
+            nu_body: gather5(plants.map(|p| &p.nu_body)),
+        }
+    }
+
+    /// Lane i's (η, ν).
+    pub fn lane(&self, i: usize) -> (Vec5, Vec5) {
+        (lane5(&self.eta_earth, i), lane5(&self.nu_body, i))
+    }
+
+    /// Advances every lane's (η, ν) by one Euler step of `dt` under its applied input and its
+    /// τ_d at the start of the step, reusing `attitude` if it is the lanes' own. A failing lane
+    /// (its pitch at the singularity, a non-finite state) is named and leaves every lane as it
+    /// was.
+    pub fn step_euler(
+        &mut self,
+        attitude: Option<&AttitudeOf<F64x4>>,
+        tau_applied: &Vec5Of<F64x4>,
+        tau_disturbance: Vec5Of<F64x4>,
+        dt: f64,
+    ) -> Result<PlantRatesOf<F64x4>, LaneFault> {
+        let (eta, nu) = (self.eta_earth, self.nu_body);
+        let (attitude, nu_dot, eta_dot) = start_of_step(
+            self.vehicle.as_lanes(),
+            &self.inverse_mass,
+            (&eta, &nu),
+            attitude,
+            tau_applied,
+            &tau_disturbance,
+        )?;
+        let (eta_new, nu_new) = euler_step((&eta, &nu), (&eta_dot, &nu_dot), F64x4::splat(dt))?;
+        self.eta_earth = eta_new;
+        self.nu_body = nu_new;
+        Ok(PlantRatesOf {
             attitude,
             tau_disturbance,
             nu_dot,
@@ -182,6 +289,92 @@ mod tests {
 
     fn surge_only() -> Plant {
         Plant::new(Preset::DoPan.params(), Vec5::zeros(), Vec5::zeros())
+    }
+
+    /// Four different vehicles (both presets, a flipped Munk sign, a negative k_θ) under their
+    /// own inputs and the paper's τ_d, stepped in lanes for 3 s: every lane is its follower's
+    /// one-follower Euler step bit for bit at every step, with and without a shared attitude.
+    #[test]
+    fn plants_in_lanes_step_as_each_follower_alone_bit_for_bit() {
+        use crate::disturbance::Disturbance;
+        let mut flipped = Preset::PaperFit.params();
+        flipped.munk_sign = -1.0;
+        let mut unstable = Preset::DoPan.params();
+        unstable.k_theta = -30.0;
+        let params = [
+            Preset::PaperFit.params(),
+            Preset::DoPan.params(),
+            flipped,
+            unstable,
+        ];
+        let mut alone: Vec<Plant> = (0..4)
+            .map(|i| {
+                let x = i as f64;
+                Plant::new(
+                    params[i],
+                    Vec5::new(x, -2.0 * x, 0.5 + x, 0.1 * x - 0.15, 0.7 * x - 1.0),
+                    Vec5::new(0.2 * x, -0.1, 0.3 - 0.2 * x, 0.01 * x, -0.02),
+                )
+            })
+            .collect();
+        let mut lanes = PlantLanes::gather([&alone[0], &alone[1], &alone[2], &alone[3]]);
+        let dist = Disturbance::paper();
+        let dt = 1e-3;
+        let bits = |v: Vec5| v.map(f64::to_bits);
+        for n in 0..3000 {
+            let t = n as f64 * dt;
+            let tau: Vec<Vec5> = (0..4)
+                .map(|i| Vec5::from_fn(|r, _| 40.0 * ((t * (1 + i + r) as f64).sin())))
+                .collect();
+            let tau_d: Vec<Vec5> = alone.iter().map(|p| dist.force(t, &p.nu_body)).collect();
+            let share = n % 2 == 0;
+            let att = share.then(|| AttitudeOf::<F64x4>::of_lanes(&lanes.eta_earth).unwrap());
+            let rates = lanes
+                .step_euler(
+                    att.as_ref(),
+                    &gather5([&tau[0], &tau[1], &tau[2], &tau[3]]),
+                    gather5([&tau_d[0], &tau_d[1], &tau_d[2], &tau_d[3]]),
+                    dt,
+                )
+                .unwrap();
+            for (i, p) in alone.iter_mut().enumerate() {
+                let own = p
+                    .step_with_disturbance(&tau[i], tau_d[i], &dist, t, dt, Integrator::Euler)
+                    .unwrap();
+                let (eta, nu) = lanes.lane(i);
+                assert_eq!(bits(eta), bits(p.eta_earth), "lane {i}, step {n}");
+                assert_eq!(bits(nu), bits(p.nu_body), "lane {i}, step {n}");
+                assert_eq!(bits(lane5(&rates.nu_dot, i)), bits(own.nu_dot), "lane {i}");
+            }
+        }
+    }
+
+    /// A lane that pitches past the singularity is named, and no lane moves.
+    #[test]
+    fn a_failing_lane_is_named_and_no_lane_moves() {
+        let level = Plant::new(Preset::PaperFit.params(), Vec5::zeros(), Vec5::zeros());
+        let pitched = Plant::new(
+            Preset::PaperFit.params(),
+            Vec5::new(0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2 - 1e-4, 0.0),
+            Vec5::new(0.0, 0.0, 0.0, 2.0, 0.0),
+        );
+        let mut lanes = PlantLanes::gather([&level, &level, &pitched, &level]);
+        let before = lanes;
+        let zero = Vec5Of::<F64x4>::zeros();
+        lanes.step_euler(None, &zero, zero, 1e-3).unwrap();
+        let err = lanes.step_euler(None, &zero, zero, 1e-3).unwrap_err();
+        assert_eq!(err.lane, 2);
+        assert!(
+            matches!(err.error, CoreError::SingularPitch { .. }),
+            "{err:?}"
+        );
+        assert_ne!(lanes, before);
+        let after_one = lanes;
+        assert!(lanes.step_euler(None, &zero, zero, 1e-3).is_err());
+        assert_eq!(
+            lanes, after_one,
+            "a failed step leaves the lanes as they were"
+        );
     }
 
     #[test]

@@ -14,7 +14,8 @@
 //! docs/paper.md §1 leaves the signs of the pitch row open (Munk term, restoring term): both are
 //! parameters (`munk_sign`, and `k_theta` may be negative).
 
-use crate::kinematics::Attitude;
+use crate::kinematics::{Attitude, AttitudeOf};
+use crate::lane::{F64x4, Lane, Vec5Of};
 use crate::Vec5;
 use serde::{Deserialize, Serialize};
 
@@ -84,16 +85,19 @@ impl VehicleParams {
     /// [`Self::hydro_and_restoring`] with sin θ already known (from the step's [`Attitude`]).
     #[inline]
     pub fn hydro_and_restoring_sin_theta(&self, sin_theta: f64, nu_body: &Vec5) -> Vec5 {
-        let m = &self.mass;
-        let d = &self.damping;
-        let (u, v, w, q, r) = (nu_body[0], nu_body[1], nu_body[2], nu_body[3], nu_body[4]);
-        Vec5::new(
-            -m[1] * v * r + m[2] * w * q + d[0] * u,
-            m[0] * u * r + d[1] * v,
-            -m[0] * u * q + d[2] * w,
-            -self.munk_sign * (m[2] - m[0]) * u * w + d[3] * q + self.k_theta * sin_theta,
-            -(m[0] - m[1]) * u * v + d[4] * r,
-        )
+        self.as_lanes()
+            .hydro_and_restoring_sin_theta(sin_theta, nu_body)
+    }
+
+    /// The same parameters as the one-lane [`VehicleOf`] the model's equations are written over.
+    #[inline]
+    pub fn as_lanes(&self) -> VehicleOf<'_, f64> {
+        VehicleOf {
+            mass: &self.mass,
+            damping: &self.damping,
+            k_theta: self.k_theta,
+            munk_sign: self.munk_sign,
+        }
     }
 
     /// diag(M)⁻¹ componentwise. Every product with M⁻¹ below multiplies by it (a hot loop
@@ -120,8 +124,8 @@ impl VehicleParams {
         force_body: &Vec5,
         inverse_mass: &Vec5,
     ) -> Vec5 {
-        (force_body - self.hydro_and_restoring_sin_theta(att.sin_cos_theta().0, nu_body))
-            .component_mul(inverse_mass)
+        self.as_lanes()
+            .nu_dot_at(att, nu_body, force_body, inverse_mass)
     }
 
     /// B x = J(η) M⁻¹ x (eq. 7).
@@ -161,6 +165,94 @@ impl VehicleParams {
             &nominal.inverse_mass(),
             tau_applied,
         )
+    }
+}
+
+/// The parameters of eq. (6) for one follower (`T = f64`, borrowed from a [`VehicleParams`]) or
+/// for the followers of a lane set (their numbers gathered lane by lane,
+/// [`VehicleLanes::gather`]): the model's equations are written once, over it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleOf<'a, T: Lane> {
+    /// Diagonal of M.
+    pub mass: &'a Vec5Of<T>,
+    /// Diagonal of D.
+    pub damping: &'a Vec5Of<T>,
+    /// k_θ.
+    pub k_theta: T,
+    /// Sign of the Munk moment.
+    pub munk_sign: T,
+}
+
+// `inline(always)`: left to LLVM, the one-follower step stopped inlining ν̇ when it became
+// generic, and the stepping thread of the paper run executed 11 662 instructions per fleet step
+// instead of 11 477 (11 417 with it; scripts/instructions.sh 20 on the test profile's binary).
+impl<T: Lane> VehicleOf<'_, T> {
+    /// C(ν)ν + D ν + g(η) with sin θ known.
+    #[inline(always)]
+    pub fn hydro_and_restoring_sin_theta(&self, sin_theta: T, nu_body: &Vec5Of<T>) -> Vec5Of<T> {
+        let m = self.mass;
+        let d = self.damping;
+        let (u, v, w, q, r) = (nu_body[0], nu_body[1], nu_body[2], nu_body[3], nu_body[4]);
+        Vec5Of::new(
+            -m[1] * v * r + m[2] * w * q + d[0] * u,
+            m[0] * u * r + d[1] * v,
+            -m[0] * u * q + d[2] * w,
+            -self.munk_sign * (m[2] - m[0]) * u * w + d[3] * q + self.k_theta * sin_theta,
+            -(m[0] - m[1]) * u * v + d[4] * r,
+        )
+    }
+
+    /// ν̇ = M⁻¹ (τ + τ_d − C(ν)ν − Dν − g(η)), eq. (6), at the attitude of η, with M⁻¹ cached by
+    /// the caller. `force_body` is τ + τ_d.
+    #[inline(always)]
+    pub fn nu_dot_at(
+        &self,
+        att: &AttitudeOf<T>,
+        nu_body: &Vec5Of<T>,
+        force_body: &Vec5Of<T>,
+        inverse_mass: &Vec5Of<T>,
+    ) -> Vec5Of<T> {
+        (force_body - self.hydro_and_restoring_sin_theta(att.sin_cos_theta().0, nu_body))
+            .component_mul(inverse_mass)
+    }
+}
+
+/// Four followers' vehicle parameters, lane by lane (owned; [`Self::as_lanes`] borrows them as
+/// the [`VehicleOf`] the equations take).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleLanes {
+    mass: Vec5Of<F64x4>,
+    damping: Vec5Of<F64x4>,
+    k_theta: F64x4,
+    munk_sign: F64x4,
+}
+
+impl VehicleLanes {
+    /// Lane i holds `params[i]`.
+    pub fn gather(params: [&VehicleParams; 4]) -> Self {
+        use crate::lane::gather5;
+        VehicleLanes {
+            mass: gather5(params.map(|p| &p.mass)),
+            damping: gather5(params.map(|p| &p.damping)),
+            k_theta: F64x4(params.map(|p| p.k_theta)),
+            munk_sign: F64x4(params.map(|p| p.munk_sign)),
+        }
+    }
+
+    /// The parameters as the equations take them.
+    #[inline]
+    pub fn as_lanes(&self) -> VehicleOf<'_, F64x4> {
+        VehicleOf {
+            mass: &self.mass,
+            damping: &self.damping,
+            k_theta: self.k_theta,
+            munk_sign: self.munk_sign,
+        }
+    }
+
+    /// diag(M)⁻¹ componentwise, per lane.
+    pub fn inverse_mass(&self) -> Vec5Of<F64x4> {
+        self.mass.map(|m| F64x4::splat(1.0) / m)
     }
 }
 

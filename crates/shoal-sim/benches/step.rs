@@ -95,6 +95,78 @@ fn single(c: &mut Criterion) {
     g.finish();
 }
 
+/// Four followers' plants (Euler) one after the other and in the four lanes of one
+/// `PlantLanes` (the same numbers bit for bit): throughput per follower-step.
+fn lanes(c: &mut Criterion) {
+    use shoal_core::lane::{gather5, F64x4, Vec5Of};
+    use shoal_core::plant::PlantLanes;
+    let start = |i: usize| {
+        let x = i as f64;
+        (
+            Vec5::new(-5.0 + x, -2.0, 0.5, 0.05 * x, 0.3 - 0.1 * x),
+            Vec5::new(0.4, 0.1 * x, -0.1, 0.01, 0.02),
+        )
+    };
+    let plants: Vec<Plant> = (0..4)
+        .map(|i| {
+            let (eta, nu) = start(i);
+            Plant::new(Preset::PaperFit.params(), eta, nu)
+        })
+        .collect();
+    let tau: Vec<Vec5> = (0..4)
+        .map(|i| Vec5::new(10.0, -5.0, 3.0 + i as f64, 1.0, -1.0))
+        .collect();
+    let dist = Disturbance::paper();
+    let tau_d: Vec<Vec5> = plants.iter().map(|p| dist.force(3.0, &p.nu_body)).collect();
+    let mut g = c.benchmark_group("lanes");
+    g.throughput(Throughput::Elements(4));
+    let mut one_by_one = plants.clone();
+    g.bench_function("plant_euler_one_at_a_time", |b| {
+        b.iter(|| {
+            for (i, p) in one_by_one.iter_mut().enumerate() {
+                p.step_with_disturbance(
+                    black_box(&tau[i]),
+                    tau_d[i],
+                    &dist,
+                    3.0,
+                    1e-3,
+                    Integrator::Euler,
+                )
+                .unwrap();
+                (p.eta_earth, p.nu_body) = start(i);
+            }
+        })
+    });
+    let mut in_lanes = PlantLanes::gather([&plants[0], &plants[1], &plants[2], &plants[3]]);
+    let (eta0, nu0) = (in_lanes.eta_earth, in_lanes.nu_body);
+    let tau4: Vec5Of<F64x4> = gather5([&tau[0], &tau[1], &tau[2], &tau[3]]);
+    let tau_d4 = gather5([&tau_d[0], &tau_d[1], &tau_d[2], &tau_d[3]]);
+    g.bench_function("plant_euler_in_lanes", |b| {
+        b.iter(|| {
+            in_lanes
+                .step_euler(None, black_box(&tau4), tau_d4, 1e-3)
+                .unwrap();
+            (in_lanes.eta_earth, in_lanes.nu_body) = (eta0, nu0);
+        })
+    });
+    // J(η) alone: its two sin/cos pairs are called once per lane, the rest is one instruction
+    // for the four
+    use shoal_core::kinematics::{Attitude, AttitudeOf};
+    let etas: Vec<Vec5> = (0..4).map(|i| start(i).0).collect();
+    g.bench_function("attitude_one_at_a_time", |b| {
+        b.iter(|| {
+            for e in &etas {
+                black_box(Attitude::of(black_box(e)).unwrap());
+            }
+        })
+    });
+    let eta4 = gather5([&etas[0], &etas[1], &etas[2], &etas[3]]);
+    g.bench_function("attitude_in_lanes", |b| {
+        b.iter(|| black_box(AttitudeOf::<F64x4>::of_lanes(black_box(&eta4)).unwrap()))
+    });
+    g.finish();
+}
+
 fn fleet_steps(c: &mut Criterion) {
     let mut g = c.benchmark_group("fleet_step");
     g.measurement_time(Duration::from_secs(4));
@@ -244,5 +316,13 @@ fn end_to_end(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, single, fleet_steps, network, formula, end_to_end);
+criterion_group!(
+    benches,
+    single,
+    lanes,
+    fleet_steps,
+    network,
+    formula,
+    end_to_end
+);
 criterion_main!(benches);
