@@ -261,8 +261,21 @@ impl Lane for F64x4 {
     }
     #[inline]
     fn sin_cos(self) -> (Self, Self) {
-        let sc = self.0.map(libm::sincos);
-        (F64x4(sc.map(|p| p.0)), F64x4(sc.map(|p| p.1)))
+        // |x| ≲ π/4 in every lane (a pitch always, a heading near north): libm's polynomial
+        // kernels need no argument reduction there and run four lanes at once; otherwise each
+        // lane calls libm::sincos
+        let high = self.0.map(|x| ((x.to_bits() >> 32) as u32) & 0x7fff_ffff);
+        if high.iter().all(|&h| h <= SMALL_HIGH_WORD) {
+            let tiny = Mask4(high.map(|h| h < TINY_HIGH_WORD));
+            let (s, c) = sin_cos_kernels(self);
+            (
+                F64x4::select(tiny, self, s),
+                F64x4::select(tiny, F64x4::splat(1.0), c),
+            )
+        } else {
+            let sc = self.0.map(libm::sincos);
+            (F64x4(sc.map(|p| p.0)), F64x4(sc.map(|p| p.1)))
+        }
     }
     #[inline]
     fn abs(self) -> Self {
@@ -304,6 +317,45 @@ impl Lane for F64x4 {
     }
 }
 
+/// The high word of |x| up to which `libm::sincos` evaluates its kernels without reducing the
+/// argument (|x| ≲ π/4), and below which it returns (x, 1) (|x| < 2⁻²⁷·√2).
+const SMALL_HIGH_WORD: u32 = 0x3fe9_21fb;
+const TINY_HIGH_WORD: u32 = 0x3e46_a09e;
+
+/// `libm`'s sin and cos kernels (FreeBSD's k_sin.c and k_cos.c, Sun Microsystems 1993) at an
+/// unreduced argument (y = 0, and k_sin's iy = 0), written out over four lanes with the same
+/// constants and the same operations in the same order, so that each lane is
+/// `libm::sincos(x)` bit for bit for π/4 ≳ |x| ≥ 2⁻²⁷·√2 (proptested against it).
+#[inline(always)]
+fn sin_cos_kernels(x: F64x4) -> (F64x4, F64x4) {
+    const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+    const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+    const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+    const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+    const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+    const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+    const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+    const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+    const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let k = F64x4::splat;
+    let y = k(0.0);
+    let z = x * x;
+    let w = z * z;
+    // k_sin(x, 0, 0)
+    let r = k(S2) + z * (k(S3) + z * k(S4)) + z * w * (k(S5) + z * k(S6));
+    let v = z * x;
+    let sin = x + v * (k(S1) + z * r);
+    // k_cos(x, 0)
+    let r = z * (k(C1) + z * (k(C2) + z * k(C3))) + w * w * (k(C4) + z * (k(C5) + z * k(C6)));
+    let hz = k(0.5) * z;
+    let w = k(1.0) - hz;
+    let cos = w + (((k(1.0) - w) - hz) + (z * r - x * y));
+    (sin, cos)
+}
+
 /// A 5-vector of lanes: η, ν or a force of `T::WIDTH` followers.
 pub type Vec5Of<T> = nalgebra::SVector<T, 5>;
 
@@ -341,6 +393,40 @@ mod tests {
 
     fn same(a: f64, b: f64) -> bool {
         a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    /// Angles of every size class of `libm::sincos`: tiny, the unreduced kernels (the lane
+    /// form), their boundary, and the reduced arguments.
+    fn angle() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -0.8..0.8f64,
+            -1e-8..1e-8f64,
+            -4.0..4.0f64,
+            -1e3..1e3f64,
+            (0u64..64).prop_map(|k| f64::from_bits((u64::from(SMALL_HIGH_WORD) << 32) - 32 + k)),
+            (0u64..64).prop_map(|k| -f64::from_bits((u64::from(TINY_HIGH_WORD) << 32) - 32 + k)),
+            special(),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+        /// sin and cos of four lanes are `libm::sincos` of each lane bit for bit, whether every
+        /// lane is small enough for the four-lane kernels or not.
+        #[test]
+        fn sin_cos_in_lanes_is_libm_bit_for_bit(
+            a in [angle(), angle(), angle(), angle()],
+            small in [-0.78..0.78f64, -0.78..0.78f64, -0.78..0.78f64, -0.78..0.78f64],
+        ) {
+            for x in [a, small] {
+                let (s, c) = F64x4(x).sin_cos();
+                for i in 0..4 {
+                    let (sl, cl) = libm::sincos(x[i]);
+                    prop_assert!(same(s.lane(i), sl), "sin {:e}: {:e} vs {:e}", x[i], s.lane(i), sl);
+                    prop_assert!(same(c.lane(i), cl), "cos {:e}: {:e} vs {:e}", x[i], c.lane(i), cl);
+                }
+            }
+        }
     }
 
     proptest! {
