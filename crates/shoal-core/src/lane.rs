@@ -324,32 +324,33 @@ const TINY_HIGH_WORD: u32 = 0x3e46_a09e;
 
 /// `libm`'s sin and cos kernels (FreeBSD's k_sin.c and k_cos.c, Sun Microsystems 1993) at an
 /// unreduced argument (y = 0, and k_sin's iy = 0), written out over four lanes with the same
-/// constants and the same operations in the same order, so that each lane is
+/// constants (given by their bits, as libm's sources give them) and the same operations in the
+/// same order, so that each lane is
 /// `libm::sincos(x)` bit for bit for π/4 ≳ |x| ≥ 2⁻²⁷·√2 (proptested against it).
 #[inline(always)]
 fn sin_cos_kernels(x: F64x4) -> (F64x4, F64x4) {
-    const S1: f64 = -1.666_666_666_666_663_243_48e-1;
-    const S2: f64 = 8.333_333_333_322_489_461_24e-3;
-    const S3: f64 = -1.984_126_982_985_794_931_34e-4;
-    const S4: f64 = 2.755_731_370_707_006_767_89e-6;
-    const S5: f64 = -2.505_076_025_340_686_341_95e-8;
-    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-    const C1: f64 = 4.166_666_666_666_660_190_37e-2;
-    const C2: f64 = -1.388_888_888_887_410_957_49e-3;
-    const C3: f64 = 2.480_158_728_947_672_941_78e-5;
-    const C4: f64 = -2.755_731_435_139_066_330_35e-7;
-    const C5: f64 = 2.087_572_321_298_174_827_90e-9;
-    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
     let k = F64x4::splat;
+    let s1 = k(f64::from_bits(0xbfc5_5555_5555_5549));
+    let s2 = k(f64::from_bits(0x3f81_1111_1110_f8a6));
+    let s3 = k(f64::from_bits(0xbf2a_01a0_19c1_61d5));
+    let s4 = k(f64::from_bits(0x3ec7_1de3_57b1_fe7d));
+    let s5 = k(f64::from_bits(0xbe5a_e5e6_8a2b_9ceb));
+    let s6 = k(f64::from_bits(0x3de5_d93a_5acf_d57c));
+    let c1 = k(f64::from_bits(0x3fa5_5555_5555_554c));
+    let c2 = k(f64::from_bits(0xbf56_c16c_16c1_5177));
+    let c3 = k(f64::from_bits(0x3efa_01a0_19cb_1590));
+    let c4 = k(f64::from_bits(0xbe92_7e4f_809c_52ad));
+    let c5 = k(f64::from_bits(0x3e21_ee9e_bdb4_b1c4));
+    let c6 = k(f64::from_bits(0xbda8_fae9_be88_38d4));
     let y = k(0.0);
     let z = x * x;
     let w = z * z;
     // k_sin(x, 0, 0)
-    let r = k(S2) + z * (k(S3) + z * k(S4)) + z * w * (k(S5) + z * k(S6));
+    let r = s2 + z * (s3 + z * s4) + z * w * (s5 + z * s6);
     let v = z * x;
-    let sin = x + v * (k(S1) + z * r);
+    let sin = x + v * (s1 + z * r);
     // k_cos(x, 0)
-    let r = z * (k(C1) + z * (k(C2) + z * k(C3))) + w * w * (k(C4) + z * (k(C5) + z * k(C6)));
+    let r = z * (c1 + z * (c2 + z * c3)) + w * w * (c4 + z * (c5 + z * c6));
     let hz = k(0.5) * z;
     let w = k(1.0) - hz;
     let cos = w + (((k(1.0) - w) - hz) + (z * r - x * y));
@@ -420,10 +421,10 @@ mod tests {
         ) {
             for x in [a, small] {
                 let (s, c) = F64x4(x).sin_cos();
-                for i in 0..4 {
-                    let (sl, cl) = libm::sincos(x[i]);
-                    prop_assert!(same(s.lane(i), sl), "sin {:e}: {:e} vs {:e}", x[i], s.lane(i), sl);
-                    prop_assert!(same(c.lane(i), cl), "cos {:e}: {:e} vs {:e}", x[i], c.lane(i), cl);
+                for (i, xi) in x.into_iter().enumerate() {
+                    let (sl, cl) = libm::sincos(xi);
+                    prop_assert!(same(s.lane(i), sl), "sin {:e}: {:e} vs {:e}", xi, s.lane(i), sl);
+                    prop_assert!(same(c.lane(i), cl), "cos {:e}: {:e} vs {:e}", xi, c.lane(i), cl);
                 }
             }
         }
