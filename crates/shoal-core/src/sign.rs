@@ -1,7 +1,7 @@
 //! Sign functions of the paper's notation section, with sgn(0) = 0 (docs/paper.md §3: it matters at
 //! t = 0, where several sums are exactly zero).
 
-use crate::Vec5;
+use crate::lane::{Lane, Vec5Of};
 
 /// sgn(x) with sgn(0) = 0 (and sgn(NaN) = NaN, so a NaN is never silently turned into a number).
 #[inline]
@@ -17,21 +17,22 @@ pub fn sgn(x: f64) -> f64 {
     }
 }
 
-/// Componentwise sgn.
+/// Componentwise sgn (of one follower's 5-vector or of a lane set's).
 #[inline]
-pub fn sgn_vec(v: &Vec5) -> Vec5 {
-    v.map(sgn)
+pub fn sgn_vec<T: Lane>(v: &Vec5Of<T>) -> Vec5Of<T> {
+    v.map(T::sgn)
 }
 
 /// sig^{1/2}(g)_j = |g_j|^{1/2} sgn(g_j), componentwise (notation of Section 1, used in eq. 26).
 #[inline]
-pub fn sig_half(v: &Vec5) -> Vec5 {
-    v.map(|x| x.abs().sqrt() * sgn(x))
+pub fn sig_half<T: Lane>(v: &Vec5Of<T>) -> Vec5Of<T> {
+    v.map(|x| x.abs().sqrt() * x.sgn())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Vec5;
 
     #[test]
     fn sgn_of_zero_is_zero_and_nan_propagates() {

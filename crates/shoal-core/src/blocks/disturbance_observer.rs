@@ -9,59 +9,63 @@
 //! Q is Lipschitz. With [`ObserverVariant::Off`] the block outputs ω3 ≡ 0 and never moves (the
 //! ablation without disturbance compensation).
 
+use crate::lane::{Lane, Vec5Of};
 use crate::params::ObserverVariant;
 use crate::sign::{sgn_vec, sig_half};
-use crate::Vec5;
 
-/// The observer (26): its gains and its state.
+/// The observer (26): its gains and its state, for one follower ([`DisturbanceObserver`]) or
+/// for the followers of a lane set.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DisturbanceObserver {
-    beta1: f64,
-    beta2: f64,
+pub struct DisturbanceObserverOf<T: Lane> {
+    beta1: T,
+    beta2: T,
     /// diag(C).
-    c: Vec5,
+    c: Vec5Of<T>,
     /// diag(C)^{1/2}, computed once.
-    sqrt_c: Vec5,
+    sqrt_c: Vec5Of<T>,
     variant: ObserverVariant,
     /// ω1, estimate of x2 = η̇.
-    pub omega1: Vec5,
+    pub omega1: Vec5Of<T>,
     /// ω3, estimate of Q.
-    pub omega3: Vec5,
+    pub omega3: Vec5Of<T>,
 }
 
-impl DisturbanceObserver {
-    /// The observer with gains β1, β2 and diag(C) = `c`, at ω1 = ω3 = 0.
-    pub fn new(beta1: f64, beta2: f64, c: Vec5, variant: ObserverVariant) -> Self {
-        DisturbanceObserver {
+/// One follower's observer.
+pub type DisturbanceObserver = DisturbanceObserverOf<f64>;
+
+impl<T: Lane> DisturbanceObserverOf<T> {
+    /// The observer with gains β1, β2 and diag(C) = `c` (per lane), at ω1 = ω3 = 0.
+    pub fn new(beta1: T, beta2: T, c: Vec5Of<T>, variant: ObserverVariant) -> Self {
+        DisturbanceObserverOf {
             beta1,
             beta2,
             c,
-            sqrt_c: c.map(f64::sqrt),
+            sqrt_c: c.map(T::sqrt),
             variant,
-            omega1: Vec5::zeros(),
-            omega3: Vec5::zeros(),
+            omega1: Vec5Of::zeros(),
+            omega3: Vec5Of::zeros(),
         }
     }
 
     /// The estimate of Q that enters (34) this step: ω3, or 0 when the observer is off.
     #[inline]
-    pub fn output(&self) -> Vec5 {
+    pub fn output(&self) -> Vec5Of<T> {
         match self.variant {
             ObserverVariant::SuperTwisting => self.omega3,
-            ObserverVariant::Off => Vec5::zeros(),
+            ObserverVariant::Off => Vec5Of::zeros(),
         }
     }
 
     /// ω2 of (26) at the current state and measurement x2.
     #[inline]
-    pub fn omega2(&self, x2_earth: &Vec5) -> Vec5 {
+    pub fn omega2(&self, x2_earth: &Vec5Of<T>) -> Vec5Of<T> {
         -sig_half(&(self.omega1 - x2_earth)).component_mul(&self.sqrt_c) * self.beta1 + self.omega3
     }
 
     /// One explicit Euler step of (26) from the measured x2 and `b_tau` = B τ with the
     /// *applied* (saturated) τ. Does nothing when the observer is off.
     #[inline]
-    pub fn advance(&mut self, x2_earth: &Vec5, b_tau: &Vec5, dt: f64) {
+    pub fn advance(&mut self, x2_earth: &Vec5Of<T>, b_tau: &Vec5Of<T>, dt: T) {
         if self.variant == ObserverVariant::Off {
             return;
         }
@@ -72,9 +76,76 @@ impl DisturbanceObserver {
     }
 }
 
+/// The observers of four followers in lanes, lane i from `observers[i]` (gains and state; they
+/// must share one variant, which lane 0's gives).
+pub fn observers_in_lanes(
+    observers: [&DisturbanceObserver; 4],
+) -> DisturbanceObserverOf<crate::lane::F64x4> {
+    use crate::lane::{gather5, F64x4};
+    DisturbanceObserverOf {
+        beta1: F64x4(observers.map(|o| o.beta1)),
+        beta2: F64x4(observers.map(|o| o.beta2)),
+        c: gather5(observers.map(|o| &o.c)),
+        sqrt_c: gather5(observers.map(|o| &o.sqrt_c)),
+        variant: observers[0].variant,
+        omega1: gather5(observers.map(|o| &o.omega1)),
+        omega3: gather5(observers.map(|o| &o.omega3)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Vec5;
+
+    /// Four observers of different gains, each fed its own x2 and B τ, stepped in lanes for
+    /// 2 000 steps: each lane is its observer stepped alone, bit for bit.
+    #[test]
+    fn observers_in_lanes_are_each_observer_alone_bit_for_bit() {
+        use crate::lane::{gather5, lane5, F64x4};
+        let mut alone: Vec<DisturbanceObserver> = (0..4)
+            .map(|i| {
+                let x = i as f64;
+                DisturbanceObserver::new(
+                    2.0 + x,
+                    1.5 * x + 0.5,
+                    Vec5::new(5.0, 4.0 + x, 3.0, 2.0 * x + 1.0, 0.7),
+                    ObserverVariant::SuperTwisting,
+                )
+            })
+            .collect();
+        let mut lanes = observers_in_lanes([&alone[0], &alone[1], &alone[2], &alone[3]]);
+        let dt = 1e-3;
+        for n in 0..2000 {
+            let t = n as f64 * dt;
+            let x2: Vec<Vec5> = (0..4)
+                .map(|i| Vec5::from_fn(|r, _| ((1 + i + r) as f64 * t).sin() - 0.1 * i as f64))
+                .collect();
+            let b_tau: Vec<Vec5> = (0..4)
+                .map(|i| Vec5::from_fn(|r, _| 0.3 * ((2 + i * r) as f64 * t).cos()))
+                .collect();
+            lanes.advance(
+                &gather5([&x2[0], &x2[1], &x2[2], &x2[3]]),
+                &gather5([&b_tau[0], &b_tau[1], &b_tau[2], &b_tau[3]]),
+                F64x4::splat(dt),
+            );
+            for (i, o) in alone.iter_mut().enumerate() {
+                o.advance(&x2[i], &b_tau[i], dt);
+                let bits = |v: Vec5| v.map(f64::to_bits);
+                assert_eq!(
+                    bits(lane5(&lanes.omega1, i)),
+                    bits(o.omega1),
+                    "lane {i}, step {n}"
+                );
+                assert_eq!(
+                    bits(lane5(&lanes.omega3, i)),
+                    bits(o.omega3),
+                    "lane {i}, step {n}"
+                );
+            }
+        }
+        assert!(alone.iter().all(|o| o.omega3.norm() > 0.0));
+    }
 
     #[test]
     fn converges_in_finite_time_on_a_smooth_disturbance() {

@@ -11,47 +11,53 @@
 //! (0 at the first step), which feeds the estimator's chattering straight into τ_s; the filter
 //! still runs, for an e2 taken against α_d.
 
+use crate::lane::{Lane, Vec5Of};
 use crate::params::AlphaDerivative;
-use crate::Vec5;
 
-/// The tracking differentiator (24): its bandwidth and its state.
+/// The tracking differentiator (24): its bandwidth and its state, for one follower
+/// ([`TrackingDifferentiator`]) or for the followers of a lane set.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrackingDifferentiator {
-    eps_d: f64,
+pub struct TrackingDifferentiatorOf<T: Lane> {
+    eps_d: T,
     /// α_d, the filtered α.
-    pub alpha_d: Vec5,
+    pub alpha_d: Vec5Of<T>,
     /// α_t, the estimate of α̇.
-    pub alpha_t: Vec5,
+    pub alpha_t: Vec5Of<T>,
     initialised: bool,
 }
 
-impl TrackingDifferentiator {
-    /// A differentiator of bandwidth ε_d that initialises itself from the first α it sees.
-    pub fn new(eps_d: f64) -> Self {
-        TrackingDifferentiator {
+/// One follower's tracking differentiator.
+pub type TrackingDifferentiator = TrackingDifferentiatorOf<f64>;
+
+impl<T: Lane> TrackingDifferentiatorOf<T> {
+    /// A differentiator of bandwidth ε_d (per lane) that initialises itself from the first α it
+    /// sees.
+    pub fn new(eps_d: T) -> Self {
+        TrackingDifferentiatorOf {
             eps_d,
-            alpha_d: Vec5::zeros(),
-            alpha_t: Vec5::zeros(),
+            alpha_d: Vec5Of::zeros(),
+            alpha_t: Vec5Of::zeros(),
             initialised: false,
         }
     }
 
     /// Sets α_d = α and α_t = 0 on the first call (the paper's initial condition); no-op after.
     #[inline]
-    pub fn initialise(&mut self, alpha: &Vec5) {
+    pub fn initialise(&mut self, alpha: &Vec5Of<T>) {
         if !self.initialised {
             self.alpha_d = *alpha;
-            self.alpha_t = Vec5::zeros();
+            self.alpha_t = Vec5Of::zeros();
             self.initialised = true;
         }
     }
 
     /// One explicit Euler step of (24) driven by `alpha`.
     #[inline]
-    pub fn advance(&mut self, alpha: &Vec5, dt: f64) {
+    pub fn advance(&mut self, alpha: &Vec5Of<T>, dt: T) {
         self.initialise(alpha);
         let eps_d = self.eps_d;
-        let alpha_t_dot = -(self.alpha_d - alpha) * (eps_d * eps_d) - self.alpha_t * (2.0 * eps_d);
+        let alpha_t_dot =
+            -(self.alpha_d - alpha) * (eps_d * eps_d) - self.alpha_t * (T::splat(2.0) * eps_d);
         self.alpha_d += self.alpha_t * dt;
         self.alpha_t += alpha_t_dot * dt;
     }
@@ -59,50 +65,56 @@ impl TrackingDifferentiator {
 
 /// What the differentiator block hands on in one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AlphaRates {
+pub struct AlphaRatesOf<T: Lane> {
     /// α_d, the filtered α (for an e2 taken against it).
-    pub alpha_d: Vec5,
+    pub alpha_d: Vec5Of<T>,
     /// The α̇ that enters (34): α_t of (24), or the backward difference.
-    pub alpha_dot: Vec5,
+    pub alpha_dot: Vec5Of<T>,
 }
+
+/// One follower's [`AlphaRatesOf`].
+pub type AlphaRates = AlphaRatesOf<f64>;
 
 /// The source of α̇ for (34): the filter (24) with its bandwidth, and, in the ablation, the
-/// previous α of a backward difference.
+/// previous α of a backward difference; for one follower ([`Differentiator`]) or a lane set.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Differentiator {
+pub struct DifferentiatorOf<T: Lane> {
     source: AlphaDerivative,
-    filter: TrackingDifferentiator,
+    filter: TrackingDifferentiatorOf<T>,
     /// α of the previous step (backward difference).
-    alpha_prev: Option<Vec5>,
+    alpha_prev: Option<Vec5Of<T>>,
 }
 
-impl Differentiator {
+/// One follower's differentiator block.
+pub type Differentiator = DifferentiatorOf<f64>;
+
+impl<T: Lane> DifferentiatorOf<T> {
     /// The block with bandwidth ε_d, taking α̇ from `source`.
-    pub fn new(eps_d: f64, source: AlphaDerivative) -> Self {
-        Differentiator {
+    pub fn new(eps_d: T, source: AlphaDerivative) -> Self {
+        DifferentiatorOf {
             source,
-            filter: TrackingDifferentiator::new(eps_d),
+            filter: TrackingDifferentiatorOf::new(eps_d),
             alpha_prev: None,
         }
     }
 
     /// The filter's state.
-    pub fn filter(&self) -> &TrackingDifferentiator {
+    pub fn filter(&self) -> &TrackingDifferentiatorOf<T> {
         &self.filter
     }
 
     /// α_d and α̇ at this step's α (the filter starts on the first α it sees).
     #[inline]
-    pub fn rates(&mut self, alpha: &Vec5, dt: f64) -> AlphaRates {
+    pub fn rates(&mut self, alpha: &Vec5Of<T>, dt: T) -> AlphaRatesOf<T> {
         self.filter.initialise(alpha);
         let alpha_dot = match self.source {
             AlphaDerivative::TrackingDifferentiator => self.filter.alpha_t,
             AlphaDerivative::BackwardDifference => match self.alpha_prev {
                 Some(prev) => (alpha - prev) / dt,
-                None => Vec5::zeros(),
+                None => Vec5Of::zeros(),
             },
         };
-        AlphaRates {
+        AlphaRatesOf {
             alpha_d: self.filter.alpha_d,
             alpha_dot,
         }
@@ -111,7 +123,7 @@ impl Differentiator {
     /// Advances the filter by one step driven by `alpha` (and remembers α for the backward
     /// difference).
     #[inline]
-    pub fn advance(&mut self, alpha: &Vec5, dt: f64) {
+    pub fn advance(&mut self, alpha: &Vec5Of<T>, dt: T) {
         if self.source == AlphaDerivative::BackwardDifference {
             self.alpha_prev = Some(*alpha);
         }
@@ -119,9 +131,68 @@ impl Differentiator {
     }
 }
 
+/// Four followers' differentiator blocks in lanes, lane i from `blocks[i]` (bandwidth and
+/// state; they must share one source and be at the same step, as lane 0's says).
+pub fn differentiators_in_lanes(
+    blocks: [&Differentiator; 4],
+) -> DifferentiatorOf<crate::lane::F64x4> {
+    use crate::lane::{gather5, F64x4};
+    DifferentiatorOf {
+        source: blocks[0].source,
+        filter: TrackingDifferentiatorOf {
+            eps_d: F64x4(blocks.map(|b| b.filter.eps_d)),
+            alpha_d: gather5(blocks.map(|b| &b.filter.alpha_d)),
+            alpha_t: gather5(blocks.map(|b| &b.filter.alpha_t)),
+            initialised: blocks[0].filter.initialised,
+        },
+        alpha_prev: blocks[0].alpha_prev.map(|_| {
+            let prev = blocks.map(|b| b.alpha_prev.unwrap_or_default());
+            gather5([&prev[0], &prev[1], &prev[2], &prev[3]])
+        }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Vec5;
+
+    /// Four differentiator blocks of different bandwidths, each driven by its own α, stepped in
+    /// lanes for 2 000 steps with either source: each lane is its block stepped alone, bit for
+    /// bit, in α_d, α_t and the α̇ handed on.
+    #[test]
+    fn differentiators_in_lanes_are_each_block_alone_bit_for_bit() {
+        use crate::lane::{gather5, lane5, F64x4};
+        for source in [
+            AlphaDerivative::TrackingDifferentiator,
+            AlphaDerivative::BackwardDifference,
+        ] {
+            let mut alone: Vec<Differentiator> = (0..4)
+                .map(|i| Differentiator::new(8.0 + 3.0 * i as f64, source))
+                .collect();
+            let mut lanes = differentiators_in_lanes([&alone[0], &alone[1], &alone[2], &alone[3]]);
+            let dt = 1e-3;
+            let bits = |v: Vec5| v.map(f64::to_bits);
+            for n in 0..2000 {
+                let t = n as f64 * dt;
+                let alpha: Vec<Vec5> = (0..4)
+                    .map(|i| Vec5::from_fn(|r, _| ((1 + i + r) as f64 * t).sin() + i as f64))
+                    .collect();
+                let alpha4 = gather5([&alpha[0], &alpha[1], &alpha[2], &alpha[3]]);
+                let rates4 = lanes.rates(&alpha4, F64x4::splat(dt));
+                lanes.advance(&alpha4, F64x4::splat(dt));
+                for (i, d) in alone.iter_mut().enumerate() {
+                    let rates = d.rates(&alpha[i], dt);
+                    d.advance(&alpha[i], dt);
+                    assert_eq!(bits(lane5(&rates4.alpha_dot, i)), bits(rates.alpha_dot));
+                    assert_eq!(bits(lane5(&rates4.alpha_d, i)), bits(rates.alpha_d));
+                    let f = lanes.filter();
+                    assert_eq!(bits(lane5(&f.alpha_d, i)), bits(d.filter().alpha_d), "{n}");
+                    assert_eq!(bits(lane5(&f.alpha_t, i)), bits(d.filter().alpha_t), "{n}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn tracks_the_derivative_of_a_sinusoid() {
