@@ -77,6 +77,8 @@ pub trait Lane:
     fn sqrt(self) -> Self;
     /// sgn(x) with sgn(0) = 0 and sgn(NaN) = NaN ([`crate::sign::sgn`]).
     fn sgn(self) -> Self;
+    /// |self| with the sign of `sign`, per lane (`f64::copysign`).
+    fn copysign(self, sign: Self) -> Self;
     /// x = y, per lane (false with a NaN; 0 = −0).
     fn eq(self, other: Self) -> Self::Mask;
     /// x < y, per lane (false with a NaN).
@@ -131,6 +133,10 @@ impl Lane for f64 {
     #[inline]
     fn sgn(self) -> Self {
         crate::sign::sgn(self)
+    }
+    #[inline]
+    fn copysign(self, sign: Self) -> Self {
+        f64::copysign(self, sign)
     }
     #[inline]
     fn eq(self, other: Self) -> bool {
@@ -290,6 +296,10 @@ impl Lane for F64x4 {
         F64x4(self.0.map(crate::sign::sgn))
     }
     #[inline]
+    fn copysign(self, sign: Self) -> Self {
+        self.zip(sign, f64::copysign)
+    }
+    #[inline]
     fn eq(self, other: Self) -> Mask4 {
         self.test(other, |a, b| a == b)
     }
@@ -445,6 +455,7 @@ mod tests {
                 prop_assert!(same(x.abs().lane(i), p.abs()));
                 prop_assert!(same(x.sqrt().lane(i), p.sqrt()));
                 prop_assert!(same(x.sgn().lane(i), Lane::sgn(p)));
+                prop_assert!(same(x.copysign(y).lane(i), p.copysign(q)));
                 let (s, c) = x.sin_cos();
                 let (sp, cp) = Lane::sin_cos(p);
                 prop_assert!(same(s.lane(i), sp) && same(c.lane(i), cp));
