@@ -18,6 +18,8 @@ use std::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssi
 pub trait LaneMask: Copy + Debug {
     /// True in some lane.
     fn any(self) -> bool;
+    /// True in every lane.
+    fn all(self) -> bool;
     /// The first lane in which it is true.
     fn first(self) -> Option<usize>;
     /// True in this lane or in the other's.
@@ -29,6 +31,10 @@ pub trait LaneMask: Copy + Debug {
 impl LaneMask for bool {
     #[inline]
     fn any(self) -> bool {
+        self
+    }
+    #[inline]
+    fn all(self) -> bool {
         self
     }
     #[inline]
@@ -79,6 +85,8 @@ pub trait Lane:
     fn sgn(self) -> Self;
     /// |self| with the sign of `sign`, per lane (`f64::copysign`).
     fn copysign(self, sign: Self) -> Self;
+    /// tanh of each lane (`f64::tanh`, called once per lane).
+    fn tanh(self) -> Self;
     /// x = y, per lane (false with a NaN; 0 = −0).
     fn eq(self, other: Self) -> Self::Mask;
     /// x < y, per lane (false with a NaN).
@@ -139,6 +147,10 @@ impl Lane for f64 {
         f64::copysign(self, sign)
     }
     #[inline]
+    fn tanh(self) -> Self {
+        f64::tanh(self)
+    }
+    #[inline]
     fn eq(self, other: Self) -> bool {
         self == other
     }
@@ -182,6 +194,10 @@ impl LaneMask for Mask4 {
     #[inline]
     fn any(self) -> bool {
         self.0.iter().any(|&b| b)
+    }
+    #[inline]
+    fn all(self) -> bool {
+        self.0.iter().all(|&b| b)
     }
     #[inline]
     fn first(self) -> Option<usize> {
@@ -298,6 +314,10 @@ impl Lane for F64x4 {
     #[inline]
     fn copysign(self, sign: Self) -> Self {
         self.zip(sign, f64::copysign)
+    }
+    #[inline]
+    fn tanh(self) -> Self {
+        F64x4(self.0.map(f64::tanh))
     }
     #[inline]
     fn eq(self, other: Self) -> Mask4 {
@@ -456,6 +476,7 @@ mod tests {
                 prop_assert!(same(x.sqrt().lane(i), p.sqrt()));
                 prop_assert!(same(x.sgn().lane(i), Lane::sgn(p)));
                 prop_assert!(same(x.copysign(y).lane(i), p.copysign(q)));
+                prop_assert!(same(x.tanh().lane(i), p.tanh()));
                 let (s, c) = x.sin_cos();
                 let (sp, cp) = Lane::sin_cos(p);
                 prop_assert!(same(s.lane(i), sp) && same(c.lane(i), cp));
@@ -473,6 +494,7 @@ mod tests {
     fn masks_say_where() {
         let m = Mask4([false, false, true, true]);
         assert!(m.any() && !Mask4::default().any());
+        assert!(!m.all() && Mask4([true; 4]).all());
         assert_eq!(m.first(), Some(2));
         assert_eq!(Mask4::default().first(), None);
         assert_eq!(m.or(Mask4([true, false, false, false])).first(), Some(0));

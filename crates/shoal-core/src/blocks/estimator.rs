@@ -13,19 +13,24 @@
 //! one step ahead, sgn(s) becomes sat(s⁺ / (d·δ·dt)), the same step wherever |s⁺| > d·δ·dt and
 //! otherwise the step that makes the sum vanish (docs/paper.md, "The estimator's chattering").
 
+use crate::lane::{Lane, Vec5Of};
 use crate::leader::LeaderState;
 use crate::params::EstimatorStep;
 use crate::sign::{sgn, sgn_vec};
 use crate::Vec5;
 
-/// What a follower broadcasts to its out-neighbours: its estimate of its desired position.
+/// What a follower broadcasts to its out-neighbours: its estimate of its desired position (for
+/// one follower, [`Estimate`], or the followers of a lane set).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Estimate {
+pub struct EstimateOf<T: Lane> {
     /// x̂1, estimate of η_d.
-    pub xhat1: Vec5,
+    pub xhat1: Vec5Of<T>,
     /// x̂2, estimate of η̇_d.
-    pub xhat2: Vec5,
+    pub xhat2: Vec5Of<T>,
 }
+
+/// One follower's estimate, the message it broadcasts.
+pub type Estimate = EstimateOf<f64>;
 
 /// The estimator (9): its gains and its state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,12 +44,15 @@ pub struct Estimator {
 
 /// The estimator's time derivative at one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EstimatorRates {
+pub struct EstimatorRatesOf<T: Lane> {
     /// x̂̇1 (contains the δ1 sgn(·) switching term).
-    pub xhat1_dot: Vec5,
+    pub xhat1_dot: Vec5Of<T>,
     /// x̂̇2.
-    pub xhat2_dot: Vec5,
+    pub xhat2_dot: Vec5Of<T>,
 }
+
+/// One follower's [`EstimatorRatesOf`].
+pub type EstimatorRates = EstimatorRatesOf<f64>;
 
 impl Estimator {
     /// An estimator with gains δ1, δ2 at the paper's x̂(0) = 0, stepped as printed

@@ -25,66 +25,77 @@
 //! ρᵀe2 is what (34) must cancel, so the bounded form puts −ρ where (34) has −e1
 //! ([`VirtualCommand::e1_law`]). Both σ and ρ are the identity inside the knee, bit for bit.
 
-use crate::blocks::estimator::{Estimate, EstimatorRates};
+use crate::blocks::estimator::{EstimateOf, EstimatorRatesOf};
+use crate::lane::{Lane, LaneMask, Vec5Of};
 use crate::params::{AlphaFeedforward, E2Reference, VirtualControlForm};
 use crate::Vec5;
 
 /// Where σ stops being the identity: half the bound.
 #[inline]
-fn knee(v: f64) -> f64 {
-    0.5 * v
+fn knee<T: Lane>(v: T) -> T {
+    T::splat(0.5) * v
 }
 
-/// σ of the bounded virtual control for one channel: the identity while |s| ≤ v/2, then a
-/// tanh that approaches ±v with slope 1 at the knee. `v > 0`.
+/// σ of the bounded virtual control for one channel (of one follower or per lane): the
+/// identity while |s| ≤ v/2, then a tanh that approaches ±v with slope 1 at the knee. `v > 0`.
 #[inline]
-pub fn smooth_bound(s: f64, v: f64) -> f64 {
+pub fn smooth_bound<T: Lane>(s: T, v: T) -> T {
     let knee = knee(v);
     let a = s.abs();
-    if a <= knee {
+    let inside = a.le(knee);
+    if inside.all() {
         s
     } else {
-        (knee * (1.0 + ((a - knee) / knee).tanh())).copysign(s)
+        let bounded = (knee * (T::splat(1.0) + ((a - knee) / knee).tanh())).copysign(s);
+        T::select(inside, s, bounded)
     }
 }
 
 /// ρ = σ(h·e)/h for one channel, and e itself (not (h·e)/h, which may differ in the last bit)
 /// inside the knee.
 #[inline]
-fn law_term(e: f64, h: f64, v: f64) -> f64 {
+fn law_term<T: Lane>(e: T, h: T, v: T) -> T {
     let s = h * e;
-    if s.abs() <= knee(v) {
+    let inside = s.abs().le(knee(v));
+    if inside.all() {
         e
     } else {
-        smooth_bound(s, v) / h
+        T::select(inside, e, smooth_bound(s, v) / h)
     }
 }
 
-/// The virtual control: its gain H1 and the options of its printed form. Stateless.
+/// The virtual control: its gain H1 and the options of its printed form, for one follower
+/// ([`VirtualControl`]) or a lane set. Stateless.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct VirtualControl {
-    h1: Vec5,
+pub struct VirtualControlOf<T: Lane> {
+    h1: Vec5Of<T>,
     feedforward: AlphaFeedforward,
     e2_reference: E2Reference,
     /// `Some(v)`: the bounded form with `alpha_bound` v; `None`: linear, as printed.
-    bound: Option<Vec5>,
+    bound: Option<Vec5Of<T>>,
 }
+
+/// One follower's virtual control.
+pub type VirtualControl = VirtualControlOf<f64>;
 
 /// e1 and α of one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct VirtualCommand {
+pub struct VirtualCommandOf<T: Lane> {
     /// e1 = x1 − x̂1 (19).
-    pub e1: Vec5,
+    pub e1: Vec5Of<T>,
     /// α of (21).
-    pub alpha: Vec5,
+    pub alpha: Vec5Of<T>,
     /// What (34) subtracts for e1: e1 itself (linear form), or ρ = H1⁻¹σ(H1 e1) (bounded form).
-    pub e1_law: Vec5,
+    pub e1_law: Vec5Of<T>,
 }
 
-impl VirtualControl {
+/// One follower's [`VirtualCommandOf`].
+pub type VirtualCommand = VirtualCommandOf<f64>;
+
+impl<T: Lane> VirtualControlOf<T> {
     /// The linear virtual control of (21) with diag(H1) = `h1`.
-    pub fn new(h1: Vec5, feedforward: AlphaFeedforward, e2_reference: E2Reference) -> Self {
-        VirtualControl {
+    pub fn new(h1: Vec5Of<T>, feedforward: AlphaFeedforward, e2_reference: E2Reference) -> Self {
+        VirtualControlOf {
             h1,
             feedforward,
             e2_reference,
@@ -94,8 +105,8 @@ impl VirtualControl {
 
     /// The same law in the form `form`; `alpha_bound` (every entry > 0) is used by
     /// [`VirtualControlForm::Bounded`] only.
-    pub fn with_form(self, form: VirtualControlForm, alpha_bound: Vec5) -> Self {
-        VirtualControl {
+    pub fn with_form(self, form: VirtualControlForm, alpha_bound: Vec5Of<T>) -> Self {
+        VirtualControlOf {
             bound: match form {
                 VirtualControlForm::Linear => None,
                 VirtualControlForm::Bounded => Some(alpha_bound),
@@ -108,27 +119,27 @@ impl VirtualControl {
     #[inline]
     pub fn command(
         &self,
-        x1_earth: &Vec5,
-        estimate: &Estimate,
-        rates: &EstimatorRates,
-    ) -> VirtualCommand {
+        x1_earth: &Vec5Of<T>,
+        estimate: &EstimateOf<T>,
+        rates: &EstimatorRatesOf<T>,
+    ) -> VirtualCommandOf<T> {
         let e1 = x1_earth - estimate.xhat1;
         let feedforward = match self.feedforward {
             AlphaFeedforward::Raw => rates.xhat1_dot,
             AlphaFeedforward::Xhat2 => estimate.xhat2,
         };
         match self.bound {
-            None => VirtualCommand {
+            None => VirtualCommandOf {
                 e1,
                 alpha: -self.h1.component_mul(&e1) + feedforward,
                 e1_law: e1,
             },
             Some(v) => {
                 let h1e1 = self.h1.component_mul(&e1);
-                VirtualCommand {
+                VirtualCommandOf {
                     e1,
                     alpha: -h1e1.zip_map(&v, smooth_bound) + feedforward,
-                    e1_law: Vec5::from_fn(|i, _| law_term(e1[i], self.h1[i], v[i])),
+                    e1_law: Vec5Of::from_fn(|i, _| law_term(e1[i], self.h1[i], v[i])),
                 }
             }
         }
@@ -136,7 +147,12 @@ impl VirtualControl {
 
     /// (22): e2 = x2 − α, or x2 − α_d with [`E2Reference::AlphaD`].
     #[inline]
-    pub fn velocity_error(&self, x2_earth: &Vec5, alpha: &Vec5, alpha_d: &Vec5) -> Vec5 {
+    pub fn velocity_error(
+        &self,
+        x2_earth: &Vec5Of<T>,
+        alpha: &Vec5Of<T>,
+        alpha_d: &Vec5Of<T>,
+    ) -> Vec5Of<T> {
         match self.e2_reference {
             E2Reference::Alpha => x2_earth - alpha,
             E2Reference::AlphaD => x2_earth - alpha_d,
@@ -144,9 +160,100 @@ impl VirtualControl {
     }
 }
 
+/// Four followers' virtual controls in lanes, lane i from `laws[i]` (they must share one form,
+/// feed-forward and e2 reference, as lane 0's say).
+pub fn virtual_controls_in_lanes(
+    laws: [&VirtualControl; 4],
+) -> VirtualControlOf<crate::lane::F64x4> {
+    use crate::lane::gather5;
+    VirtualControlOf {
+        h1: gather5(laws.map(|l| &l.h1)),
+        feedforward: laws[0].feedforward,
+        e2_reference: laws[0].e2_reference,
+        bound: laws[0].bound.map(|_| {
+            let b = laws.map(|l| l.bound.unwrap_or_else(|| Vec5::repeat(f64::INFINITY)));
+            gather5([&b[0], &b[1], &b[2], &b[3]])
+        }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::blocks::estimator::{Estimate, EstimatorRates};
+
+    /// Four followers' virtual controls (different H1, bounds, poses and estimates: some
+    /// channels inside the knee, some past it, in the same lane set) in both forms and with
+    /// both feed-forwards: in lanes e1, α, the e1 of (34) and e2 are each follower's own, bit
+    /// for bit.
+    #[test]
+    fn virtual_controls_in_lanes_are_each_followers_own_bit_for_bit() {
+        use crate::lane::{gather5, lane5};
+        let f = |i: usize, scale: f64| Vec5::from_fn(|r, _| scale * ((5 * i + 2 * r) as f64).sin());
+        let g = |v: &[Vec5]| gather5([&v[0], &v[1], &v[2], &v[3]]);
+        let x1: Vec<Vec5> = (0..4).map(|i| f(i, 1.5)).collect();
+        let x2: Vec<Vec5> = (0..4).map(|i| f(i + 7, 1.0)).collect();
+        let alpha_d: Vec<Vec5> = (0..4).map(|i| f(i + 9, 0.7)).collect();
+        let est: Vec<Estimate> = (0..4)
+            .map(|i| Estimate {
+                xhat1: f(i + 1, 0.5),
+                xhat2: f(i + 2, 0.3),
+            })
+            .collect();
+        let rates: Vec<EstimatorRates> = (0..4)
+            .map(|i| EstimatorRates {
+                xhat1_dot: f(i + 3, 5.0),
+                xhat2_dot: f(i + 4, 5.0),
+            })
+            .collect();
+        let est4 = EstimateOf {
+            xhat1: g(&est.iter().map(|e| e.xhat1).collect::<Vec<_>>()),
+            xhat2: g(&est.iter().map(|e| e.xhat2).collect::<Vec<_>>()),
+        };
+        let rates4 = EstimatorRatesOf {
+            xhat1_dot: g(&rates.iter().map(|r| r.xhat1_dot).collect::<Vec<_>>()),
+            xhat2_dot: g(&rates.iter().map(|r| r.xhat2_dot).collect::<Vec<_>>()),
+        };
+        let bits = |v: Vec5| v.map(f64::to_bits);
+        let mut outside = 0;
+        for form in [VirtualControlForm::Linear, VirtualControlForm::Bounded] {
+            for (ff, e2r) in [
+                (AlphaFeedforward::Xhat2, E2Reference::Alpha),
+                (AlphaFeedforward::Raw, E2Reference::AlphaD),
+            ] {
+                let laws: Vec<VirtualControl> = (0..4)
+                    .map(|i| {
+                        VirtualControl::new(Vec5::repeat(2.0 + i as f64), ff, e2r).with_form(
+                            form,
+                            Vec5::new(0.8, 1.1, 2.0 + i as f64, 0.5, f64::INFINITY),
+                        )
+                    })
+                    .collect();
+                let lanes = virtual_controls_in_lanes([&laws[0], &laws[1], &laws[2], &laws[3]]);
+                let cmd4 = lanes.command(&g(&x1), &est4, &rates4);
+                let e2_4 = lanes.velocity_error(&g(&x2), &cmd4.alpha, &g(&alpha_d));
+                for i in 0..4 {
+                    let cmd = laws[i].command(&x1[i], &est[i], &rates[i]);
+                    assert_eq!(bits(lane5(&cmd4.e1, i)), bits(cmd.e1));
+                    assert_eq!(bits(lane5(&cmd4.alpha, i)), bits(cmd.alpha), "{form:?} {i}");
+                    assert_eq!(
+                        bits(lane5(&cmd4.e1_law, i)),
+                        bits(cmd.e1_law),
+                        "{form:?} {i}"
+                    );
+                    let e2 = laws[i].velocity_error(&x2[i], &cmd.alpha, &alpha_d[i]);
+                    assert_eq!(bits(lane5(&e2_4, i)), bits(e2));
+                    if form == VirtualControlForm::Bounded {
+                        outside += (0..5).filter(|&c| cmd.e1_law[c] != cmd.e1[c]).count();
+                    }
+                }
+            }
+        }
+        assert!(
+            outside > 0 && outside < 40,
+            "{outside} channels past the knee"
+        );
+    }
 
     #[test]
     fn alpha_is_the_h1_feedback_plus_the_chosen_feed_forward() {
