@@ -26,6 +26,8 @@ pub trait LaneMask: Copy + Debug {
     fn or(self, other: Self) -> Self;
     /// True where this is false.
     fn not(self) -> Self;
+    /// True in this lane and in the other's.
+    fn and(self, other: Self) -> Self;
 }
 
 impl LaneMask for bool {
@@ -48,6 +50,10 @@ impl LaneMask for bool {
     #[inline]
     fn not(self) -> Self {
         !self
+    }
+    #[inline]
+    fn and(self, other: Self) -> Self {
+        self & other
     }
 }
 
@@ -87,6 +93,8 @@ pub trait Lane:
     fn copysign(self, sign: Self) -> Self;
     /// tanh of each lane (`f64::tanh`, called once per lane).
     fn tanh(self) -> Self;
+    /// The larger of the two per lane, the number if the other is NaN (`f64::max`).
+    fn max(self, other: Self) -> Self;
     /// x = y, per lane (false with a NaN; 0 = −0).
     fn eq(self, other: Self) -> Self::Mask;
     /// x < y, per lane (false with a NaN).
@@ -151,6 +159,10 @@ impl Lane for f64 {
         f64::tanh(self)
     }
     #[inline]
+    fn max(self, other: Self) -> Self {
+        f64::max(self, other)
+    }
+    #[inline]
     fn eq(self, other: Self) -> bool {
         self == other
     }
@@ -210,6 +222,10 @@ impl LaneMask for Mask4 {
     #[inline]
     fn not(self) -> Self {
         Mask4(self.0.map(|b| !b))
+    }
+    #[inline]
+    fn and(self, other: Self) -> Self {
+        Mask4(std::array::from_fn(|i| self.0[i] & other.0[i]))
     }
 }
 
@@ -320,6 +336,10 @@ impl Lane for F64x4 {
         F64x4(self.0.map(f64::tanh))
     }
     #[inline]
+    fn max(self, other: Self) -> Self {
+        self.zip(other, f64::max)
+    }
+    #[inline]
     fn eq(self, other: Self) -> Mask4 {
         self.test(other, |a, b| a == b)
     }
@@ -389,6 +409,13 @@ fn sin_cos_kernels(x: F64x4) -> (F64x4, F64x4) {
 
 /// A 5-vector of lanes: η, ν or a force of `T::WIDTH` followers.
 pub type Vec5Of<T> = nalgebra::SVector<T, 5>;
+
+/// ‖v‖² per lane, as nalgebra's `norm_squared` computes it for one follower (0 + vᵀv), bit for
+/// bit.
+#[inline]
+pub fn norm_squared<T: Lane>(v: &Vec5Of<T>) -> T {
+    T::splat(0.0) + v.dot(v)
+}
 
 /// Four followers' 5-vectors in lanes: lane `i` of every component is `vs[i]`.
 pub fn gather5(vs: [&crate::Vec5; 4]) -> Vec5Of<F64x4> {
@@ -477,6 +504,7 @@ mod tests {
                 prop_assert!(same(x.sgn().lane(i), Lane::sgn(p)));
                 prop_assert!(same(x.copysign(y).lane(i), p.copysign(q)));
                 prop_assert!(same(x.tanh().lane(i), p.tanh()));
+                prop_assert!(same(x.max(y).lane(i), p.max(q)));
                 let (s, c) = x.sin_cos();
                 let (sp, cp) = Lane::sin_cos(p);
                 prop_assert!(same(s.lane(i), sp) && same(c.lane(i), cp));
@@ -490,6 +518,18 @@ mod tests {
         }
     }
 
+    proptest! {
+        /// The lane ‖v‖² is nalgebra's `norm_squared` of each lane bit for bit.
+        #[test]
+        fn the_squared_norm_is_nalgebras(v in [lanes(), lanes(), lanes(), lanes(), lanes()]) {
+            let v4 = Vec5Of::<F64x4>::from_fn(|r, _| F64x4(v[r]));
+            let n4 = norm_squared(&v4);
+            for i in 0..4 {
+                prop_assert!(same(n4.lane(i), lane5(&v4, i).norm_squared()));
+            }
+        }
+    }
+
     #[test]
     fn masks_say_where() {
         let m = Mask4([false, false, true, true]);
@@ -498,6 +538,7 @@ mod tests {
         assert_eq!(m.first(), Some(2));
         assert_eq!(Mask4::default().first(), None);
         assert_eq!(m.or(Mask4([true, false, false, false])).first(), Some(0));
+        assert_eq!(m.and(Mask4([true, true, false, true])).first(), Some(3));
         assert_eq!(true.first(), Some(0));
         assert_eq!(false.first(), None);
     }

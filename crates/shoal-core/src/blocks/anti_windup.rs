@@ -11,45 +11,49 @@
 //! that engages on saturation, never jumps across the ball and keeps the proof's inequality
 //! (docs/anti-windup.md); [`AuxiliaryVariant::Off`] keeps γ ≡ 0.
 
+use crate::lane::{norm_squared, Lane, LaneMask, Vec5Of};
 use crate::params::AuxiliaryVariant;
-use crate::Vec5;
 
-/// The auxiliary system: its gains, its form and its state.
+/// The auxiliary system: its gains, its form and its state, for one follower
+/// ([`AuxiliarySystem`]) or a lane set.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AuxiliarySystem {
+pub struct AuxiliarySystemOf<T: Lane> {
     /// diag(H4).
-    h4: Vec5,
+    h4: Vec5Of<T>,
     /// Radius b of the dead ball.
-    b: f64,
+    b: T,
     variant: AuxiliaryVariant,
     /// γ (η-space, enters (34) through H3 γ).
-    pub gamma: Vec5,
+    pub gamma: Vec5Of<T>,
 }
 
-impl AuxiliarySystem {
+/// One follower's auxiliary system.
+pub type AuxiliarySystem = AuxiliarySystemOf<f64>;
+
+impl<T: Lane> AuxiliarySystemOf<T> {
     /// The system with diag(H4) = `h4` and dead-ball radius `b`, at γ = 0.
-    pub fn new(h4: Vec5, b: f64, variant: AuxiliaryVariant) -> Self {
-        AuxiliarySystem {
+    pub fn new(h4: Vec5Of<T>, b: T, variant: AuxiliaryVariant) -> Self {
+        AuxiliarySystemOf {
             h4,
             b,
             variant,
-            gamma: Vec5::zeros(),
+            gamma: Vec5Of::zeros(),
         }
     }
 
     /// The γ that enters (34) this step: γ, or 0 when the system is off.
     #[inline]
-    pub fn output(&self) -> Vec5 {
+    pub fn output(&self) -> Vec5Of<T> {
         match self.variant {
             AuxiliaryVariant::Paper | AuxiliaryVariant::Bounded => self.gamma,
-            AuxiliaryVariant::Off => Vec5::zeros(),
+            AuxiliaryVariant::Off => Vec5Of::zeros(),
         }
     }
 
     /// Advances γ by one step of the chosen form. `delta_tau` is Δτ = τ − τ_s; `e2_b_dtau`
-    /// computes e2ᵀ B Δτ, called only where the form needs it (outside the ball).
+    /// computes e2ᵀ B Δτ, called only where the form needs it (outside the ball, in some lane).
     #[inline]
-    pub fn advance(&mut self, delta_tau: &Vec5, e2_b_dtau: impl FnOnce() -> f64, dt: f64) {
+    pub fn advance(&mut self, delta_tau: &Vec5Of<T>, e2_b_dtau: impl FnOnce() -> T, dt: T) {
         match self.variant {
             AuxiliaryVariant::Paper => {
                 let gamma_dot = self.rate_paper(delta_tau, e2_b_dtau);
@@ -62,14 +66,16 @@ impl AuxiliarySystem {
 
     /// γ̇ of (35) as printed.
     #[inline]
-    pub fn rate_paper(&self, delta_tau: &Vec5, e2_b_dtau: impl FnOnce() -> f64) -> Vec5 {
-        let g2 = self.gamma.norm_squared();
-        if g2.sqrt() < self.b || g2 == 0.0 {
-            return Vec5::zeros();
+    pub fn rate_paper(&self, delta_tau: &Vec5Of<T>, e2_b_dtau: impl FnOnce() -> T) -> Vec5Of<T> {
+        let g2 = norm_squared(&self.gamma);
+        let dead = g2.sqrt().lt(self.b).or(g2.eq(T::splat(0.0)));
+        if dead.all() {
+            return Vec5Of::zeros();
         }
-        -self.h4.component_mul(&self.gamma)
-            - self.gamma * ((e2_b_dtau().abs() + 0.5 * delta_tau.norm_squared()) / g2)
-            + delta_tau
+        let rate = -self.h4.component_mul(&self.gamma)
+            - self.gamma * ((e2_b_dtau().abs() + T::splat(0.5) * norm_squared(delta_tau)) / g2)
+            + delta_tau;
+        rate.map(|r| T::select(dead, T::splat(0.0), r))
     }
 
     /// One step of the numerically sound form (docs/anti-windup.md). With S = |e2ᵀBΔτ| +
@@ -82,17 +88,17 @@ impl AuxiliarySystem {
     ///
     /// Step 2 keeps the direction of γ and stops on the ball, so γ can never be thrown across
     /// it, and every quantity stays finite for finite Δτ (an infinite S only lands γ on the ball).
-    pub fn step_bounded(&mut self, delta_tau: &Vec5, e2_b_dtau: impl FnOnce() -> f64, dt: f64) {
+    pub fn step_bounded(&mut self, delta_tau: &Vec5Of<T>, e2_b_dtau: impl FnOnce() -> T, dt: T) {
         let b = self.b;
         let mut g = self.gamma + (delta_tau - self.h4.component_mul(&self.gamma)) * dt;
-        let r2 = g.norm_squared();
-        if b > 0.0 && r2 > b * b {
-            let s = e2_b_dtau().abs() + 0.5 * delta_tau.norm_squared();
-            let target = (r2 - 2.0 * s * dt).max(b * b);
+        let r2 = norm_squared(&g);
+        let outside = T::splat(0.0).lt(b).and((b * b).lt(r2));
+        if outside.any() {
+            let s = e2_b_dtau().abs() + T::splat(0.5) * norm_squared(delta_tau);
+            let target = (r2 - T::splat(2.0) * s * dt).max(b * b);
             let shrink = (target / r2).sqrt();
-            if shrink.is_finite() {
-                g *= shrink;
-            }
+            let apply = outside.and(shrink.is_finite());
+            g = g.map(|gi| T::select(apply, gi * shrink, gi));
         }
         self.gamma = g;
     }
@@ -101,6 +107,74 @@ impl AuxiliarySystem {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Vec5;
+
+    /// Four auxiliary systems of different H4 and b, some lanes inside the ball and some
+    /// outside, driven by their own Δτ and e2ᵀBΔτ, in both forms: in lanes each γ is its
+    /// system's own at every step, bit for bit.
+    #[test]
+    fn auxiliary_systems_in_lanes_are_each_systems_own_bit_for_bit() {
+        use crate::lane::{gather5, lane5, F64x4};
+        for variant in [AuxiliaryVariant::Paper, AuxiliaryVariant::Bounded] {
+            let mut alone: Vec<AuxiliarySystem> = (0..4)
+                .map(|i| {
+                    let mut a = AuxiliarySystem::new(
+                        Vec5::repeat(0.6 + 0.4 * i as f64),
+                        [0.01, 0.0, 0.05, 0.02][i],
+                        variant,
+                    );
+                    a.gamma = Vec5::repeat([0.0, 0.03, 0.001, 0.5][i]);
+                    a
+                })
+                .collect();
+            let mut lanes = AuxiliarySystemOf {
+                h4: gather5([&alone[0].h4, &alone[1].h4, &alone[2].h4, &alone[3].h4]),
+                b: F64x4([alone[0].b, alone[1].b, alone[2].b, alone[3].b]),
+                variant,
+                gamma: gather5([
+                    &alone[0].gamma,
+                    &alone[1].gamma,
+                    &alone[2].gamma,
+                    &alone[3].gamma,
+                ]),
+            };
+            let bits = |v: Vec5| v.map(f64::to_bits);
+            let mut outside = 0;
+            for n in 0..300 {
+                let t = n as f64 * 1e-3;
+                let dtau: Vec<Vec5> = (0..4)
+                    .map(|i| {
+                        Vec5::from_fn(|r, _| {
+                            if (n / 50 + i) % 2 == 0 {
+                                40.0 * ((1 + i + r) as f64 * t).sin()
+                            } else {
+                                0.0
+                            }
+                        })
+                    })
+                    .collect();
+                let e2bd: [f64; 4] = std::array::from_fn(|i| 3.0 * ((2 + i) as f64 * t).cos());
+                lanes.advance(
+                    &gather5([&dtau[0], &dtau[1], &dtau[2], &dtau[3]]),
+                    || F64x4(e2bd),
+                    F64x4::splat(1e-3),
+                );
+                for (i, a) in alone.iter_mut().enumerate() {
+                    a.advance(&dtau[i], || e2bd[i], 1e-3);
+                    assert_eq!(
+                        bits(lane5(&lanes.gamma, i)),
+                        bits(a.gamma),
+                        "{variant:?} lane {i}, step {n}"
+                    );
+                    outside += usize::from(a.gamma.norm() > a.b);
+                }
+            }
+            assert!(
+                outside > 0 && outside < 1200,
+                "{variant:?}: {outside} lane-steps outside the ball"
+            );
+        }
+    }
 
     #[test]
     fn bounded_form_engages_from_zero_and_never_crosses_the_ball() {
