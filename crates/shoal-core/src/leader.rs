@@ -124,14 +124,18 @@ impl SinePath {
     }
 }
 
-/// What a leader broadcasts: φ = [x, y, z, θ, ψ] and φ̇.
+/// What a leader broadcasts: φ = [x, y, z, θ, ψ] and φ̇ ([`LeaderState`]); the same for the
+/// in-neighbour leaders of a lane set's followers, lane by lane.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct LeaderState {
+pub struct LeaderStateOf<T: crate::lane::Lane> {
     /// φ (earth frame).
-    pub phi: Vec5,
+    pub phi: crate::lane::Vec5Of<T>,
     /// φ̇.
-    pub phi_dot: Vec5,
+    pub phi_dot: crate::lane::Vec5Of<T>,
 }
+
+/// What one leader broadcasts.
+pub type LeaderState = LeaderStateOf<f64>;
 
 /// Smallest horizontal speed √(ẋ² + ẏ²) for which the heading is defined (m/s).
 pub const MIN_HORIZONTAL_SPEED: f64 = 1e-9;

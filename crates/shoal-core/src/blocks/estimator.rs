@@ -13,11 +13,10 @@
 //! one step ahead, sgn(s) becomes sat(s⁺ / (d·δ·dt)), the same step wherever |s⁺| > d·δ·dt and
 //! otherwise the step that makes the sum vanish (docs/paper.md, "The estimator's chattering").
 
-use crate::lane::{Lane, Vec5Of};
-use crate::leader::LeaderState;
+use crate::lane::{Lane, LaneMask, Vec5Of};
+use crate::leader::{LeaderState, LeaderStateOf};
 use crate::params::EstimatorStep;
-use crate::sign::{sgn, sgn_vec};
-use crate::Vec5;
+use crate::sign::sgn_vec;
 
 /// What a follower broadcasts to its out-neighbours: its estimate of its desired position (for
 /// one follower, [`Estimate`], or the followers of a lane set).
@@ -32,15 +31,18 @@ pub struct EstimateOf<T: Lane> {
 /// One follower's estimate, the message it broadcasts.
 pub type Estimate = EstimateOf<f64>;
 
-/// The estimator (9): its gains and its state.
+/// The estimator (9): its gains and its state, for one follower ([`Estimator`]) or a lane set.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Estimator {
-    delta1: f64,
-    delta2: f64,
+pub struct EstimatorOf<T: Lane> {
+    delta1: T,
+    delta2: T,
     step: EstimatorStep,
     /// Current estimate.
-    pub estimate: Estimate,
+    pub estimate: EstimateOf<T>,
 }
+
+/// One follower's estimator.
+pub type Estimator = EstimatorOf<f64>;
 
 /// The estimator's time derivative at one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,15 +56,18 @@ pub struct EstimatorRatesOf<T: Lane> {
 /// One follower's [`EstimatorRatesOf`].
 pub type EstimatorRates = EstimatorRatesOf<f64>;
 
-impl Estimator {
+impl<T: Lane> EstimatorOf<T> {
     /// An estimator with gains δ1, δ2 at the paper's x̂(0) = 0, stepped as printed
     /// ([`EstimatorStep::Explicit`]).
-    pub fn new(delta1: f64, delta2: f64) -> Self {
-        Estimator {
+    pub fn new(delta1: T, delta2: T) -> Self {
+        EstimatorOf {
             delta1,
             delta2,
             step: EstimatorStep::Explicit,
-            estimate: Estimate::default(),
+            estimate: EstimateOf {
+                xhat1: Vec5Of::zeros(),
+                xhat2: Vec5Of::zeros(),
+            },
         }
     }
 
@@ -72,38 +77,46 @@ impl Estimator {
         self
     }
 
-    /// Eq. (9) at the current estimate, for a step of `dt`. `leaders` and `followers` pair each
-    /// in-neighbour's weight a_kj with its message.
+    /// Eq. (9) at the current estimate, for a step of `dt`, over in-neighbours that each lane
+    /// may or may not have: `leaders` and `followers` give each in-neighbour slot's weight
+    /// a_kj, where it is an in-neighbour (a lane without one there, e.g. of a lower in-degree,
+    /// leaves its sums untouched, bit for bit) and its message.
     #[inline]
-    pub fn rates<'a>(
+    pub fn rates_where<'a>(
         &self,
-        leaders: impl Iterator<Item = (f64, &'a LeaderState)>,
-        followers: impl Iterator<Item = (f64, &'a Estimate)>,
-        dt: f64,
-    ) -> EstimatorRates {
+        leaders: impl Iterator<Item = (T, T::Mask, &'a LeaderStateOf<T>)>,
+        followers: impl Iterator<Item = (T, T::Mask, &'a EstimateOf<T>)>,
+        dt: T,
+    ) -> EstimatorRatesOf<T>
+    where
+        T: 'a,
+    {
         let me = &self.estimate;
-        let mut s1 = Vec5::zeros();
-        let mut s2 = Vec5::zeros();
-        let mut in_weight = 0.0;
-        for (a, f) in followers {
-            s1 += (me.xhat1 - f.xhat1) * a;
-            s2 += (me.xhat2 - f.xhat2) * a;
-            in_weight += a;
+        let mut s1 = Vec5Of::<T>::zeros();
+        let mut s2 = Vec5Of::<T>::zeros();
+        let mut in_weight = T::splat(0.0);
+        let add = |sum: &mut Vec5Of<T>, term: Vec5Of<T>, here: T::Mask| {
+            *sum = sum.zip_map(&term, |x, t| T::select(here, x + t, x));
+        };
+        for (a, here, f) in followers {
+            add(&mut s1, (me.xhat1 - f.xhat1) * a, here);
+            add(&mut s2, (me.xhat2 - f.xhat2) * a, here);
+            in_weight = T::select(here, in_weight + a, in_weight);
         }
-        for (a, l) in leaders {
-            s1 += (me.xhat1 - l.phi) * a;
-            s2 += (me.xhat2 - l.phi_dot) * a;
-            in_weight += a;
+        for (a, here, l) in leaders {
+            add(&mut s1, (me.xhat1 - l.phi) * a, here);
+            add(&mut s2, (me.xhat2 - l.phi_dot) * a, here);
+            in_weight = T::select(here, in_weight + a, in_weight);
         }
         match self.step {
-            EstimatorStep::Explicit => EstimatorRates {
+            EstimatorStep::Explicit => EstimatorRatesOf {
                 xhat1_dot: me.xhat2 - sgn_vec(&s1) * self.delta1,
                 xhat2_dot: -sgn_vec(&s2) * self.delta2,
             },
             EstimatorStep::Implicit => {
                 // s1 one step ahead: every x̂1 and φ carried forward by its own x̂2 or φ̇
                 let s1_ahead = s1 + s2 * dt;
-                EstimatorRates {
+                EstimatorRatesOf {
                     xhat1_dot: me.xhat2
                         - sgn_at_step_end(&s1_ahead, in_weight * self.delta1 * dt) * self.delta1,
                     xhat2_dot: -sgn_at_step_end(&s2, in_weight * self.delta2 * dt) * self.delta2,
@@ -114,9 +127,27 @@ impl Estimator {
 
     /// Explicit Euler update with rates computed at the start of the step.
     #[inline]
-    pub fn advance(&mut self, rates: &EstimatorRates, dt: f64) {
+    pub fn advance(&mut self, rates: &EstimatorRatesOf<T>, dt: T) {
         self.estimate.xhat1 += rates.xhat1_dot * dt;
         self.estimate.xhat2 += rates.xhat2_dot * dt;
+    }
+}
+
+impl Estimator {
+    /// Eq. (9) at the current estimate, for a step of `dt`. `leaders` and `followers` pair each
+    /// in-neighbour's weight a_kj with its message.
+    #[inline]
+    pub fn rates<'a>(
+        &self,
+        leaders: impl Iterator<Item = (f64, &'a LeaderState)>,
+        followers: impl Iterator<Item = (f64, &'a Estimate)>,
+        dt: f64,
+    ) -> EstimatorRates {
+        self.rates_where(
+            leaders.map(|(a, l)| (a, true, l)),
+            followers.map(|(a, f)| (a, true, f)),
+            dt,
+        )
     }
 }
 
@@ -125,12 +156,16 @@ impl Estimator {
 /// makes it vanish is s⁺ / `reach`, elsewhere the sign of s⁺. A non-positive or NaN reach (no
 /// in-neighbour, δ = 0) leaves sgn, and a NaN sum stays NaN.
 #[inline]
-fn sgn_at_step_end(s_ahead: &Vec5, reach: f64) -> Vec5 {
+fn sgn_at_step_end<T: Lane>(s_ahead: &Vec5Of<T>, reach: T) -> Vec5Of<T> {
+    let positive = T::splat(0.0).lt(reach);
     s_ahead.map(|s| {
-        if reach > 0.0 && s.abs() <= reach {
+        let within = positive.and(s.abs().le(reach));
+        if within.all() {
             s / reach
+        } else if within.any() {
+            T::select(within, s / reach, s.sgn())
         } else {
-            sgn(s)
+            s.sgn()
         }
     })
 }
@@ -138,6 +173,127 @@ fn sgn_at_step_end(s_ahead: &Vec5, reach: f64) -> Vec5 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Vec5;
+
+    /// Four followers of different gains and in-degrees (0 to 3 follower in-neighbours, 1 or 2
+    /// leaders), their in-neighbour slots padded where a lane has fewer, stepped in lanes for
+    /// 3 000 steps of both forms against leaders that move: each lane's estimate and rates are
+    /// its follower's own, bit for bit (the padding adds nothing, not even a −0).
+    #[test]
+    fn estimators_in_lanes_are_each_followers_own_bit_for_bit() {
+        use crate::lane::{gather5, lane5, F64x4, Mask4};
+        let follower_in = [
+            vec![],
+            vec![(0usize, 0.5)],
+            vec![(0, 1.0), (1, 2.0)],
+            vec![(1, 0.25), (2, 0.5), (0, 3.0)],
+        ];
+        let leader_in = [
+            vec![(0usize, 1.0)],
+            vec![(1, 2.0), (0, 0.5)],
+            vec![(1, 1.0)],
+            vec![(0, 1.5), (1, 0.75)],
+        ];
+        let bits = |v: Vec5| v.map(f64::to_bits);
+        for step in [EstimatorStep::Explicit, EstimatorStep::Implicit] {
+            let mut alone: Vec<Estimator> = (0..4)
+                .map(|i| Estimator::new(2.0 + i as f64, 5.0 - i as f64).with_step(step))
+                .collect();
+            let mut lanes =
+                EstimatorOf::<F64x4>::new(F64x4([2.0, 3.0, 4.0, 5.0]), F64x4([5.0, 4.0, 3.0, 2.0]))
+                    .with_step(step);
+            let dt = 1e-3;
+            for n in 0..3000 {
+                let t = n as f64 * dt;
+                let leaders: Vec<LeaderState> = (0..2)
+                    .map(|j| LeaderState {
+                        phi: Vec5::from_fn(|r, _| (j + r) as f64 + ((1 + j) as f64 * t).sin()),
+                        phi_dot: Vec5::from_fn(|_, _| (1 + j) as f64 * ((1 + j) as f64 * t).cos()),
+                    })
+                    .collect();
+                let own: Vec<Estimate> = alone.iter().map(|e| e.estimate).collect();
+                // slot j of every lane: its j-th in-neighbour, or nothing
+                let slot = |lists: &[Vec<(usize, f64)>; 4],
+                            j: usize,
+                            of: &dyn Fn(usize) -> (Vec5, Vec5)| {
+                    let here = Mask4(std::array::from_fn(|i| j < lists[i].len()));
+                    let w = F64x4(std::array::from_fn(|i| {
+                        lists[i].get(j).map_or(0.0, |e| e.1)
+                    }));
+                    let m: Vec<(Vec5, Vec5)> = (0..4)
+                        .map(|i| {
+                            lists[i]
+                                .get(j)
+                                .map_or((Vec5::zeros(), Vec5::zeros()), |e| of(e.0))
+                        })
+                        .collect();
+                    let x1 = gather5([&m[0].0, &m[1].0, &m[2].0, &m[3].0]);
+                    let x2 = gather5([&m[0].1, &m[1].1, &m[2].1, &m[3].1]);
+                    (w, here, x1, x2)
+                };
+                let fslots: Vec<_> = (0..3)
+                    .map(|j| {
+                        let (w, h, x1, x2) =
+                            slot(&follower_in, j, &|k| (own[k].xhat1, own[k].xhat2));
+                        (
+                            w,
+                            h,
+                            EstimateOf {
+                                xhat1: x1,
+                                xhat2: x2,
+                            },
+                        )
+                    })
+                    .collect();
+                let lslots: Vec<_> = (0..2)
+                    .map(|j| {
+                        let (w, h, p, pd) =
+                            slot(&leader_in, j, &|k| (leaders[k].phi, leaders[k].phi_dot));
+                        (
+                            w,
+                            h,
+                            LeaderStateOf {
+                                phi: p,
+                                phi_dot: pd,
+                            },
+                        )
+                    })
+                    .collect();
+                let rates4 = lanes.rates_where(
+                    lslots.iter().map(|(w, h, l)| (*w, *h, l)),
+                    fslots.iter().map(|(w, h, f)| (*w, *h, f)),
+                    F64x4::splat(dt),
+                );
+                lanes.advance(&rates4, F64x4::splat(dt));
+                for (i, e) in alone.iter_mut().enumerate() {
+                    let rates = e.rates(
+                        leader_in[i].iter().map(|&(k, w)| (w, &leaders[k])),
+                        follower_in[i].iter().map(|&(k, w)| (w, &own[k])),
+                        dt,
+                    );
+                    e.advance(&rates, dt);
+                    assert_eq!(
+                        bits(lane5(&rates4.xhat1_dot, i)),
+                        bits(rates.xhat1_dot),
+                        "{step:?} lane {i} step {n}"
+                    );
+                    assert_eq!(
+                        bits(lane5(&rates4.xhat2_dot, i)),
+                        bits(rates.xhat2_dot),
+                        "{step:?} lane {i} step {n}"
+                    );
+                    assert_eq!(
+                        bits(lane5(&lanes.estimate.xhat1, i)),
+                        bits(e.estimate.xhat1)
+                    );
+                    assert_eq!(
+                        bits(lane5(&lanes.estimate.xhat2, i)),
+                        bits(e.estimate.xhat2)
+                    );
+                }
+            }
+        }
+    }
 
     fn v(x: [f64; 5]) -> Vec5 {
         Vec5::from_column_slice(&x)
