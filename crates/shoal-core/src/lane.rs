@@ -427,6 +427,17 @@ pub fn lane5<T: Lane>(v: &Vec5Of<T>, i: usize) -> crate::Vec5 {
     v.map(|x| x.lane(i))
 }
 
+/// Asserts that lane `i` of `lanes` is `alone` bit for bit (the lane tests of every block).
+#[cfg(test)]
+#[track_caller]
+pub(crate) fn assert_lane_is(lanes: &Vec5Of<F64x4>, i: usize, alone: &crate::Vec5, what: &str) {
+    assert_eq!(
+        lane5(lanes, i).map(f64::to_bits),
+        alone.map(f64::to_bits),
+        "{what}, lane {i}"
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -102,7 +102,7 @@ mod tests {
     /// 2 000 steps: each lane is its observer stepped alone, bit for bit.
     #[test]
     fn observers_in_lanes_are_each_observer_alone_bit_for_bit() {
-        use crate::lane::{gather5, lane5, F64x4};
+        use crate::lane::{assert_lane_is, gather5, F64x4};
         let mut alone: Vec<DisturbanceObserver> = (0..4)
             .map(|i| {
                 let x = i as f64;
@@ -131,17 +131,9 @@ mod tests {
             );
             for (i, o) in alone.iter_mut().enumerate() {
                 o.advance(&x2[i], &b_tau[i], dt);
-                let bits = |v: Vec5| v.map(f64::to_bits);
-                assert_eq!(
-                    bits(lane5(&lanes.omega1, i)),
-                    bits(o.omega1),
-                    "lane {i}, step {n}"
-                );
-                assert_eq!(
-                    bits(lane5(&lanes.omega3, i)),
-                    bits(o.omega3),
-                    "lane {i}, step {n}"
-                );
+                let what = format!("step {n}");
+                assert_lane_is(&lanes.omega1, i, &o.omega1, &what);
+                assert_lane_is(&lanes.omega3, i, &o.omega3, &what);
             }
         }
         assert!(alone.iter().all(|o| o.omega3.norm() > 0.0));

@@ -181,7 +181,7 @@ mod tests {
     /// its follower's own, bit for bit (the padding adds nothing, not even a −0).
     #[test]
     fn estimators_in_lanes_are_each_followers_own_bit_for_bit() {
-        use crate::lane::{gather5, lane5, F64x4, Mask4};
+        use crate::lane::{assert_lane_is, gather5, F64x4, Mask4};
         let follower_in = [
             vec![],
             vec![(0usize, 0.5)],
@@ -194,7 +194,6 @@ mod tests {
             vec![(1, 1.0)],
             vec![(0, 1.5), (1, 0.75)],
         ];
-        let bits = |v: Vec5| v.map(f64::to_bits);
         for step in [EstimatorStep::Explicit, EstimatorStep::Implicit] {
             let mut alone: Vec<Estimator> = (0..4)
                 .map(|i| Estimator::new(2.0 + i as f64, 5.0 - i as f64).with_step(step))
@@ -272,24 +271,11 @@ mod tests {
                         dt,
                     );
                     e.advance(&rates, dt);
-                    assert_eq!(
-                        bits(lane5(&rates4.xhat1_dot, i)),
-                        bits(rates.xhat1_dot),
-                        "{step:?} lane {i} step {n}"
-                    );
-                    assert_eq!(
-                        bits(lane5(&rates4.xhat2_dot, i)),
-                        bits(rates.xhat2_dot),
-                        "{step:?} lane {i} step {n}"
-                    );
-                    assert_eq!(
-                        bits(lane5(&lanes.estimate.xhat1, i)),
-                        bits(e.estimate.xhat1)
-                    );
-                    assert_eq!(
-                        bits(lane5(&lanes.estimate.xhat2, i)),
-                        bits(e.estimate.xhat2)
-                    );
+                    let what = format!("{step:?} step {n}");
+                    assert_lane_is(&rates4.xhat1_dot, i, &rates.xhat1_dot, &what);
+                    assert_lane_is(&rates4.xhat2_dot, i, &rates.xhat2_dot, &what);
+                    assert_lane_is(&lanes.estimate.xhat1, i, &e.estimate.xhat1, &what);
+                    assert_lane_is(&lanes.estimate.xhat2, i, &e.estimate.xhat2, &what);
                 }
             }
         }
