@@ -7,14 +7,17 @@
 //! the same step's state and messages, then all are advanced by explicit Euler: exactly the
 //! Euler discretisation of the continuous-time closed loop.
 
-use crate::blocks::anti_windup::AuxiliarySystem;
-use crate::blocks::control_law::{ControlLaw, LawInputs};
-use crate::blocks::disturbance_observer::DisturbanceObserver;
-use crate::blocks::estimator::{Estimate, Estimator, EstimatorRates};
-use crate::blocks::tracking_differentiator::Differentiator;
-use crate::blocks::virtual_control::{VirtualCommand, VirtualControl};
-use crate::error::ensure_finite;
-use crate::kinematics::Attitude;
+use crate::blocks::anti_windup::{AuxiliarySystem, AuxiliarySystemOf};
+use crate::blocks::control_law::{ControlLaw, ControlLawOf, LawInputsOf};
+use crate::blocks::disturbance_observer::{DisturbanceObserver, DisturbanceObserverOf};
+use crate::blocks::estimator::{
+    Estimate, EstimateOf, Estimator, EstimatorOf, EstimatorRates, EstimatorRatesOf,
+};
+use crate::blocks::tracking_differentiator::{Differentiator, DifferentiatorOf};
+use crate::blocks::virtual_control::{VirtualCommandOf, VirtualControl, VirtualControlOf};
+use crate::error::{ensure_finite, ensure_finite_lanes};
+use crate::kinematics::{Attitude, AttitudeOf};
+use crate::lane::{Lane, LaneFault, Vec5Of};
 use crate::leader::LeaderState;
 use crate::params::{ControllerParams, EstimatorStart, Reference};
 use crate::vehicle::VehicleParams;
@@ -29,30 +32,141 @@ pub struct Measurement {
     pub nu_body: Vec5,
 }
 
-/// Everything the controller computed in one step (the command plus diagnostics).
+/// Everything the controller computed in one step (the command plus diagnostics), for one
+/// follower ([`StepOutput`]) or the followers of a lane set.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StepOutput {
+pub struct StepOutputOf<T: Lane> {
     /// τ_s of (34), before saturation (body frame).
-    pub tau_cmd: Vec5,
+    pub tau_cmd: Vec5Of<T>,
     /// τ = sat(τ_s), the input to apply.
-    pub tau_applied: Vec5,
+    pub tau_applied: Vec5Of<T>,
     /// Which channels saturated this step.
-    pub saturated: [bool; 5],
+    pub saturated: [T::Mask; 5],
     /// The estimate x̂1, x̂2 used this step (what was broadcast).
-    pub estimate: Estimate,
+    pub estimate: EstimateOf<T>,
     /// ω3: the estimate of the composite disturbance Q used this step.
-    pub qhat: Vec5,
+    pub qhat: Vec5Of<T>,
     /// γ of (35) used this step.
-    pub gamma: Vec5,
+    pub gamma: Vec5Of<T>,
     /// e1 = x1 − x̂1.
-    pub e1: Vec5,
+    pub e1: Vec5Of<T>,
     /// e2 = x2 − α (or − α_d).
-    pub e2: Vec5,
+    pub e2: Vec5Of<T>,
     /// α of (21) this step.
-    pub alpha: Vec5,
+    pub alpha: Vec5Of<T>,
     /// J(η) of this step's measurement (a simulator hands it to the plant,
     /// [`crate::plant::Plant::step_with_attitude`]).
-    pub attitude: Attitude,
+    pub attitude: AttitudeOf<T>,
+}
+
+/// Everything one follower's controller computed in one step.
+pub type StepOutput = StepOutputOf<f64>;
+
+/// The blocks of Fig. 2 with their gains and states, for one follower ([`ControlBlocks`]) or
+/// for the followers of a lane set: what a step evaluates and advances once the estimator's
+/// rates are known ([`Self::step_from_rates`]). A lane set's blocks share their variant
+/// options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlBlocksOf<T: Lane> {
+    /// The estimator (9), whose rates a step is given.
+    pub estimator: EstimatorOf<T>,
+    virtual_control: VirtualControlOf<T>,
+    differentiator: DifferentiatorOf<T>,
+    observer: DisturbanceObserverOf<T>,
+    control_law: ControlLawOf<T>,
+    auxiliary: AuxiliarySystemOf<T>,
+    /// diag(M_nominal): B⁻¹ y = M J⁻¹ y.
+    nominal_mass: Vec5Of<T>,
+    /// 1 / diag(M_nominal), cached: B x = J (x ∘ inv_mass).
+    inv_mass: Vec5Of<T>,
+}
+
+/// One follower's blocks.
+pub type ControlBlocks = ControlBlocksOf<f64>;
+
+impl<T: Lane> ControlBlocksOf<T> {
+    /// One step of (19)–(35) and (3) from the pose x1 = η, the velocity x2 = η̇, J(η) and the
+    /// estimator's rates at the current estimate: writes `out` and advances every block by
+    /// explicit Euler. A non-finite τ_s leaves `out` and every block as they were; a
+    /// non-finite γ is found once the blocks have advanced.
+    #[inline]
+    pub fn step_from_rates(
+        &mut self,
+        (x1, x2): (&Vec5Of<T>, &Vec5Of<T>),
+        att: &AttitudeOf<T>,
+        rates: &EstimatorRatesOf<T>,
+        dt: T,
+        out: &mut StepOutputOf<T>,
+    ) -> Result<(), LaneFault> {
+        let est = self.estimator.estimate;
+        // (19)–(22) virtual control, (24) its derivative
+        let VirtualCommandOf { e1, alpha, e1_law } = self.virtual_control.command(x1, &est, rates);
+        let alpha_rates = self.differentiator.rates(&alpha, dt);
+        let e2 = self
+            .virtual_control
+            .velocity_error(x2, &alpha, &alpha_rates.alpha_d);
+        // (34) control law with (26)'s ω3 and (35)'s γ, and (3) saturation
+        let omega3 = self.observer.output();
+        let gamma = self.auxiliary.output();
+        let law = LawInputsOf {
+            e1: e1_law,
+            e2,
+            omega3,
+            alpha_dot: alpha_rates.alpha_dot,
+            gamma,
+        };
+        let tau_cmd = self
+            .control_law
+            .command_body_with_mass(&self.nominal_mass, att, &law);
+        ensure_finite_lanes("tau_cmd", &tau_cmd)?;
+        let tau_applied = self.control_law.saturate(&tau_cmd);
+        let delta_tau = tau_applied - tau_cmd;
+        let inv_mass = &self.inv_mass;
+        let b_tau = att.apply(&tau_applied.component_mul(inv_mass));
+
+        // advance every block from this step's values
+        self.estimator.advance(rates, dt);
+        self.differentiator.advance(&alpha, dt);
+        self.observer.advance(x2, &b_tau, dt);
+        let e2_b_dtau = || e2.dot(&att.apply(&delta_tau.component_mul(inv_mass)));
+        self.auxiliary.advance(&delta_tau, e2_b_dtau, dt);
+        ensure_finite_lanes("gamma", &self.auxiliary.gamma)?;
+
+        // field by field: a struct literal is built on the stack and then copied
+        out.tau_cmd = tau_cmd;
+        out.tau_applied = tau_applied;
+        out.saturated = self.control_law.saturated_channels(&tau_cmd);
+        out.estimate = est;
+        out.qhat = omega3;
+        out.gamma = gamma;
+        out.e1 = e1;
+        out.e2 = e2;
+        out.alpha = alpha;
+        out.attitude = *att;
+        Ok(())
+    }
+}
+
+/// Four followers' blocks in lanes, lane i from `blocks[i]` (gains, nominal models and states;
+/// their variant options must be the same, as lane 0's say).
+pub fn blocks_in_lanes(blocks: [&ControlBlocks; 4]) -> ControlBlocksOf<crate::lane::F64x4> {
+    use crate::blocks::anti_windup::auxiliary_systems_in_lanes;
+    use crate::blocks::control_law::control_laws_in_lanes;
+    use crate::blocks::disturbance_observer::observers_in_lanes;
+    use crate::blocks::estimator::estimators_in_lanes;
+    use crate::blocks::tracking_differentiator::differentiators_in_lanes;
+    use crate::blocks::virtual_control::virtual_controls_in_lanes;
+    use crate::lane::gather5;
+    ControlBlocksOf {
+        estimator: estimators_in_lanes(blocks.map(|b| &b.estimator)),
+        virtual_control: virtual_controls_in_lanes(blocks.map(|b| &b.virtual_control)),
+        differentiator: differentiators_in_lanes(blocks.map(|b| &b.differentiator)),
+        observer: observers_in_lanes(blocks.map(|b| &b.observer)),
+        control_law: control_laws_in_lanes(blocks.map(|b| &b.control_law)),
+        auxiliary: auxiliary_systems_in_lanes(blocks.map(|b| &b.auxiliary)),
+        nominal_mass: gather5(blocks.map(|b| &b.nominal_mass)),
+        inv_mass: gather5(blocks.map(|b| &b.inv_mass)),
+    }
 }
 
 /// The constant configuration of one follower's controller.
@@ -71,19 +185,11 @@ pub struct ControllerConfig {
 /// The controller of follower k: the blocks with their gains and states, and who it hears.
 #[derive(Debug, Clone)]
 pub struct Controller {
-    estimator: Estimator,
-    virtual_control: VirtualControl,
-    differentiator: Differentiator,
-    observer: DisturbanceObserver,
-    control_law: ControlLaw,
-    auxiliary: AuxiliarySystem,
+    blocks: ControlBlocks,
     reference: Reference,
     /// The estimator is still to be started at the follower's own state
     /// ([`EstimatorStart::OwnState`], before its first broadcast or at its first step).
     start_at_own_state: bool,
-    nominal: VehicleParams,
-    /// 1 / diag(M_nominal), cached: B x = J (x ∘ inv_mass).
-    inv_mass: Vec5,
     leader_weights: Vec<f64>,
     follower_weights: Vec<f64>,
 }
@@ -95,17 +201,19 @@ impl Controller {
     pub fn new(config: ControllerConfig) -> Self {
         let p = &config.params;
         Controller {
-            estimator: Estimator::new(p.delta1, p.delta2).with_step(p.estimator_step),
-            virtual_control: VirtualControl::new(p.h1, p.alpha_feedforward, p.e2_reference)
-                .with_form(p.virtual_control, p.alpha_bound),
-            differentiator: Differentiator::new(p.eps_d, p.alpha_derivative),
-            observer: DisturbanceObserver::new(p.beta1, p.beta2, p.c, p.observer),
-            control_law: ControlLaw::new(p.h2, p.h3, p.tau_max),
-            auxiliary: AuxiliarySystem::new(p.h4, p.b, p.auxiliary),
+            blocks: ControlBlocks {
+                estimator: Estimator::new(p.delta1, p.delta2).with_step(p.estimator_step),
+                virtual_control: VirtualControl::new(p.h1, p.alpha_feedforward, p.e2_reference)
+                    .with_form(p.virtual_control, p.alpha_bound),
+                differentiator: Differentiator::new(p.eps_d, p.alpha_derivative),
+                observer: DisturbanceObserver::new(p.beta1, p.beta2, p.c, p.observer),
+                control_law: ControlLaw::new(p.h2, p.h3, p.tau_max),
+                auxiliary: AuxiliarySystem::new(p.h4, p.b, p.auxiliary),
+                nominal_mass: config.nominal.mass,
+                inv_mass: config.nominal.inverse_mass(),
+            },
             reference: p.reference,
             start_at_own_state: p.estimator_start == EstimatorStart::OwnState,
-            inv_mass: config.nominal.inverse_mass(),
-            nominal: config.nominal,
             leader_weights: config.leader_weights,
             follower_weights: config.follower_weights,
         }
@@ -113,14 +221,14 @@ impl Controller {
 
     /// The message this follower broadcasts at the start of a step.
     pub fn estimate(&self) -> Estimate {
-        self.estimator.estimate
+        self.blocks.estimator.estimate
     }
 
     /// Replaces the estimator's state (x̂1, x̂2): a follower that joins a running fleet starts
     /// from its neighbours' messages instead of the paper's x̂(0) = 0, which only suits t = 0.
     /// It takes the place of [`EstimatorStart::OwnState`]'s start.
     pub fn warm_start(&mut self, estimate: Estimate) {
-        self.estimator.estimate = estimate;
+        self.blocks.estimator.estimate = estimate;
         self.start_at_own_state = false;
     }
 
@@ -139,21 +247,26 @@ impl Controller {
 
     #[inline]
     fn start_at_own_state_with(&mut self, x1_earth: &Vec5, x2_earth: &Vec5) {
-        self.estimator.estimate = Estimate {
+        self.blocks.estimator.estimate = Estimate {
             xhat1: *x1_earth,
             xhat2: *x2_earth,
         };
         self.start_at_own_state = false;
     }
 
+    /// Its blocks (gains and states), as a lane set gathers them ([`blocks_in_lanes`]).
+    pub fn blocks(&self) -> &ControlBlocks {
+        &self.blocks
+    }
+
     /// Read access to the observer (ω1, ω3).
     pub fn observer(&self) -> &DisturbanceObserver {
-        &self.observer
+        &self.blocks.observer
     }
 
     /// Read access to γ.
     pub fn gamma(&self) -> Vec5 {
-        self.auxiliary.gamma
+        self.blocks.auxiliary.gamma
     }
 
     /// One control step: computes τ from this step's measurement and messages, then advances
@@ -250,13 +363,13 @@ impl Controller {
 
         // (9) distributed estimator, or the exact reference of the centralised baseline
         let rates = match (self.reference, reference) {
-            (Reference::Distributed, _) => self.estimator.rates(
+            (Reference::Distributed, _) => self.blocks.estimator.rates(
                 self.leader_weights.iter().copied().zip(leaders),
                 self.follower_weights.iter().copied().zip(followers),
                 dt,
             ),
             (Reference::Centralised, Some((eta_d, eta_d_dot))) => {
-                self.estimator.estimate = Estimate {
+                self.blocks.estimator.estimate = Estimate {
                     xhat1: eta_d,
                     xhat2: eta_d_dot,
                 };
@@ -267,50 +380,9 @@ impl Controller {
             }
             (Reference::Centralised, None) => return Err(CoreError::MissingReference),
         };
-        let est = self.estimator.estimate;
-        // (19)–(22) virtual control, (24) its derivative
-        let VirtualCommand { e1, alpha, e1_law } = self.virtual_control.command(&x1, &est, &rates);
-        let alpha_rates = self.differentiator.rates(&alpha, dt);
-        let e2 = self
-            .virtual_control
-            .velocity_error(&x2, &alpha, &alpha_rates.alpha_d);
-        // (34) control law with (26)'s ω3 and (35)'s γ, and (3) saturation
-        let omega3 = self.observer.output();
-        let gamma = self.auxiliary.output();
-        let law = LawInputs {
-            e1: e1_law,
-            e2,
-            omega3,
-            alpha_dot: alpha_rates.alpha_dot,
-            gamma,
-        };
-        let tau_cmd = self.control_law.command_body(&self.nominal, &att, &law);
-        ensure_finite("tau_cmd", &tau_cmd)?;
-        let tau_applied = self.control_law.saturate(&tau_cmd);
-        let delta_tau = tau_applied - tau_cmd;
-        let inv_mass = &self.inv_mass;
-        let b_tau = att.apply(&tau_applied.component_mul(inv_mass));
-
-        // advance every block from this step's values
-        self.estimator.advance(&rates, dt);
-        self.differentiator.advance(&alpha, dt);
-        self.observer.advance(&x2, &b_tau, dt);
-        let e2_b_dtau = || e2.dot(&att.apply(&delta_tau.component_mul(inv_mass)));
-        self.auxiliary.advance(&delta_tau, e2_b_dtau, dt);
-        ensure_finite("gamma", &self.auxiliary.gamma)?;
-
-        // field by field: a struct literal is built on the stack and then copied
-        out.tau_cmd = tau_cmd;
-        out.tau_applied = tau_applied;
-        out.saturated = self.control_law.saturated_channels(&tau_cmd);
-        out.estimate = est;
-        out.qhat = omega3;
-        out.gamma = gamma;
-        out.e1 = e1;
-        out.e2 = e2;
-        out.alpha = alpha;
-        out.attitude = att;
-        Ok(())
+        self.blocks
+            .step_from_rates((&x1, &x2), &att, &rates, dt, out)
+            .map_err(|f| f.error)
     }
 }
 
@@ -328,6 +400,145 @@ fn earth_velocity(meas: &Measurement) -> Result<(Attitude, Vec5), CoreError> {
 mod tests {
     use super::*;
     use crate::vehicle::Preset;
+
+    /// Four followers' controllers of different gains, nominal models and in-degrees, in both
+    /// virtual-control forms and both auxiliary forms, each fed its own measurement and its
+    /// neighbours' messages for 2 000 steps: their blocks stepped in lanes (the estimator's sums
+    /// over padded in-neighbour slots, J(η) in lanes) give each follower's own output and
+    /// state, bit for bit.
+    #[test]
+    fn controllers_in_lanes_are_each_followers_own_bit_for_bit() {
+        use crate::blocks::estimator::EstimateOf;
+        use crate::lane::{assert_lane_is, gather5, F64x4, Mask4};
+        use crate::leader::LeaderStateOf;
+        use crate::params::{AuxiliaryVariant, VirtualControlForm};
+        let g = |v: [&Vec5; 4]| gather5(v);
+        for (form, aux) in [
+            (VirtualControlForm::Linear, AuxiliaryVariant::Paper),
+            (VirtualControlForm::Bounded, AuxiliaryVariant::Bounded),
+        ] {
+            let leader_in: [Vec<f64>; 4] = [vec![1.0], vec![2.0, 0.5], vec![1.0], vec![]];
+            let follower_in: [Vec<(usize, f64)>; 4] = [
+                vec![],
+                vec![(0, 1.0)],
+                vec![(0, 0.5), (1, 2.0)],
+                vec![(2, 1.0)],
+            ];
+            let mut alone: Vec<Controller> = (0..4)
+                .map(|i| {
+                    let mut params = ControllerParams::paper();
+                    params.virtual_control = form;
+                    params.auxiliary = aux;
+                    params.h2 = Vec5::repeat(1.7 + 0.2 * i as f64);
+                    params.tau_max = Vec5::repeat(100.0 + 80.0 * i as f64);
+                    Controller::new(ControllerConfig {
+                        params,
+                        nominal: [Preset::PaperFit, Preset::DoPan][i % 2].params(),
+                        leader_weights: leader_in[i].clone(),
+                        follower_weights: follower_in[i].iter().map(|e| e.1).collect(),
+                    })
+                })
+                .collect();
+            let mut lanes = blocks_in_lanes(std::array::from_fn(|i| alone[i].blocks()));
+            let mut out4 = StepOutputOf::<F64x4>::default();
+            let dt = 1e-3;
+            for n in 0..2000 {
+                let t = n as f64 * dt;
+                let leaders: Vec<LeaderState> = (0..2)
+                    .map(|j| LeaderState {
+                        phi: Vec5::from_fn(|r, _| (3 * j + r) as f64 + (t + j as f64).sin()),
+                        phi_dot: Vec5::from_fn(|_, _| (t + j as f64).cos()),
+                    })
+                    .collect();
+                let meas: Vec<Measurement> = (0..4)
+                    .map(|i| Measurement {
+                        eta_earth: Vec5::from_fn(|r, _| {
+                            0.3 * ((1 + i + r) as f64 * t).sin()
+                                + if r < 3 { i as f64 } else { 0.0 }
+                        }),
+                        nu_body: Vec5::from_fn(|r, _| 0.2 * ((2 + i * r) as f64 * t).cos()),
+                    })
+                    .collect();
+                let own: Vec<Estimate> = alone.iter().map(|c| c.estimate()).collect();
+                // in lanes: the measurement, the in-neighbour slots, the estimator's rates
+                let eta4 = g(std::array::from_fn(|i| &meas[i].eta_earth));
+                let nu4 = g(std::array::from_fn(|i| &meas[i].nu_body));
+                let att4 = AttitudeOf::of_lanes(&eta4).unwrap();
+                let x2_4 = att4.apply(&nu4);
+                let lslots: Vec<(F64x4, Mask4, LeaderStateOf<F64x4>)> = (0..2)
+                    .map(|j| {
+                        let here = Mask4(std::array::from_fn(|i| j < leader_in[i].len()));
+                        let w = F64x4(std::array::from_fn(|i| {
+                            leader_in[i].get(j).copied().unwrap_or(0.0)
+                        }));
+                        let l = LeaderStateOf {
+                            phi: g(std::array::from_fn(|_| &leaders[j].phi)),
+                            phi_dot: g(std::array::from_fn(|_| &leaders[j].phi_dot)),
+                        };
+                        (w, here, l)
+                    })
+                    .collect();
+                let none = Estimate::default();
+                let fslots: Vec<(F64x4, Mask4, EstimateOf<F64x4>)> = (0..2)
+                    .map(|j| {
+                        let here = Mask4(std::array::from_fn(|i| j < follower_in[i].len()));
+                        let w = F64x4(std::array::from_fn(|i| {
+                            follower_in[i].get(j).map_or(0.0, |e| e.1)
+                        }));
+                        let m: [&Estimate; 4] = std::array::from_fn(|i| {
+                            follower_in[i].get(j).map_or(&none, |e| &own[e.0])
+                        });
+                        let f = EstimateOf {
+                            xhat1: g(m.map(|e| &e.xhat1)),
+                            xhat2: g(m.map(|e| &e.xhat2)),
+                        };
+                        (w, here, f)
+                    })
+                    .collect();
+                let rates4 = lanes.estimator.rates_where(
+                    lslots.iter().map(|(w, h, l)| (*w, *h, l)),
+                    fslots.iter().map(|(w, h, f)| (*w, *h, f)),
+                    F64x4::splat(dt),
+                );
+                lanes
+                    .step_from_rates((&eta4, &x2_4), &att4, &rates4, F64x4::splat(dt), &mut out4)
+                    .unwrap();
+                for (i, c) in alone.iter_mut().enumerate() {
+                    let ls: Vec<LeaderState> =
+                        (0..leader_in[i].len()).map(|j| leaders[j]).collect();
+                    let fs: Vec<Estimate> = follower_in[i].iter().map(|e| own[e.0]).collect();
+                    let out = c.step(&meas[i], &ls, &fs, dt).unwrap();
+                    let what = format!("{form:?} step {n}");
+                    assert_lane_is(&out4.tau_cmd, i, &out.tau_cmd, &what);
+                    assert_lane_is(&out4.tau_applied, i, &out.tau_applied, &what);
+                    assert_lane_is(&out4.e1, i, &out.e1, &what);
+                    assert_lane_is(&out4.e2, i, &out.e2, &what);
+                    assert_lane_is(&out4.alpha, i, &out.alpha, &what);
+                    assert_lane_is(&out4.qhat, i, &out.qhat, &what);
+                    assert_lane_is(&out4.gamma, i, &out.gamma, &what);
+                    assert_lane_is(
+                        &lanes.estimator.estimate.xhat1,
+                        i,
+                        &c.estimate().xhat1,
+                        &what,
+                    );
+                    assert_lane_is(
+                        &lanes.estimator.estimate.xhat2,
+                        i,
+                        &c.estimate().xhat2,
+                        &what,
+                    );
+                    assert_eq!(
+                        out.saturated,
+                        std::array::from_fn(|ch| out4.saturated[ch].0[i])
+                    );
+                }
+            }
+            assert!(
+                alone.iter().any(|c| c.gamma() != Vec5::zeros()) || aux == AuxiliaryVariant::Paper
+            );
+        }
+    }
 
     fn config(leaders: usize, followers: usize) -> ControllerConfig {
         ControllerConfig {

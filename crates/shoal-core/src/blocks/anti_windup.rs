@@ -104,6 +104,20 @@ impl<T: Lane> AuxiliarySystemOf<T> {
     }
 }
 
+/// Four followers' auxiliary systems in lanes, lane i from `systems[i]` (gains and γ; they
+/// must share one form, lane 0's).
+pub fn auxiliary_systems_in_lanes(
+    systems: [&AuxiliarySystem; 4],
+) -> AuxiliarySystemOf<crate::lane::F64x4> {
+    use crate::lane::{gather5, F64x4};
+    AuxiliarySystemOf {
+        h4: gather5(systems.map(|a| &a.h4)),
+        b: F64x4(systems.map(|a| a.b)),
+        variant: systems[0].variant,
+        gamma: gather5(systems.map(|a| &a.gamma)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -151,6 +151,21 @@ impl Estimator {
     }
 }
 
+/// Four followers' estimators in lanes, lane i from `estimators[i]` (gains and estimate; they
+/// must share one step form, lane 0's).
+pub fn estimators_in_lanes(estimators: [&Estimator; 4]) -> EstimatorOf<crate::lane::F64x4> {
+    use crate::lane::{gather5, F64x4};
+    EstimatorOf {
+        delta1: F64x4(estimators.map(|e| e.delta1)),
+        delta2: F64x4(estimators.map(|e| e.delta2)),
+        step: estimators[0].step,
+        estimate: EstimateOf {
+            xhat1: gather5(estimators.map(|e| &e.estimate.xhat1)),
+            xhat2: gather5(estimators.map(|e| &e.estimate.xhat2)),
+        },
+    }
+}
+
 /// The sign of (9) taken at the step's end, componentwise. A step moves the sum s⁺ by
 /// −`reach`·σ (σ the sign term, `reach` = d·δ·dt); where |s⁺| ≤ `reach` the σ ∈ [−1, 1] that
 /// makes it vanish is s⁺ / `reach`, elsewhere the sign of s⁺. A non-positive or NaN reach (no
