@@ -28,9 +28,11 @@ fn controller() -> Controller {
     })
 }
 
-fn single(c: &mut Criterion) {
+/// What `controller()` hears: the first two paper leaders at t = 3 s and one follower's
+/// estimate.
+fn inbox() -> (Vec<shoal_core::LeaderState>, [Estimate; 1]) {
     let leaders = SinePath::paper_leaders();
-    let l: Vec<_> = leaders[..2]
+    let l = leaders[..2]
         .iter()
         .map(|p| leader_state(&p.sample(3.0), 3.0, None).unwrap())
         .collect();
@@ -38,6 +40,11 @@ fn single(c: &mut Criterion) {
         xhat1: Vec5::new(1.0, 2.0, 3.0, 0.1, 0.2),
         xhat2: Vec5::new(0.5, 0.1, -0.2, 0.0, 0.01),
     }];
+    (l, est)
+}
+
+fn single(c: &mut Criterion) {
+    let (l, est) = inbox();
     let meas = Measurement {
         eta_earth: Vec5::new(-5.0, -2.0, 0.5, 0.05, 0.3),
         nu_body: Vec5::new(0.4, 0.1, -0.1, 0.01, 0.02),
@@ -149,6 +156,93 @@ fn lanes(c: &mut Criterion) {
             (in_lanes.eta_earth, in_lanes.nu_body) = (eta0, nu0);
         })
     });
+    // one follower-step as the simulator does it (controller with two leaders and one follower
+    // in-neighbour, then the Euler plant reusing its J(η)): four one after the other, and four
+    // in lanes (the estimator's sums over the gathered messages, the blocks, the plant)
+    {
+        use shoal_core::blocks::estimator::EstimateOf;
+        use shoal_core::controller::{blocks_in_lanes, StepOutputOf};
+        use shoal_core::kinematics::AttitudeOf;
+        use shoal_core::lane::Lane;
+        use shoal_core::lane::Mask4;
+        use shoal_core::leader::LeaderStateOf;
+        let (l, est) = inbox();
+        let mut ctls: Vec<Controller> = (0..4).map(|_| controller()).collect();
+        let mut alone = plants.clone();
+        let mut out = StepOutput::default();
+        g.bench_function("follower_step_one_at_a_time", |b| {
+            b.iter(|| {
+                for (i, (ctl, plant)) in ctls.iter_mut().zip(alone.iter_mut()).enumerate() {
+                    let m = Measurement {
+                        eta_earth: plant.eta_earth,
+                        nu_body: plant.nu_body,
+                    };
+                    ctl.step_into(&m, l.iter(), est.iter(), None, 1e-3, &mut out)
+                        .unwrap();
+                    plant
+                        .step_with_attitude(
+                            Some(&out.attitude),
+                            &out.tau_applied,
+                            tau_d[i],
+                            &dist,
+                            3.0,
+                            1e-3,
+                            Integrator::Euler,
+                        )
+                        .unwrap();
+                    (plant.eta_earth, plant.nu_body) = start(i);
+                }
+            })
+        });
+        let ctls: Vec<Controller> = (0..4).map(|_| controller()).collect();
+        let mut blocks = blocks_in_lanes([
+            ctls[0].blocks(),
+            ctls[1].blocks(),
+            ctls[2].blocks(),
+            ctls[3].blocks(),
+        ]);
+        let all = Mask4([true; 4]);
+        let lanes_of = |v: &Vec5| gather5([v, v, v, v]);
+        let l4: Vec<(F64x4, Mask4, LeaderStateOf<F64x4>)> = l
+            .iter()
+            .map(|s| {
+                let phi = lanes_of(&s.phi);
+                let phi_dot = lanes_of(&s.phi_dot);
+                (F64x4::splat(1.0), all, LeaderStateOf { phi, phi_dot })
+            })
+            .collect();
+        let f4 = [(
+            F64x4::splat(1.0),
+            all,
+            EstimateOf {
+                xhat1: lanes_of(&est[0].xhat1),
+                xhat2: lanes_of(&est[0].xhat2),
+            },
+        )];
+        let mut plants4 = PlantLanes::gather([&plants[0], &plants[1], &plants[2], &plants[3]]);
+        let (eta0, nu0) = (plants4.eta_earth, plants4.nu_body);
+        let tau_d4 = gather5([&tau_d[0], &tau_d[1], &tau_d[2], &tau_d[3]]);
+        let mut out4 = StepOutputOf::<F64x4>::default();
+        let dt4 = F64x4::splat(1e-3);
+        g.bench_function("follower_step_in_lanes", |b| {
+            b.iter(|| {
+                let att = AttitudeOf::of_lanes(&plants4.eta_earth).unwrap();
+                let x2 = att.apply(&plants4.nu_body);
+                let rates = blocks.estimator.rates_where(
+                    l4.iter().map(|(w, h, s)| (*w, *h, s)),
+                    f4.iter().map(|(w, h, s)| (*w, *h, s)),
+                    dt4,
+                );
+                blocks
+                    .step_from_rates((&plants4.eta_earth, &x2), &att, &rates, dt4, &mut out4)
+                    .unwrap();
+                plants4
+                    .step_euler(Some(&out4.attitude), &out4.tau_applied, tau_d4, 1e-3)
+                    .unwrap();
+                (plants4.eta_earth, plants4.nu_body) = (eta0, nu0);
+            })
+        });
+    }
     // J(η) alone: its two sin/cos pairs are called once per lane, the rest is one instruction
     // for the four
     use shoal_core::kinematics::{Attitude, AttitudeOf};
