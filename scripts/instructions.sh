@@ -16,6 +16,7 @@ bin=${2:-$root/target/release/shoal}
 scenario=()
 [ -n "${3:-}" ] && scenario=("$(realpath "$3")")
 [ -x "$bin" ] || (cd "$root" && cargo build --release -p shoal-cli)
+bin=$(realpath "$bin") # the run below starts in a scratch directory
 command -v valgrind >/dev/null || { echo "valgrind is not installed" >&2; exit 1; }
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
