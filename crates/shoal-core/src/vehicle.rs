@@ -137,7 +137,7 @@ impl VehicleParams {
     /// B⁻¹ y = M J(η)⁻¹ y.
     #[inline]
     pub fn b_inverse_apply(&self, att: &Attitude, y_earth: &Vec5) -> Vec5 {
-        att.apply_inverse(y_earth).component_mul(&self.mass)
+        b_inverse_apply(&self.mass, att, y_earth)
     }
 
     /// The composite disturbance Q as the controller must see it (eq. 7, docs/paper.md §1): the part of
@@ -215,6 +215,16 @@ impl<T: Lane> VehicleOf<'_, T> {
         (force_body - self.hydro_and_restoring_sin_theta(att.sin_cos_theta().0, nu_body))
             .component_mul(inverse_mass)
     }
+}
+
+/// B⁻¹ y = M J(η)⁻¹ y for the diagonal M `mass`, of one follower or per lane.
+#[inline]
+pub fn b_inverse_apply<T: Lane>(
+    mass: &Vec5Of<T>,
+    att: &AttitudeOf<T>,
+    y_earth: &Vec5Of<T>,
+) -> Vec5Of<T> {
+    att.apply_inverse(y_earth).component_mul(mass)
 }
 
 /// Four followers' vehicle parameters, lane by lane (owned; [`Self::as_lanes`] borrows them as

@@ -10,7 +10,7 @@
 
 use crate::kinematics::AttitudeOf;
 use crate::lane::{Lane, Vec5Of};
-use crate::vehicle::VehicleParams;
+use crate::vehicle::{b_inverse_apply, VehicleParams};
 use crate::Vec5;
 
 /// sat(·) of (3), componentwise, for one follower or a lane set. A NaN component stays NaN
@@ -85,8 +85,7 @@ impl<T: Lane> ControlLawOf<T> {
         att: &AttitudeOf<T>,
         x: &LawInputsOf<T>,
     ) -> Vec5Of<T> {
-        att.apply_inverse(&self.bracket_earth(x))
-            .component_mul(nominal_mass)
+        b_inverse_apply(nominal_mass, att, &self.bracket_earth(x))
     }
 
     /// sat(τ_s) of (3).
