@@ -15,7 +15,7 @@ use crate::blocks::estimator::{
 };
 use crate::blocks::tracking_differentiator::{Differentiator, DifferentiatorOf};
 use crate::blocks::virtual_control::{VirtualCommandOf, VirtualControl, VirtualControlOf};
-use crate::error::{ensure_finite, ensure_finite_lanes};
+use crate::error::ensure_finite_lanes;
 use crate::kinematics::{Attitude, AttitudeOf};
 use crate::lane::{Lane, LaneFault, Vec5Of};
 use crate::leader::LeaderState;
@@ -259,6 +259,19 @@ impl Controller {
         &self.blocks
     }
 
+    /// What a lane set cannot step for it: the centralised reference, or an own-state start
+    /// not made yet ([`Self::start_from`] failed or was not called). Its steps are then made
+    /// one follower at a time, by [`Self::step_into`].
+    pub fn needs_its_own_step(&self) -> bool {
+        self.reference == Reference::Centralised || self.start_at_own_state
+    }
+
+    /// The weights a_kj of its in-neighbour leaders and a_ki of its in-neighbour followers, in
+    /// inbox order.
+    pub fn in_weights(&self) -> (&[f64], &[f64]) {
+        (&self.leader_weights, &self.follower_weights)
+    }
+
     /// Read access to the observer (ω1, ω3).
     pub fn observer(&self) -> &DisturbanceObserver {
         &self.blocks.observer
@@ -389,10 +402,22 @@ impl Controller {
 /// A measurement checked (finite, away from θ = ±90°), with its J(η) and x2 = η̇ = J(η)ν.
 #[inline]
 fn earth_velocity(meas: &Measurement) -> Result<(Attitude, Vec5), CoreError> {
-    ensure_finite("eta_earth", &meas.eta_earth)?;
-    ensure_finite("nu_body", &meas.nu_body)?;
-    let att = Attitude::of(&meas.eta_earth)?;
-    let x2 = att.apply(&meas.nu_body);
+    earth_velocity_in_lanes(&meas.eta_earth, &meas.nu_body).map_err(|f| f.error)
+}
+
+/// The measurements (η, ν) of each lane checked as one follower's controller checks its own
+/// (η finite, then ν finite, then θ away from ±90°: the first failing lane is named), with
+/// J(η) and x2 = η̇ = J(η)ν: what a lane set's step computes before
+/// [`ControlBlocksOf::step_from_rates`].
+#[inline(always)]
+pub fn earth_velocity_in_lanes<T: Lane>(
+    eta_earth: &Vec5Of<T>,
+    nu_body: &Vec5Of<T>,
+) -> Result<(AttitudeOf<T>, Vec5Of<T>), LaneFault> {
+    ensure_finite_lanes("eta_earth", eta_earth)?;
+    ensure_finite_lanes("nu_body", nu_body)?;
+    let att = AttitudeOf::of_lanes(eta_earth)?;
+    let x2 = att.apply(nu_body);
     Ok((att, x2))
 }
 
@@ -408,9 +433,8 @@ mod tests {
     /// state, bit for bit.
     #[test]
     fn controllers_in_lanes_are_each_followers_own_bit_for_bit() {
-        use crate::blocks::estimator::EstimateOf;
-        use crate::lane::{assert_lane_is, gather5, F64x4, Mask4};
-        use crate::leader::LeaderStateOf;
+        use crate::blocks::estimator::InNeighbourSlots;
+        use crate::lane::{assert_lane_is, gather5, F64x4, LaneMask};
         use crate::params::{AuxiliaryVariant, VirtualControlForm};
         let g = |v: [&Vec5; 4]| gather5(v);
         for (form, aux) in [
@@ -440,6 +464,10 @@ mod tests {
                 })
                 .collect();
             let mut lanes = blocks_in_lanes(std::array::from_fn(|i| alone[i].blocks()));
+            let leader_lists: [Vec<(usize, f64)>; 4] =
+                std::array::from_fn(|i| leader_in[i].iter().copied().enumerate().collect());
+            let leader_slots = InNeighbourSlots::new(leader_lists.each_ref().map(|l| &l[..]));
+            let follower_slots = InNeighbourSlots::new(follower_in.each_ref().map(|l| &l[..]));
             let mut out4 = StepOutputOf::<F64x4>::default();
             let dt = 1e-3;
             for n in 0..2000 {
@@ -463,41 +491,10 @@ mod tests {
                 // in lanes: the measurement, the in-neighbour slots, the estimator's rates
                 let eta4 = g(std::array::from_fn(|i| &meas[i].eta_earth));
                 let nu4 = g(std::array::from_fn(|i| &meas[i].nu_body));
-                let att4 = AttitudeOf::of_lanes(&eta4).unwrap();
-                let x2_4 = att4.apply(&nu4);
-                let lslots: Vec<(F64x4, Mask4, LeaderStateOf<F64x4>)> = (0..2)
-                    .map(|j| {
-                        let here = Mask4(std::array::from_fn(|i| j < leader_in[i].len()));
-                        let w = F64x4(std::array::from_fn(|i| {
-                            leader_in[i].get(j).copied().unwrap_or(0.0)
-                        }));
-                        let l = LeaderStateOf {
-                            phi: g(std::array::from_fn(|_| &leaders[j].phi)),
-                            phi_dot: g(std::array::from_fn(|_| &leaders[j].phi_dot)),
-                        };
-                        (w, here, l)
-                    })
-                    .collect();
-                let none = Estimate::default();
-                let fslots: Vec<(F64x4, Mask4, EstimateOf<F64x4>)> = (0..2)
-                    .map(|j| {
-                        let here = Mask4(std::array::from_fn(|i| j < follower_in[i].len()));
-                        let w = F64x4(std::array::from_fn(|i| {
-                            follower_in[i].get(j).map_or(0.0, |e| e.1)
-                        }));
-                        let m: [&Estimate; 4] = std::array::from_fn(|i| {
-                            follower_in[i].get(j).map_or(&none, |e| &own[e.0])
-                        });
-                        let f = EstimateOf {
-                            xhat1: g(m.map(|e| &e.xhat1)),
-                            xhat2: g(m.map(|e| &e.xhat2)),
-                        };
-                        (w, here, f)
-                    })
-                    .collect();
+                let (att4, x2_4) = earth_velocity_in_lanes(&eta4, &nu4).unwrap();
                 let rates4 = lanes.estimator.rates_where(
-                    lslots.iter().map(|(w, h, l)| (*w, *h, l)),
-                    fslots.iter().map(|(w, h, f)| (*w, *h, f)),
+                    leader_slots.leaders(&leaders),
+                    follower_slots.followers(&own),
                     F64x4::splat(dt),
                 );
                 lanes
@@ -530,7 +527,7 @@ mod tests {
                     );
                     assert_eq!(
                         out.saturated,
-                        std::array::from_fn(|ch| out4.saturated[ch].0[i])
+                        std::array::from_fn(|ch| out4.saturated[ch].lane(i))
                     );
                 }
             }

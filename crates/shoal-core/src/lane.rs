@@ -28,6 +28,8 @@ pub trait LaneMask: Copy + Debug {
     fn not(self) -> Self;
     /// True in this lane and in the other's.
     fn and(self, other: Self) -> Self;
+    /// Whether it is true in lane `i`.
+    fn lane(self, i: usize) -> bool;
 }
 
 impl LaneMask for bool {
@@ -54,6 +56,10 @@ impl LaneMask for bool {
     #[inline]
     fn and(self, other: Self) -> Self {
         self & other
+    }
+    #[inline]
+    fn lane(self, _: usize) -> bool {
+        self
     }
 }
 
@@ -198,22 +204,47 @@ impl Lane for f64 {
 #[repr(C, align(32))]
 pub struct F64x4(pub [f64; 4]);
 
-/// A truth value per lane of an [`F64x4`].
+/// A truth value per lane of an [`F64x4`], held as the vector compare instructions give it:
+/// every bit of a lane set where it is true, none where it is false. A select is then a blend
+/// and any, all, first read the lanes' top bits at once.
 #[derive(Clone, Copy, PartialEq, Eq, Debug, Default)]
-pub struct Mask4(pub [bool; 4]);
+#[repr(C, align(32))]
+pub struct Mask4([u64; 4]);
+
+impl Mask4 {
+    /// The mask true in the lanes where `lanes` is.
+    #[inline]
+    pub fn from_bools(lanes: [bool; 4]) -> Self {
+        Mask4(lanes.map(|b| 0u64.wrapping_sub(u64::from(b))))
+    }
+
+    /// The lanes as bools.
+    #[inline]
+    pub fn to_bools(self) -> [bool; 4] {
+        self.0.map(|m| m != 0)
+    }
+
+    /// Bit i set where lane i is true.
+    #[inline(always)]
+    fn bits(self) -> u32 {
+        let top = self.0.map(|m| (m >> 63) as u32);
+        top[0] | (top[1] << 1) | (top[2] << 2) | (top[3] << 3)
+    }
+}
 
 impl LaneMask for Mask4 {
     #[inline]
     fn any(self) -> bool {
-        self.0.iter().any(|&b| b)
+        self.bits() != 0
     }
     #[inline]
     fn all(self) -> bool {
-        self.0.iter().all(|&b| b)
+        self.bits() == 0b1111
     }
     #[inline]
     fn first(self) -> Option<usize> {
-        self.0.iter().position(|&b| b)
+        let bits = self.bits();
+        (bits != 0).then(|| bits.trailing_zeros() as usize)
     }
     #[inline]
     fn or(self, other: Self) -> Self {
@@ -227,6 +258,10 @@ impl LaneMask for Mask4 {
     fn and(self, other: Self) -> Self {
         Mask4(std::array::from_fn(|i| self.0[i] & other.0[i]))
     }
+    #[inline]
+    fn lane(self, i: usize) -> bool {
+        self.0[i] != 0
+    }
 }
 
 impl F64x4 {
@@ -236,7 +271,9 @@ impl F64x4 {
     }
     #[inline(always)]
     fn test(self, other: Self, f: impl Fn(f64, f64) -> bool) -> Mask4 {
-        Mask4(std::array::from_fn(|i| f(self.0[i], other.0[i])))
+        Mask4(std::array::from_fn(|i| {
+            0u64.wrapping_sub(u64::from(f(self.0[i], other.0[i])))
+        }))
     }
 }
 
@@ -304,7 +341,7 @@ impl Lane for F64x4 {
         // lane calls libm::sincos
         let high = self.0.map(|x| ((x.to_bits() >> 32) as u32) & 0x7fff_ffff);
         if high.iter().all(|&h| h <= SMALL_HIGH_WORD) {
-            let tiny = Mask4(high.map(|h| h < TINY_HIGH_WORD));
+            let tiny = Mask4::from_bools(high.map(|h| h < TINY_HIGH_WORD));
             let (s, c) = sin_cos_kernels(self);
             (
                 F64x4::select(tiny, self, s),
@@ -325,7 +362,10 @@ impl Lane for F64x4 {
     }
     #[inline]
     fn sgn(self) -> Self {
-        F64x4(self.0.map(crate::sign::sgn))
+        // crate::sign::sgn as a blend: ±1 with the sign of x, or x itself where it is ±0 or NaN
+        let unit = F64x4::splat(1.0).copysign(self);
+        let zero_or_nan = self.eq(F64x4::splat(0.0)).or(self.eq(self).not());
+        F64x4::select(zero_or_nan, self, unit)
     }
     #[inline]
     fn copysign(self, sign: Self) -> Self {
@@ -353,13 +393,15 @@ impl Lane for F64x4 {
     }
     #[inline]
     fn is_finite(self) -> Mask4 {
-        Mask4(self.0.map(f64::is_finite))
+        // |x| < ∞: false for ±∞ and NaN
+        self.abs().lt(F64x4::splat(f64::INFINITY))
     }
     #[inline]
     fn select(mask: Mask4, a: Self, b: Self) -> Self {
-        F64x4(std::array::from_fn(
-            |i| if mask.0[i] { a.0[i] } else { b.0[i] },
-        ))
+        F64x4(std::array::from_fn(|i| {
+            let m = mask.0[i];
+            f64::from_bits((a.0[i].to_bits() & m) | (b.0[i].to_bits() & !m))
+        }))
     }
     #[inline]
     fn bits_eq(self, other: Self) -> bool {
@@ -418,13 +460,24 @@ pub fn norm_squared<T: Lane>(v: &Vec5Of<T>) -> T {
 }
 
 /// Four followers' 5-vectors in lanes: lane `i` of every component is `vs[i]`.
+#[inline]
 pub fn gather5(vs: [&crate::Vec5; 4]) -> Vec5Of<F64x4> {
-    Vec5Of::from_fn(|r, _| F64x4(std::array::from_fn(|i| vs[i][r])))
+    // written out: nalgebra's from_fn builds the vector through a buffer of uninitialised
+    // lanes, three times the instructions
+    let c = |r: usize| F64x4([vs[0][r], vs[1][r], vs[2][r], vs[3][r]]);
+    Vec5Of::new(c(0), c(1), c(2), c(3), c(4))
 }
 
 /// Lane `i` of a 5-vector of lanes, as one follower's 5-vector.
+#[inline]
 pub fn lane5<T: Lane>(v: &Vec5Of<T>, i: usize) -> crate::Vec5 {
-    v.map(|x| x.lane(i))
+    crate::Vec5::new(
+        v[0].lane(i),
+        v[1].lane(i),
+        v[2].lane(i),
+        v[3].lane(i),
+        v[4].lane(i),
+    )
 }
 
 /// Asserts that lane `i` of `lanes` is `alone` bit for bit (the lane tests of every block).
@@ -519,10 +572,13 @@ mod tests {
                 let (s, c) = x.sin_cos();
                 let (sp, cp) = Lane::sin_cos(p);
                 prop_assert!(same(s.lane(i), sp) && same(c.lane(i), cp));
-                prop_assert_eq!(x.eq(y).0[i], p == q);
-                prop_assert_eq!(x.lt(y).0[i], p < q);
-                prop_assert_eq!(x.le(y).0[i], p <= q);
-                prop_assert_eq!(x.is_finite().0[i], p.is_finite());
+                prop_assert_eq!(x.eq(y).lane(i), p == q);
+                prop_assert_eq!(x.lt(y).lane(i), p < q);
+                prop_assert_eq!(x.le(y).lane(i), p <= q);
+                prop_assert_eq!(x.is_finite().lane(i), p.is_finite());
+                prop_assert_eq!(x.lt(y).not().lane(i), p.partial_cmp(&q) != Some(std::cmp::Ordering::Less));
+                prop_assert_eq!(x.lt(y).or(x.eq(y)).lane(i), p <= q);
+                prop_assert_eq!(x.le(y).and(y.le(x)).lane(i), p == q);
                 let smaller = if p < q { p } else { q };
                 prop_assert!(same(F64x4::select(x.lt(y), x, y).lane(i), smaller));
             }
@@ -543,13 +599,25 @@ mod tests {
 
     #[test]
     fn masks_say_where() {
-        let m = Mask4([false, false, true, true]);
+        let m = Mask4::from_bools([false, false, true, true]);
+        assert_eq!(m.to_bools(), [false, false, true, true]);
         assert!(m.any() && !Mask4::default().any());
-        assert!(!m.all() && Mask4([true; 4]).all());
+        assert!(!m.all() && Mask4::from_bools([true; 4]).all());
+        for i in 0..4 {
+            let one = Mask4::from_bools(std::array::from_fn(|j| j == i));
+            assert_eq!(one.first(), Some(i));
+            assert!(one.any() && !one.all() && one.lane(i) && !one.not().lane(i));
+        }
         assert_eq!(m.first(), Some(2));
         assert_eq!(Mask4::default().first(), None);
-        assert_eq!(m.or(Mask4([true, false, false, false])).first(), Some(0));
-        assert_eq!(m.and(Mask4([true, true, false, true])).first(), Some(3));
+        assert_eq!(
+            m.or(Mask4::from_bools([true, false, false, false])).first(),
+            Some(0)
+        );
+        assert_eq!(
+            m.and(Mask4::from_bools([true, true, false, true])).first(),
+            Some(3)
+        );
         assert_eq!(true.first(), Some(0));
         assert_eq!(false.first(), None);
     }

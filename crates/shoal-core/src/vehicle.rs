@@ -268,15 +268,16 @@ impl VehicleLanes {
 
 /// Q = J̇ν + J ν̇_true − J M_nominal⁻¹ τ from rates already computed (e.g. by the plant's step):
 /// the same quantity as [`VehicleParams::composite_disturbance`] without evaluating ν̇ again.
-/// `nominal_inverse_mass` is the nominal model's [`VehicleParams::inverse_mass`].
+/// `nominal_inverse_mass` is the nominal model's [`VehicleParams::inverse_mass`]. For one
+/// follower or per lane of a lane set.
 #[inline]
-pub fn composite_disturbance_from_rates(
-    att: &Attitude,
-    nu_body: &Vec5,
-    nu_dot_true: &Vec5,
-    nominal_inverse_mass: &Vec5,
-    tau_applied: &Vec5,
-) -> Vec5 {
+pub fn composite_disturbance_from_rates<T: Lane>(
+    att: &AttitudeOf<T>,
+    nu_body: &Vec5Of<T>,
+    nu_dot_true: &Vec5Of<T>,
+    nominal_inverse_mass: &Vec5Of<T>,
+    tau_applied: &Vec5Of<T>,
+) -> Vec5Of<T> {
     att.j_dot_times(nu_body)
         + att.apply(&(nu_dot_true - tau_applied.component_mul(nominal_inverse_mass)))
 }

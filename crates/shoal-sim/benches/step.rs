@@ -201,7 +201,7 @@ fn lanes(c: &mut Criterion) {
             ctls[2].blocks(),
             ctls[3].blocks(),
         ]);
-        let all = Mask4([true; 4]);
+        let all = Mask4::from_bools([true; 4]);
         let lanes_of = |v: &Vec5| gather5([v, v, v, v]);
         let l4: Vec<(F64x4, Mask4, LeaderStateOf<F64x4>)> = l
             .iter()

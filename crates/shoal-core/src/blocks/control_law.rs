@@ -134,7 +134,7 @@ mod tests {
     #[test]
     fn control_laws_in_lanes_are_each_followers_own_bit_for_bit() {
         use crate::kinematics::{Attitude, AttitudeOf};
-        use crate::lane::{gather5, lane5, F64x4, Mask4};
+        use crate::lane::{gather5, lane5, F64x4, LaneMask, Mask4};
         use crate::vehicle::Preset;
         let f = |i: usize, scale: f64| Vec5::from_fn(|r, _| scale * ((3 * i + r) as f64).sin());
         let laws: Vec<ControlLaw> = (0..4)
@@ -199,7 +199,7 @@ mod tests {
             let channels = laws[i].saturated_channels(&cmd);
             assert_eq!(
                 channels,
-                std::array::from_fn(|c| channels4[c].0[i]),
+                std::array::from_fn(|c| channels4[c].lane(i)),
                 "lane {i}"
             );
             saturated += channels.iter().filter(|s| **s).count();

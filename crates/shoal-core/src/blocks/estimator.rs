@@ -13,10 +13,13 @@
 //! one step ahead, sgn(s) becomes sat(s⁺ / (d·δ·dt)), the same step wherever |s⁺| > d·δ·dt and
 //! otherwise the step that makes the sum vanish (docs/paper.md, "The estimator's chattering").
 
-use crate::lane::{Lane, LaneMask, Vec5Of};
+#[cfg(test)]
+use crate::lane::Mask4;
+use crate::lane::{gather5, F64x4, Lane, LaneMask, Vec5Of};
 use crate::leader::{LeaderState, LeaderStateOf};
 use crate::params::EstimatorStep;
 use crate::sign::sgn_vec;
+use std::borrow::Borrow;
 
 /// What a follower broadcasts to its out-neighbours: its estimate of its desired position (for
 /// one follower, [`Estimate`], or the followers of a lane set).
@@ -30,6 +33,95 @@ pub struct EstimateOf<T: Lane> {
 
 /// One follower's estimate, the message it broadcasts.
 pub type Estimate = EstimateOf<f64>;
+
+impl<T: Lane> EstimateOf<T> {
+    /// Lane `i`'s estimate (`i < T::WIDTH`).
+    #[inline]
+    pub fn lane(&self, i: usize) -> Estimate {
+        EstimateOf {
+            xhat1: crate::lane::lane5(&self.xhat1, i),
+            xhat2: crate::lane::lane5(&self.xhat2, i),
+        }
+    }
+}
+
+/// The in-neighbour sums inside (9)'s signs at an estimate x̂, and the in-weight d = Σ a, for
+/// one follower ([`InNeighbourSums`]) or per lane of a lane set.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct InNeighbourSumsOf<T: Lane> {
+    /// Σ_i a_ki (x̂1 − x̂1,i) + Σ_j a_kj (x̂1 − φ_j).
+    pub s1: Vec5Of<T>,
+    /// Σ_i a_ki (x̂2 − x̂2,i) + Σ_j a_kj (x̂2 − φ̇_j).
+    pub s2: Vec5Of<T>,
+    /// d = Σ_i a_ki + Σ_j a_kj.
+    pub in_weight: T,
+}
+
+/// One follower's [`InNeighbourSumsOf`].
+pub type InNeighbourSums = InNeighbourSumsOf<f64>;
+
+impl<T: Lane> InNeighbourSumsOf<T> {
+    /// The sums at the estimate `me` over in-neighbour slots (weight, where present, message):
+    /// the followers' terms first, then the leaders', each added in slot order to sums that
+    /// start at 0 (a lane without an in-neighbour in a slot adds nothing there, not even −0).
+    #[inline]
+    pub fn of<L, F>(
+        me: &EstimateOf<T>,
+        leaders: impl Iterator<Item = (T, T::Mask, L)>,
+        followers: impl Iterator<Item = (T, T::Mask, F)>,
+    ) -> Self
+    where
+        L: Borrow<LeaderStateOf<T>>,
+        F: Borrow<EstimateOf<T>>,
+    {
+        let mut s1 = Vec5Of::<T>::zeros();
+        let mut s2 = Vec5Of::<T>::zeros();
+        let mut in_weight = T::splat(0.0);
+        let add = |sum: &mut Vec5Of<T>, term: Vec5Of<T>, here: T::Mask| {
+            *sum = sum.zip_map(&term, |x, t| T::select(here, x + t, x));
+        };
+        for (a, here, f) in followers {
+            let f = f.borrow();
+            add(&mut s1, (me.xhat1 - f.xhat1) * a, here);
+            add(&mut s2, (me.xhat2 - f.xhat2) * a, here);
+            in_weight = T::select(here, in_weight + a, in_weight);
+        }
+        for (a, here, l) in leaders {
+            let l = l.borrow();
+            add(&mut s1, (me.xhat1 - l.phi) * a, here);
+            add(&mut s2, (me.xhat2 - l.phi_dot) * a, here);
+            in_weight = T::select(here, in_weight + a, in_weight);
+        }
+        InNeighbourSumsOf { s1, s2, in_weight }
+    }
+}
+
+impl InNeighbourSums {
+    /// One follower's sums at its estimate `me`; `leaders` and `followers` pair each
+    /// in-neighbour's weight with its message, in inbox order.
+    #[inline]
+    pub fn at<'a>(
+        me: &Estimate,
+        leaders: impl Iterator<Item = (f64, &'a LeaderState)>,
+        followers: impl Iterator<Item = (f64, &'a Estimate)>,
+    ) -> Self {
+        Self::of(
+            me,
+            leaders.map(|(a, l)| (a, true, l)),
+            followers.map(|(a, f)| (a, true, f)),
+        )
+    }
+}
+
+/// Four followers' sums in lanes, lane i from `sums[i]`.
+#[inline]
+pub fn sums_in_lanes(sums: [&InNeighbourSums; 4]) -> InNeighbourSumsOf<F64x4> {
+    InNeighbourSumsOf {
+        s1: gather5(sums.map(|s| &s.s1)),
+        s2: gather5(sums.map(|s| &s.s2)),
+        in_weight: F64x4(sums.map(|s| s.in_weight)),
+    }
+}
 
 /// The estimator (9): its gains and its state, for one follower ([`Estimator`]) or a lane set.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,36 +174,31 @@ impl<T: Lane> EstimatorOf<T> {
     /// a_kj, where it is an in-neighbour (a lane without one there, e.g. of a lower in-degree,
     /// leaves its sums untouched, bit for bit) and its message.
     #[inline]
-    pub fn rates_where<'a>(
+    pub fn rates_where<L, F>(
         &self,
-        leaders: impl Iterator<Item = (T, T::Mask, &'a LeaderStateOf<T>)>,
-        followers: impl Iterator<Item = (T, T::Mask, &'a EstimateOf<T>)>,
+        leaders: impl Iterator<Item = (T, T::Mask, L)>,
+        followers: impl Iterator<Item = (T, T::Mask, F)>,
         dt: T,
     ) -> EstimatorRatesOf<T>
     where
-        T: 'a,
+        L: Borrow<LeaderStateOf<T>>,
+        F: Borrow<EstimateOf<T>>,
     {
+        let sums = InNeighbourSumsOf::of(&self.estimate, leaders, followers);
+        self.rates_from_sums(&sums, dt)
+    }
+
+    /// Eq. (9) at the current estimate from its in-neighbour sums at that estimate (what
+    /// [`Self::rates_where`] computes in two halves: a lane set sums each follower's
+    /// in-neighbours on its own, where they are, then takes the signs in lanes).
+    #[inline]
+    pub fn rates_from_sums(&self, sums: &InNeighbourSumsOf<T>, dt: T) -> EstimatorRatesOf<T> {
         let me = &self.estimate;
-        let mut s1 = Vec5Of::<T>::zeros();
-        let mut s2 = Vec5Of::<T>::zeros();
-        let mut in_weight = T::splat(0.0);
-        let add = |sum: &mut Vec5Of<T>, term: Vec5Of<T>, here: T::Mask| {
-            *sum = sum.zip_map(&term, |x, t| T::select(here, x + t, x));
-        };
-        for (a, here, f) in followers {
-            add(&mut s1, (me.xhat1 - f.xhat1) * a, here);
-            add(&mut s2, (me.xhat2 - f.xhat2) * a, here);
-            in_weight = T::select(here, in_weight + a, in_weight);
-        }
-        for (a, here, l) in leaders {
-            add(&mut s1, (me.xhat1 - l.phi) * a, here);
-            add(&mut s2, (me.xhat2 - l.phi_dot) * a, here);
-            in_weight = T::select(here, in_weight + a, in_weight);
-        }
+        let (s1, s2, in_weight) = (&sums.s1, &sums.s2, sums.in_weight);
         match self.step {
             EstimatorStep::Explicit => EstimatorRatesOf {
-                xhat1_dot: me.xhat2 - sgn_vec(&s1) * self.delta1,
-                xhat2_dot: -sgn_vec(&s2) * self.delta2,
+                xhat1_dot: me.xhat2 - sgn_vec(s1) * self.delta1,
+                xhat2_dot: -sgn_vec(s2) * self.delta2,
             },
             EstimatorStep::Implicit => {
                 // s1 one step ahead: every x̂1 and φ carried forward by its own x̂2 or φ̇
@@ -119,7 +206,7 @@ impl<T: Lane> EstimatorOf<T> {
                 EstimatorRatesOf {
                     xhat1_dot: me.xhat2
                         - sgn_at_step_end(&s1_ahead, in_weight * self.delta1 * dt) * self.delta1,
-                    xhat2_dot: -sgn_at_step_end(&s2, in_weight * self.delta2 * dt) * self.delta2,
+                    xhat2_dot: -sgn_at_step_end(s2, in_weight * self.delta2 * dt) * self.delta2,
                 }
             }
         }
@@ -154,7 +241,6 @@ impl Estimator {
 /// Four followers' estimators in lanes, lane i from `estimators[i]` (gains and estimate; they
 /// must share one step form, lane 0's).
 pub fn estimators_in_lanes(estimators: [&Estimator; 4]) -> EstimatorOf<crate::lane::F64x4> {
-    use crate::lane::{gather5, F64x4};
     EstimatorOf {
         delta1: F64x4(estimators.map(|e| e.delta1)),
         delta2: F64x4(estimators.map(|e| e.delta2)),
@@ -163,6 +249,89 @@ pub fn estimators_in_lanes(estimators: [&Estimator; 4]) -> EstimatorOf<crate::la
             xhat1: gather5(estimators.map(|e| &e.estimate.xhat1)),
             xhat2: gather5(estimators.map(|e| &e.estimate.xhat2)),
         },
+    }
+}
+
+/// One kind of in-neighbour (leaders or followers) of the four followers of a lane set, in
+/// slots, as [`EstimatorOf::rates_where`] takes them (the lane tests' gather): slot s holds each lane's s-th in-neighbour in its inbox order, its
+/// weight a and the index of its sender, or nothing in a lane with fewer in-neighbours (weight 0,
+/// absent in the slot's mask: [`EstimatorOf::rates_where`] leaves that lane's sums untouched).
+#[cfg(test)]
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct InNeighbourSlots {
+    slots: Vec<InSlot>,
+}
+
+#[cfg(test)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct InSlot {
+    weight: F64x4,
+    here: Mask4,
+    /// Per lane, whose message: an absent lane reads the slot's first sender (a valid index,
+    /// masked out).
+    from: [usize; 4],
+}
+
+#[cfg(test)]
+impl InNeighbourSlots {
+    /// Per lane, its in-neighbours of this kind as (sender index, weight), in inbox order.
+    pub(crate) fn new(lanes: [&[(usize, f64)]; 4]) -> Self {
+        let depth = lanes.iter().map(|l| l.len()).max().unwrap_or(0);
+        let slots = (0..depth)
+            .map(|s| {
+                let first = lanes.iter().find_map(|l| l.get(s)).map_or(0, |e| e.0);
+                InSlot {
+                    weight: F64x4(lanes.map(|l| l.get(s).map_or(0.0, |e| e.1))),
+                    here: Mask4::from_bools(lanes.map(|l| s < l.len())),
+                    from: lanes.map(|l| l.get(s).map_or(first, |e| e.0)),
+                }
+            })
+            .collect();
+        InNeighbourSlots { slots }
+    }
+
+    /// 1 + the largest sender index of any slot (0 without slots): how many messages the
+    /// arrays given to [`Self::leaders`] and [`Self::followers`] must hold.
+    pub(crate) fn senders_needed(&self) -> usize {
+        self.slots
+            .iter()
+            .flat_map(|s| s.from)
+            .max()
+            .map_or(0, |i| i + 1)
+    }
+
+    /// Every slot's weights, mask and leader messages gathered from `states` (indexed like
+    /// the leaders; at least [`Self::senders_needed`] of them), for
+    /// [`EstimatorOf::rates_where`].
+    #[inline]
+    pub(crate) fn leaders<'a>(
+        &'a self,
+        states: &'a [LeaderState],
+    ) -> impl Iterator<Item = (F64x4, Mask4, LeaderStateOf<F64x4>)> + 'a {
+        self.slots.iter().map(move |s| {
+            let m = s.from.map(|i| &states[i]);
+            let l = LeaderStateOf {
+                phi: gather5(m.map(|l| &l.phi)),
+                phi_dot: gather5(m.map(|l| &l.phi_dot)),
+            };
+            (s.weight, s.here, l)
+        })
+    }
+
+    /// The same for follower estimates `estimates` (indexed like the followers).
+    #[inline]
+    pub(crate) fn followers<'a>(
+        &'a self,
+        estimates: &'a [Estimate],
+    ) -> impl Iterator<Item = (F64x4, Mask4, EstimateOf<F64x4>)> + 'a {
+        self.slots.iter().map(move |s| {
+            let m = s.from.map(|i| &estimates[i]);
+            let f = EstimateOf {
+                xhat1: gather5(m.map(|e| &e.xhat1)),
+                xhat2: gather5(m.map(|e| &e.xhat2)),
+            };
+            (s.weight, s.here, f)
+        })
     }
 }
 
@@ -196,7 +365,7 @@ mod tests {
     /// its follower's own, bit for bit (the padding adds nothing, not even a −0).
     #[test]
     fn estimators_in_lanes_are_each_followers_own_bit_for_bit() {
-        use crate::lane::{assert_lane_is, gather5, F64x4, Mask4};
+        use crate::lane::{assert_lane_is, F64x4};
         let follower_in = [
             vec![],
             vec![(0usize, 0.5)],
@@ -216,6 +385,15 @@ mod tests {
             let mut lanes =
                 EstimatorOf::<F64x4>::new(F64x4([2.0, 3.0, 4.0, 5.0]), F64x4([5.0, 4.0, 3.0, 2.0]))
                     .with_step(step);
+            let leader_slots = InNeighbourSlots::new(leader_in.each_ref().map(|l| &l[..]));
+            let follower_slots = InNeighbourSlots::new(follower_in.each_ref().map(|l| &l[..]));
+            assert_eq!(
+                (
+                    leader_slots.senders_needed(),
+                    follower_slots.senders_needed()
+                ),
+                (2, 3)
+            );
             let dt = 1e-3;
             for n in 0..3000 {
                 let t = n as f64 * dt;
@@ -227,55 +405,9 @@ mod tests {
                     .collect();
                 let own: Vec<Estimate> = alone.iter().map(|e| e.estimate).collect();
                 // slot j of every lane: its j-th in-neighbour, or nothing
-                let slot = |lists: &[Vec<(usize, f64)>; 4],
-                            j: usize,
-                            of: &dyn Fn(usize) -> (Vec5, Vec5)| {
-                    let here = Mask4(std::array::from_fn(|i| j < lists[i].len()));
-                    let w = F64x4(std::array::from_fn(|i| {
-                        lists[i].get(j).map_or(0.0, |e| e.1)
-                    }));
-                    let m: Vec<(Vec5, Vec5)> = (0..4)
-                        .map(|i| {
-                            lists[i]
-                                .get(j)
-                                .map_or((Vec5::zeros(), Vec5::zeros()), |e| of(e.0))
-                        })
-                        .collect();
-                    let x1 = gather5([&m[0].0, &m[1].0, &m[2].0, &m[3].0]);
-                    let x2 = gather5([&m[0].1, &m[1].1, &m[2].1, &m[3].1]);
-                    (w, here, x1, x2)
-                };
-                let fslots: Vec<_> = (0..3)
-                    .map(|j| {
-                        let (w, h, x1, x2) =
-                            slot(&follower_in, j, &|k| (own[k].xhat1, own[k].xhat2));
-                        (
-                            w,
-                            h,
-                            EstimateOf {
-                                xhat1: x1,
-                                xhat2: x2,
-                            },
-                        )
-                    })
-                    .collect();
-                let lslots: Vec<_> = (0..2)
-                    .map(|j| {
-                        let (w, h, p, pd) =
-                            slot(&leader_in, j, &|k| (leaders[k].phi, leaders[k].phi_dot));
-                        (
-                            w,
-                            h,
-                            LeaderStateOf {
-                                phi: p,
-                                phi_dot: pd,
-                            },
-                        )
-                    })
-                    .collect();
                 let rates4 = lanes.rates_where(
-                    lslots.iter().map(|(w, h, l)| (*w, *h, l)),
-                    fslots.iter().map(|(w, h, f)| (*w, *h, f)),
+                    leader_slots.leaders(&leaders),
+                    follower_slots.followers(&own),
                     F64x4::splat(dt),
                 );
                 lanes.advance(&rates4, F64x4::splat(dt));
