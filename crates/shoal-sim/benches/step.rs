@@ -277,16 +277,24 @@ fn fleet_steps(c: &mut Criterion) {
             })
         };
         let v = s.validate().unwrap();
-        let mut fleet = Fleet::new(&v);
         g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            if fleet.steps_on_the_pool() {
-                // as `shoal_sim::run` steps such a fleet: from one of the pool's threads
-                rayon::scope(|_| b.iter(|| fleet.step().unwrap()))
-            } else {
-                b.iter(|| fleet.step().unwrap())
+        // the followers in lanes (the default), and one at a time
+        for (name, lanes) in [("lanes", true), ("one_at_a_time", false)] {
+            let mut fleet = Fleet::new(&v);
+            fleet.set_lanes(lanes);
+            g.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
+                if fleet.steps_on_the_pool() {
+                    // as `shoal_sim::run` steps such a fleet: from one of the pool's threads
+                    rayon::scope(|_| b.iter(|| fleet.step().unwrap()))
+                } else {
+                    b.iter(|| fleet.step().unwrap())
+                }
+            });
+            // (a filtered-out benchmark has not stepped its fleet)
+            if fleet.time() > 0.0 {
+                assert_eq!(fleet.followers_in_lanes() > 0, lanes);
             }
-        });
+        }
     }
     g.finish();
 }

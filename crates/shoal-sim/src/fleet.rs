@@ -18,6 +18,9 @@ use shoal_core::Estimate;
 use shoal_core::{CoreError, Vec3, Vec5};
 use std::sync::Arc;
 
+mod lanes;
+use lanes::LaneSet;
+
 /// A run that had to stop: which vehicle, when, and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{vehicle} failed at t = {t:.3} s: {cause}")]
@@ -91,7 +94,16 @@ pub struct Fleet {
     /// The leader states and disturbance time parts: inline, or computed ahead on a second
     /// core for small fleets ([`LeaderFeed`]).
     leaders: LeaderFeed,
+    /// Follower names, scenario order.
+    names: Vec<String>,
+    /// Followers 0 .. 4·len, four to a set, stepped in lanes ([`Self::set_lanes`]).
+    lane_sets: Vec<LaneSet>,
+    /// The followers stepped one at a time: those after the lane sets' (all of them when the
+    /// fleet does not step in lanes).
     followers: Vec<Follower>,
+    /// Whether followers are to be stepped in lanes where they can be (chosen at the first
+    /// step).
+    lanes: bool,
     /// W (N×M), row-major: row k is what follower k's η_d needs, contiguous in memory.
     w: Vec<f64>,
     integrator: Integrator,
@@ -213,6 +225,9 @@ impl Fleet {
         let m = v.leaders.len();
         Fleet {
             leader_names: topo.leader_names().to_vec(),
+            names: v.followers.iter().map(|f| f.name.clone()).collect(),
+            lane_sets: Vec::new(),
+            lanes: true,
             time_parts: vec![None; dist_groups.len()],
             leaders: LeaderFeed::Inline(TimeInputs {
                 leaders: v
@@ -266,7 +281,7 @@ impl Fleet {
 
     /// Follower names.
     pub fn follower_names(&self) -> impl Iterator<Item = &str> {
-        self.followers.iter().map(|f| f.vehicle.name())
+        self.names.iter().map(String::as_str)
     }
 
     /// Leader names.
@@ -305,7 +320,7 @@ impl Fleet {
     /// job), as [`crate::run::run`] does: from any other thread every step hands the followers
     /// over to the pool and sleeps until they are done.
     pub fn steps_on_the_pool(&self) -> bool {
-        self.parallel && self.followers.len() >= Self::PARALLEL_THRESHOLD
+        self.parallel && self.names.len() >= Self::PARALLEL_THRESHOLD
     }
 
     /// True when this fleet leaves a core idle: parallel stepping is on but the fleet is too
@@ -315,9 +330,54 @@ impl Fleet {
     /// then use that core.
     pub fn has_idle_core(&self) -> bool {
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let small = self.followers.len() < Self::PARALLEL_THRESHOLD;
+        let small = self.names.len() < Self::PARALLEL_THRESHOLD;
         let in_pool = rayon::current_thread_index().is_some();
         self.parallel && small && cores >= 2 && !in_pool
+    }
+
+    /// Turns the stepping of followers in lanes on or off (on by default), effective from the
+    /// first step on. With it, a fleet on the ideal network, integrated by explicit Euler,
+    /// with the distributed reference, steps its followers four at a time in the lanes of one
+    /// set (the rest, fewer than four, one at a time); otherwise, or with it off, every
+    /// follower is stepped alone. The results are bit-identical either way: a lane's
+    /// arithmetic is its follower's, operation for operation (shoal-core's `lane` module).
+    pub fn set_lanes(&mut self, on: bool) {
+        self.lanes = on;
+    }
+
+    /// How many followers are stepped in lanes (known from the first step on).
+    pub fn followers_in_lanes(&self) -> usize {
+        4 * self.lane_sets.len()
+    }
+
+    /// At the first step: gathers followers into lane sets of four, in scenario order, when
+    /// lanes are on and every follower can be stepped in them.
+    fn choose_lanes(&mut self) {
+        let eligible = self.lanes
+            && self.network.is_none()
+            && self.integrator == Integrator::Euler
+            && !self.centralised
+            && self
+                .followers
+                .iter()
+                .all(|f| !f.vehicle.has_inbox() && !f.vehicle.controller().needs_its_own_step());
+        if !eligible || !self.lane_sets.is_empty() {
+            return;
+        }
+        let sets = self.followers.len() / 4;
+        self.lane_sets = self
+            .followers
+            .chunks_exact(4)
+            .enumerate()
+            .map(|(j, four)| {
+                LaneSet::new(
+                    4 * j,
+                    std::array::from_fn(|i| &four[i].vehicle),
+                    std::array::from_fn(|i| four[i].dist_group),
+                )
+            })
+            .collect();
+        self.followers.drain(..4 * sets);
     }
 
     /// Forces where the leaders' states and the disturbances' time parts are computed, or leaves
@@ -400,6 +460,7 @@ impl Fleet {
         let t = self.time();
         if self.step_index == 0 {
             self.choose_leader_feed();
+            self.choose_lanes();
         }
         self.leaders
             .next(t, &mut self.leader_states, &mut self.time_parts)
@@ -408,8 +469,16 @@ impl Fleet {
                 t,
                 cause,
             })?;
-        for (k, f) in self.followers.iter().enumerate() {
-            self.estimates[k] = f.vehicle.estimate();
+        let in_lanes = self.followers_in_lanes();
+        for (set, out) in self
+            .lane_sets
+            .iter()
+            .zip(self.estimates.chunks_exact_mut(4))
+        {
+            set.publish(out);
+        }
+        for (f, e) in self.followers.iter().zip(&mut self.estimates[in_lanes..]) {
+            *e = f.vehicle.estimate();
         }
         let n = self.step_index;
         if let Some(net) = &mut self.network {
@@ -448,23 +517,40 @@ impl Fleet {
             integrator: self.integrator,
             diagnostics,
             network: network.as_ref(),
+            names: &self.names,
         };
-        if self.steps_on_the_pool() {
+        let on_the_pool = self.steps_on_the_pool();
+        let (lane_samples, own_samples) = self.samples.split_at_mut(in_lanes);
+        if on_the_pool {
             use rayon::prelude::*;
+            self.lane_sets
+                .par_iter_mut()
+                .zip(lane_samples.par_chunks_exact_mut(4))
+                .for_each(|(set, samples)| set.step(samples, &ctx));
             self.followers
                 .par_iter_mut()
-                .zip(self.samples.par_iter_mut())
+                .zip(own_samples.par_iter_mut())
                 .enumerate()
-                .for_each(|(k, (f, sample))| f.step(k, sample, &ctx));
+                .for_each(|(j, (f, sample))| f.step(in_lanes + j, sample, &ctx));
         } else {
-            for (k, (f, sample)) in self.followers.iter_mut().zip(&mut self.samples).enumerate() {
-                f.step(k, sample, &ctx);
+            for (set, samples) in self
+                .lane_sets
+                .iter_mut()
+                .zip(lane_samples.chunks_exact_mut(4))
+            {
+                set.step(samples, &ctx);
+            }
+            for (j, (f, sample)) in self.followers.iter_mut().zip(own_samples).enumerate() {
+                f.step(in_lanes + j, sample, &ctx);
             }
         }
         // the first failure in follower order, whatever the thread count (looked for only when
         // there is one: the scan would read a cache line of every follower at every step)
         if failed.into_inner() {
-            if let Some(e) = self.followers.iter_mut().find_map(|f| f.error.take()) {
+            let in_sets = self.lane_sets.iter_mut().find_map(|s| s.error.take());
+            if let Some(e) =
+                in_sets.or_else(|| self.followers.iter_mut().find_map(|f| f.error.take()))
+            {
                 return Err(e);
             }
         }
@@ -487,6 +573,8 @@ struct StepContext<'a> {
     integrator: Integrator,
     diagnostics: Diagnostics,
     network: Option<&'a NetworkStep<'a>>,
+    /// Follower names, scenario order (a failing step names its vehicle).
+    names: &'a [String],
 }
 
 /// Which followers' samples of a step carry the diagnostics nothing in the step needs: the

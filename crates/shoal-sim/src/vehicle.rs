@@ -69,6 +69,16 @@ impl PlantSim {
         &self.disturbance
     }
 
+    /// The simulated vehicle: its true model and state.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The nominal model's M⁻¹ (what the true composite disturbance Q is measured against).
+    pub fn nominal_inverse_mass(&self) -> &Vec5 {
+        &self.nominal_inverse_mass
+    }
+
     /// One step at t under `tau_applied` (eq. (4)–(5) with the disturbance at t and the
     /// step's ν); `attitude` is the controller's of this step's η, if it has it. Returns the
     /// true composite disturbance Q of the step relative to the nominal B (NaN unless
@@ -226,6 +236,21 @@ impl VehicleSim {
     /// The disturbance model acting on this vehicle.
     pub fn disturbance(&self) -> &Arc<dyn DisturbanceModel> {
         self.plant.disturbance()
+    }
+
+    /// Its controller.
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// Its simulated plant.
+    pub fn plant_sim(&self) -> &PlantSim {
+        &self.plant
+    }
+
+    /// Whether this vehicle listens through an inbox (a network other than the ideal one).
+    pub fn has_inbox(&self) -> bool {
+        self.inbox.is_some()
     }
 
     /// Its simulated plant's measurement (η, ν) at the start of the next step.

@@ -1,0 +1,160 @@
+//! Four followers stepped at once, one per lane of [`F64x4`]: the controller's blocks, J(η) and
+//! the plant's Euler step are the one-follower code over the lane type (shoal-core's
+//! `…Of<T>` types), so every lane's sample and state are its follower's own bit for bit.
+//! What is not arithmetic on the lanes stays per follower: each follower's disturbance model
+//! (evaluated at its own ν), its η_d from its row of W, the diagnostics it records.
+
+use super::{FollowerSample, StepContext, StepError};
+use crate::vehicle::{desired_position, VehicleSim};
+use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
+use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
+use shoal_core::controller::{ControlBlocks, StepOutputOf};
+use shoal_core::disturbance::DisturbanceModel;
+use shoal_core::lane::{gather5, lane5, F64x4, Lane, LaneFault, LaneMask, Vec5Of};
+use shoal_core::plant::PlantLanes;
+use shoal_core::vehicle::composite_disturbance_from_rates;
+use shoal_core::{Estimate, Vec5};
+use std::sync::Arc;
+
+/// Followers `first .. first + 4` (scenario order), stepped in the lanes of one set.
+pub(super) struct LaneSet {
+    first: usize,
+    blocks: ControlBlocksOf<F64x4>,
+    plant: PlantLanes,
+    /// The nominal models' M⁻¹, for the true composite disturbance Q.
+    nominal_inverse_mass: Vec5Of<F64x4>,
+    /// Per lane, its in-neighbour leaders and followers as (index, weight), in inbox order.
+    leader_in: [Box<[(usize, f64)]>; 4],
+    follower_in: [Box<[(usize, f64)]>; 4],
+    disturbances: [Arc<dyn DisturbanceModel>; 4],
+    /// Per lane, the index of its disturbance model among the fleet's distinct ones.
+    dist_groups: [usize; 4],
+    /// A failure of the last step (collected in follower order after a parallel step).
+    pub(super) error: Option<StepError>,
+}
+
+impl LaneSet {
+    /// The set of the four vehicles `vehicles` (followers `first ..`), at their current state;
+    /// `dist_groups[i]` is lane i's disturbance group. Every vehicle must be one a lane set can
+    /// step (no inbox, no step of its own: [`shoal_core::Controller::needs_its_own_step`]).
+    pub(super) fn new(first: usize, vehicles: [&VehicleSim; 4], dist_groups: [usize; 4]) -> Self {
+        let blocks: [&ControlBlocks; 4] = vehicles.map(|v| v.controller().blocks());
+        let edges = |from: &[usize], weights: &[f64]| -> Box<[(usize, f64)]> {
+            from.iter().copied().zip(weights.iter().copied()).collect()
+        };
+        LaneSet {
+            first,
+            blocks: blocks_in_lanes(blocks),
+            plant: PlantLanes::gather(vehicles.map(|v| v.plant_sim().plant())),
+            nominal_inverse_mass: gather5(vehicles.map(|v| v.plant_sim().nominal_inverse_mass())),
+            leader_in: vehicles.map(|v| edges(v.leader_in(), v.controller().in_weights().0)),
+            follower_in: vehicles.map(|v| edges(v.follower_in(), v.controller().in_weights().1)),
+            disturbances: vehicles.map(|v| v.disturbance().clone()),
+            dist_groups,
+            error: None,
+        }
+    }
+
+    /// Writes the estimates its four followers broadcast at the start of the next step into
+    /// `out` (their four slots of the fleet's array).
+    #[inline]
+    pub(super) fn publish(&self, out: &mut [Estimate]) {
+        for (i, e) in out.iter_mut().enumerate() {
+            *e = self.blocks.estimator.estimate.lane(i);
+        }
+    }
+
+    /// Steps the four followers; a failure is left in `self.error`, naming the follower of
+    /// the first lane that failed (in the order of the checks of one follower's step: its
+    /// measurement, its command, its γ, its plant) and leaving the set as the failed check
+    /// left it. `samples` are the four followers' samples.
+    #[inline]
+    pub(super) fn step(&mut self, samples: &mut [FollowerSample], ctx: &StepContext) {
+        if let Err(fault) = self.try_step(samples, ctx) {
+            ctx.failed.store(true, std::sync::atomic::Ordering::Relaxed);
+            self.error = Some(StepError {
+                vehicle: ctx.names[self.first + fault.lane].clone(),
+                t: ctx.t,
+                cause: fault.error,
+            });
+        }
+    }
+
+    fn try_step(
+        &mut self,
+        samples: &mut [FollowerSample],
+        ctx: &StepContext,
+    ) -> Result<(), LaneFault> {
+        let dt = F64x4::splat(ctx.dt);
+        let (eta, nu) = (self.plant.eta_earth, self.plant.nu_body);
+        // the controller: (9)'s sums over each follower's in-neighbours at its estimate of
+        // this step (the one it published), where its messages are; the signs and (19)–(35)
+        // in lanes
+        let (attitude, x2) = earth_velocity_in_lanes(&eta, &nu)?;
+        let sums: [InNeighbourSums; 4] = std::array::from_fn(|i| {
+            InNeighbourSums::at(
+                &ctx.estimates[self.first + i],
+                self.leader_in[i]
+                    .iter()
+                    .map(|&(j, a)| (a, &ctx.leader_states[j])),
+                self.follower_in[i]
+                    .iter()
+                    .map(|&(f, a)| (a, &ctx.estimates[f])),
+            )
+        });
+        let rates = self
+            .blocks
+            .estimator
+            .rates_from_sums(&sums_in_lanes(sums.each_ref()), dt);
+        let mut out = StepOutputOf::<F64x4>::default();
+        self.blocks
+            .step_from_rates((&eta, &x2), &attitude, &rates, dt, &mut out)?;
+        // the plant: each follower's τ_d at t and its ν, then one Euler step of the four
+        let tau_d: [Vec5; 4] = std::array::from_fn(|i| {
+            let nu_i = lane5(&nu, i);
+            let d = &self.disturbances[i];
+            match &ctx.time_parts[self.dist_groups[i]] {
+                Some(tp) => d.force_with_time_part(tp, ctx.t, &nu_i),
+                None => d.force(ctx.t, &nu_i),
+            }
+        });
+        let plant_rates = self.plant.step_euler(
+            Some(&out.attitude),
+            &out.tau_applied,
+            gather5(tau_d.each_ref()),
+            ctx.dt,
+        )?;
+        let diagnostics: [bool; 4] =
+            std::array::from_fn(|i| ctx.diagnostics.includes(self.first + i));
+        let q_true = diagnostics.iter().any(|&d| d).then(|| {
+            composite_disturbance_from_rates(
+                &plant_rates.attitude,
+                &nu,
+                &plant_rates.nu_dot,
+                &self.nominal_inverse_mass,
+                &out.tau_applied,
+            )
+        });
+        let m = ctx.leader_states.len();
+        for (i, sample) in samples.iter_mut().enumerate() {
+            let v = &mut sample.vehicle;
+            v.eta_earth = lane5(&eta, i);
+            v.nu_body = lane5(&nu, i);
+            v.xhat1 = lane5(&out.estimate.xhat1, i);
+            v.tau_applied = lane5(&out.tau_applied, i);
+            v.tau_cmd = lane5(&out.tau_cmd, i);
+            v.saturated = out.saturated.map(|s| s.lane(i));
+            v.qhat = lane5(&out.qhat, i);
+            (v.gamma_norm, v.q_true) = match (&q_true, diagnostics[i]) {
+                (Some(q), true) => (lane5(&out.gamma, i).norm(), lane5(q, i)),
+                _ => (f64::NAN, Vec5::repeat(f64::NAN)),
+            };
+            let k = self.first + i;
+            sample.set_desired(desired_position(
+                &ctx.w[k * m..(k + 1) * m],
+                ctx.leader_states,
+            ));
+        }
+        Ok(())
+    }
+}

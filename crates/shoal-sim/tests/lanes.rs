@@ -1,0 +1,216 @@
+//! Followers stepped four at a time in lanes equal the same followers stepped one at a time,
+//! bit for bit: every sample of every step, with one thread and with two, in the printed form
+//! and in the upright form, on a generated fleet whose followers differ in their true vehicle,
+//! their disturbance, their in-degree and their heading (beyond π/4, where sin and cos go lane
+//! by lane). A follower that fails in a lane is named as it is alone, at the same step.
+
+use shoal_core::params::{
+    AuxiliaryVariant, EstimatorStart, EstimatorStep, Reference, VirtualControlForm,
+};
+use shoal_core::plant::Integrator;
+use shoal_sim::fleet::{Diagnostics, Fleet, FollowerSample};
+use shoal_sim::gen::{random_fleet, FleetSpec};
+use shoal_sim::scenario::DisturbanceSpec;
+use shoal_sim::Scenario;
+
+fn scenario_file(name: &str) -> Scenario {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../../scenarios/{name}.toml"));
+    Scenario::from_toml(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// A generated fleet of `n` followers made unlike each other: every third one's true vehicle
+/// is Do & Pan's, every third the 1.3× heavier one (the nominal model stays the paper's); every
+/// fifth has a formula disturbance of its own and every seventh none; every fourth starts
+/// heading 2.5 rad off (its sin and cos leave the four-lane kernels).
+fn mixed_fleet(n: usize) -> Scenario {
+    let mut s = random_fleet(&FleetSpec {
+        followers: n,
+        leaders: 5,
+        seed: 3,
+        horizon: 10.0,
+        mean_in_degree: 2.5,
+    });
+    let mismatch = scenario_file("mismatch");
+    s.vehicles.extend(mismatch.vehicles.clone());
+    for (k, f) in s.followers.iter_mut().enumerate() {
+        f.true_vehicle =
+            [None, Some("do_pan".to_string()), Some("heavy".to_string())][k % 3].clone();
+        if k % 5 == 0 {
+            f.disturbance = Some(mismatch.disturbance.clone());
+        } else if k % 7 == 0 {
+            f.disturbance = Some(DisturbanceSpec::None);
+        }
+        if k % 4 == 1 {
+            f.eta0[4] += 2.5;
+        }
+    }
+    s
+}
+
+/// The upright form: own-state start, implicit estimator step, bounded virtual control and
+/// auxiliary system (the smooth bound's tanh and the bounded γ go through the lanes' masks).
+fn upright(mut s: Scenario) -> Scenario {
+    let c = &mut s.controller;
+    c.estimator_start = EstimatorStart::OwnState;
+    c.estimator_step = EstimatorStep::Implicit;
+    c.virtual_control = VirtualControlForm::Bounded;
+    c.alpha_bound = shoal_core::Vec5::new(1.1, 1.1, 1.1, f64::INFINITY, f64::INFINITY);
+    c.auxiliary = AuxiliaryVariant::Bounded;
+    s
+}
+
+/// Every number of a sample, as bits.
+fn bits(s: &FollowerSample) -> Vec<u64> {
+    let v = &s.vehicle;
+    let vectors = [
+        &v.eta_earth,
+        &v.nu_body,
+        &v.xhat1,
+        &v.tau_applied,
+        &v.tau_cmd,
+        &v.q_true,
+        &v.qhat,
+        &s.eta_desired,
+        &s.ec,
+        &s.ee,
+    ];
+    let mut out: Vec<u64> = vectors
+        .iter()
+        .flat_map(|x| x.iter().map(|c| c.to_bits()))
+        .collect();
+    out.push(v.gamma_norm.to_bits());
+    out.extend(v.saturated.iter().map(|&b| u64::from(b)));
+    out
+}
+
+fn assert_same_samples(a: &Fleet, b: &Fleet, what: &str) {
+    assert_eq!(a.samples().len(), b.samples().len());
+    for (k, (x, y)) in a.samples().iter().zip(b.samples()).enumerate() {
+        assert_eq!(bits(x), bits(y), "{what}: follower {k}");
+    }
+}
+
+/// Steps a fleet in lanes and the same fleet one follower at a time, for `steps` steps, on a
+/// pool of `threads`, comparing every sample of every step; returns how many followers were
+/// in lanes and how many samples were compared.
+fn compare(s: &Scenario, steps: usize, threads: usize) -> (usize, usize) {
+    let v = s.validate().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let (mut lanes, mut alone) = (Fleet::new(&v), Fleet::new(&v));
+    alone.set_lanes(false);
+    let mut compared = 0;
+    pool.install(|| {
+        for n in 0..steps {
+            lanes.step().unwrap();
+            alone.step().unwrap();
+            assert_same_samples(&lanes, &alone, &format!("{threads} threads, step {n}"));
+            compared += lanes.samples().len();
+        }
+    });
+    assert_eq!(alone.followers_in_lanes(), 0);
+    (lanes.followers_in_lanes(), compared)
+}
+
+#[test]
+fn a_mixed_fleet_in_lanes_equals_its_followers_stepped_alone_with_one_and_two_threads() {
+    // 1 003 followers: 250 lane sets and three followers alone; on the pool from 256 on
+    let s = mixed_fleet(1003);
+    for threads in [1, 2] {
+        let (in_lanes, compared) = compare(&s, 400, threads);
+        assert_eq!(in_lanes, 1000);
+        assert_eq!(compared, 1003 * 400);
+    }
+}
+
+#[test]
+fn the_upright_form_in_lanes_equals_its_followers_stepped_alone() {
+    let s = upright(mixed_fleet(101));
+    let (in_lanes, _) = compare(&s, 3000, 1);
+    assert_eq!(in_lanes, 100);
+}
+
+#[test]
+fn the_paper_fleet_steps_four_followers_in_lanes_and_equals_them_alone() {
+    let mut s = Scenario::paper();
+    s.simulation.horizon = 20.0;
+    let (in_lanes, _) = compare(&s, 20_000, 1);
+    assert_eq!(in_lanes, 4);
+}
+
+/// The diagnostics a step is asked for (the true Q and ‖γ‖ of one follower) are that
+/// follower's, in a lane as alone; the others' are NaN.
+#[test]
+fn diagnostics_of_one_follower_in_a_lane_are_its_own() {
+    let v = mixed_fleet(12).validate().unwrap();
+    let (mut lanes, mut alone) = (Fleet::new(&v), Fleet::new(&v));
+    alone.set_lanes(false);
+    for _ in 0..200 {
+        lanes.step_with(Diagnostics::One(6)).unwrap();
+        alone.step_with(Diagnostics::One(6)).unwrap();
+        assert_same_samples(&lanes, &alone, "Diagnostics::One(6)");
+    }
+    assert_eq!(lanes.followers_in_lanes(), 12);
+    let s = lanes.samples();
+    assert!(s[6].vehicle.q_true.iter().all(|q| q.is_finite()));
+    assert!(s[6].vehicle.gamma_norm.is_finite());
+    assert!(s[5].vehicle.q_true.iter().all(|q| q.is_nan()) && s[7].vehicle.gamma_norm.is_nan());
+}
+
+/// The mismatch example's vehicle with a flipped restoring moment, its Munk moment flipped too,
+/// pitches over at t ≈ 2.41 s; put third in a fleet of eight (lane 2 of the first set), its run
+/// stops at the same step with the same error in lanes as alone, and it is the one named.
+#[test]
+fn a_follower_failing_in_a_lane_is_named_at_the_same_step_as_alone() {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/mismatch.toml");
+    let text = std::fs::read_to_string(p).unwrap();
+    let flipped_munk = "munk_sign = 1.0     # -1 too";
+    assert_eq!(text.matches(flipped_munk).count(), 1);
+    let mut s = Scenario::from_toml(&text.replace(flipped_munk, "munk_sign = -1.0    #")).unwrap();
+    assert_eq!(s.simulation.integrator, Integrator::Euler);
+    let flipped = s.followers.remove(4);
+    s.followers.insert(2, flipped.clone());
+    // three more followers so that eight fill two lane sets
+    for (i, extra) in ["F6", "F7", "F8"].iter().enumerate() {
+        let mut f = s.followers[0].clone();
+        f.name = extra.to_string();
+        f.eta0[0] += 5.0 * (i + 1) as f64;
+        s.followers.push(f);
+        s.graph.edges.push(format!("{extra} <- L6, F1"));
+    }
+    let v = s.validate().unwrap();
+    let run = |lanes: bool| {
+        let mut fleet = Fleet::new(&v);
+        fleet.set_lanes(lanes);
+        for n in 0..10_000 {
+            if let Err(e) = fleet.step() {
+                return (n, e, fleet.followers_in_lanes());
+            }
+        }
+        panic!("no follower failed in 10 s: not evaluated");
+    };
+    let (n_lanes, e_lanes, in_lanes) = run(true);
+    let (n_alone, e_alone, _) = run(false);
+    assert_eq!(in_lanes, 8);
+    assert_eq!(e_lanes.vehicle, flipped.name);
+    assert_eq!((n_lanes, &e_lanes), (n_alone, &e_alone));
+}
+
+/// What lanes cannot step is stepped alone: RK4, the centralised reference, a network other
+/// than the ideal one.
+#[test]
+fn fleets_lanes_cannot_step_are_stepped_one_follower_at_a_time() {
+    let mut rk4 = Scenario::paper();
+    rk4.simulation.integrator = Integrator::Rk4;
+    let mut centralised = Scenario::paper();
+    centralised.controller.reference = Reference::Centralised;
+    let acoustic = scenario_file("acoustic");
+    for s in [rk4, centralised, acoustic] {
+        let mut fleet = Fleet::new(&s.validate().unwrap());
+        fleet.step().unwrap();
+        assert_eq!(fleet.followers_in_lanes(), 0, "{}", s.name);
+    }
+}
