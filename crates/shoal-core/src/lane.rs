@@ -336,17 +336,20 @@ impl Lane for F64x4 {
     }
     #[inline]
     fn sin_cos(self) -> (Self, Self) {
-        // |x| ≲ π/4 in every lane (a pitch always, a heading near north): libm's polynomial
-        // kernels need no argument reduction there and run four lanes at once; otherwise each
+        // every lane within 9π/4 (a pitch, any heading kept within ±π): libm's own reduction
+        // by n·π/2 of those sizes and its kernels, four lanes at once; otherwise (a lane near
+        // a multiple of π/2 where libm reduces by its medium method, beyond 9π/4, ∞, NaN) each
         // lane calls libm::sincos
         let high = self.0.map(|x| ((x.to_bits() >> 32) as u32) & 0x7fff_ffff);
         if high.iter().all(|&h| h <= SMALL_HIGH_WORD) {
             let tiny = Mask4::from_bools(high.map(|h| h < TINY_HIGH_WORD));
-            let (s, c) = sin_cos_kernels(self);
+            let (s, c) = sin_cos_kernels(self, F64x4::splat(0.0), None);
             (
                 F64x4::select(tiny, self, s),
                 F64x4::select(tiny, F64x4::splat(1.0), c),
             )
+        } else if let Some(quadrants) = simple_quadrants(self, high) {
+            sin_cos_reduced(self, high, quadrants)
         } else {
             let sc = self.0.map(libm::sincos);
             (F64x4(sc.map(|p| p.0)), F64x4(sc.map(|p| p.1)))
@@ -414,13 +417,13 @@ impl Lane for F64x4 {
 const SMALL_HIGH_WORD: u32 = 0x3fe9_21fb;
 const TINY_HIGH_WORD: u32 = 0x3e46_a09e;
 
-/// `libm`'s sin and cos kernels (FreeBSD's k_sin.c and k_cos.c, Sun Microsystems 1993) at an
-/// unreduced argument (y = 0, and k_sin's iy = 0), written out over four lanes with the same
-/// constants (given by their bits, as libm's sources give them) and the same operations in the
-/// same order, so that each lane is
-/// `libm::sincos(x)` bit for bit for π/4 ≳ |x| ≥ 2⁻²⁷·√2 (proptested against it).
+/// `libm`'s sin and cos kernels (FreeBSD's k_sin.c and k_cos.c, Sun Microsystems 1993) at
+/// x + y (|y| ≤ ½ ulp of x: the tail of a reduced argument), written out over four lanes with
+/// the same constants (given by their bits, as libm's sources give them) and the same
+/// operations in the same order. k_sin takes its `iy = 0` form (y known to be 0, the unreduced
+/// argument) in the lanes of `reduced` that are false, or everywhere without `reduced`.
 #[inline(always)]
-fn sin_cos_kernels(x: F64x4) -> (F64x4, F64x4) {
+fn sin_cos_kernels(x: F64x4, y: F64x4, reduced: Option<Mask4>) -> (F64x4, F64x4) {
     let k = F64x4::splat;
     let s1 = k(f64::from_bits(0xbfc5_5555_5555_5549));
     let s2 = k(f64::from_bits(0x3f81_1111_1110_f8a6));
@@ -434,19 +437,93 @@ fn sin_cos_kernels(x: F64x4) -> (F64x4, F64x4) {
     let c4 = k(f64::from_bits(0xbe92_7e4f_809c_52ad));
     let c5 = k(f64::from_bits(0x3e21_ee9e_bdb4_b1c4));
     let c6 = k(f64::from_bits(0xbda8_fae9_be88_38d4));
-    let y = k(0.0);
     let z = x * x;
     let w = z * z;
-    // k_sin(x, 0, 0)
+    // k_sin(x, y, iy)
     let r = s2 + z * (s3 + z * s4) + z * w * (s5 + z * s6);
     let v = z * x;
-    let sin = x + v * (s1 + z * r);
-    // k_cos(x, 0)
+    let unreduced = x + v * (s1 + z * r);
+    let sin = match reduced {
+        None => unreduced,
+        Some(m) => {
+            let tail = x - ((z * (k(0.5) * y - v * r) - y) - v * s1);
+            F64x4::select(m, tail, unreduced)
+        }
+    };
+    // k_cos(x, y)
     let r = z * (c1 + z * (c2 + z * c3)) + w * w * (c4 + z * (c5 + z * c6));
     let hz = k(0.5) * z;
     let w = k(1.0) - hz;
     let cos = w + (((k(1.0) - w) - hz) + (z * r - x * y));
     (sin, cos)
+}
+
+/// Upper bounds of |x|'s high word up to which libm's rem_pio2 reduces by n = 1, 2, 3, 4 times
+/// π/2 with one subtraction of its two-part π/2 (|x| ≲ 3π/4, 5π/4, 7π/4, 9π/4).
+const REDUCE_BY: [u32; 4] = [0x4002_d97c, 0x400f_6a7a, 0x4015_fdbc, 0x401c_463b];
+
+/// Per lane, the n of libm's reduction x − n·π/2 when every lane is one libm reduces by a
+/// single subtraction of n·π/2 (n = 0 for the unreduced |x| ≲ π/4); `None` when a lane is
+/// larger, near a multiple of π/2 where libm uses its medium method instead, ∞ or NaN.
+#[inline(always)]
+fn simple_quadrants(x: F64x4, high: [u32; 4]) -> Option<[i32; 4]> {
+    let mut n = [0i32; 4];
+    for i in 0..4 {
+        let h = high[i];
+        if h <= SMALL_HIGH_WORD {
+            continue;
+        }
+        // rem_pio2's cancellation cases: |x| ≈ π/2, π, 3π/2, 2π
+        let near_multiple =
+            (h <= REDUCE_BY[1] && (h & 0xfffff) == 0x921fb) || h == 0x4012_d97c || h == 0x4019_21fb;
+        if near_multiple || h > REDUCE_BY[3] {
+            return None;
+        }
+        let k = 1 + REDUCE_BY.iter().take_while(|&&b| h > b).count() as i32;
+        n[i] = if x.0[i].is_sign_negative() { -k } else { k };
+    }
+    Some(n)
+}
+
+/// libm's sincos of lanes whose reduction is x − n·π/2 (`n` from [`simple_quadrants`]), the
+/// tiny lanes (x, 1) as it returns them: the reduced argument y0 + y1 computed as rem_pio2
+/// does (z = x − n·π/2₁, y0 = z − n·π/2₁ₜ, y1 = (z − y0) − n·π/2₁ₜ: x + c for a negative n
+/// is x − (−c), the same bits), the kernels, and the quadrant n mod 4.
+#[inline(always)]
+fn sin_cos_reduced(x: F64x4, high: [u32; 4], n: [i32; 4]) -> (F64x4, F64x4) {
+    // π/2 in two parts, libm's PIO2_1 and PIO2_1T
+    let pio2_1 = f64::from_bits(0x3ff9_21fb_5440_0000);
+    let pio2_1t = f64::from_bits(0x3dd0_b461_1a62_6331);
+    // n·π/2₁ and n·π/2₁ₜ as libm's sources write them (a constant times PIO2_1, rounded once)
+    let times = |c: f64| F64x4(n.map(|n| f64::from(n.abs()) * c));
+    let sign = |v: F64x4| {
+        F64x4(std::array::from_fn(
+            |i| if n[i] < 0 { -v.0[i] } else { v.0[i] },
+        ))
+    };
+    let (c1, c2) = (sign(times(pio2_1)), sign(times(pio2_1t)));
+    let reduced = Mask4::from_bools(n.map(|n| n != 0));
+    let z = x - c1;
+    let y0 = z - c2;
+    let y1 = (z - y0) - c2;
+    let zero = F64x4::splat(0.0);
+    let (y0, y1) = (
+        F64x4::select(reduced, y0, x),
+        F64x4::select(reduced, y1, zero),
+    );
+    let (s, c) = sin_cos_kernels(y0, y1, Some(reduced));
+    let q = n.map(|n| n & 3);
+    let is = |k: i32| Mask4::from_bools(q.map(|q| q == k));
+    // n mod 4 = 0: (s, c); 1: (c, −s); 2: (−s, −c); 3: (−c, s)
+    let swap = is(1).or(is(3));
+    let (first, second) = (F64x4::select(swap, c, s), F64x4::select(swap, s, c));
+    let sin = F64x4::select(is(2).or(is(3)), -first, first);
+    let cos = F64x4::select(is(1).or(is(2)), -second, second);
+    let tiny = Mask4::from_bools(high.map(|h| h < TINY_HIGH_WORD));
+    (
+        F64x4::select(tiny, x, sin),
+        F64x4::select(tiny, F64x4::splat(1.0), cos),
+    )
 }
 
 /// A 5-vector of lanes: η, ν or a force of `T::WIDTH` followers.
@@ -527,6 +604,40 @@ mod tests {
             -1e3..1e3f64,
             (0u64..64).prop_map(|k| f64::from_bits((u64::from(SMALL_HIGH_WORD) << 32) - 32 + k)),
             (0u64..64).prop_map(|k| -f64::from_bits((u64::from(TINY_HIGH_WORD) << 32) - 32 + k)),
+            -7.5..7.5f64,
+            // within 64 ulps of ±π/2, ±π, ±3π/2, ±2π, where x − n·π/2 cancels and libm reduces
+            // by its medium method
+            (1u32..5, 0u64..128, any::<bool>()).prop_map(|(m, k, negative)| {
+                let x =
+                    f64::from_bits((f64::from(m) * std::f64::consts::FRAC_PI_2).to_bits() + k - 64);
+                if negative {
+                    -x
+                } else {
+                    x
+                }
+            }),
+            // either side of every high word at which libm's reduction changes its method:
+            // n = 1, 2, 3, 4 and beyond, and the multiples of π/2 it reduces by its medium
+            // method
+            (0usize..9, 0u64..(1 << 33), any::<bool>()).prop_map(|(w, k, negative)| {
+                let words = [
+                    REDUCE_BY[0],
+                    REDUCE_BY[1],
+                    REDUCE_BY[2],
+                    REDUCE_BY[3],
+                    0x3ff9_21fb,
+                    0x4009_21fb,
+                    0x4012_d97c,
+                    0x4019_21fb,
+                    SMALL_HIGH_WORD,
+                ];
+                let x = f64::from_bits((u64::from(words[w]) << 32) + k - (1 << 32));
+                if negative {
+                    -x
+                } else {
+                    x
+                }
+            }),
             special(),
         ]
     }
