@@ -545,6 +545,16 @@ pub fn gather5(vs: [&crate::Vec5; 4]) -> Vec5Of<F64x4> {
     Vec5Of::new(c(0), c(1), c(2), c(3), c(4))
 }
 
+/// The followers' 5-vectors of a 5-vector of lanes written into `out` in lane order (the
+/// inverse of [`gather5`]; at most four are written): one pass over the lanes, fewer
+/// instructions than a [`lane5`] per follower.
+#[inline(always)]
+pub fn scatter5<'a>(v: &Vec5Of<F64x4>, out: impl IntoIterator<Item = &'a mut crate::Vec5>) {
+    for (i, o) in out.into_iter().take(4).enumerate() {
+        *o = crate::Vec5::new(v[0].0[i], v[1].0[i], v[2].0[i], v[3].0[i], v[4].0[i]);
+    }
+}
+
 /// Lane `i` of a 5-vector of lanes, as one follower's 5-vector.
 #[inline]
 pub fn lane5<T: Lane>(v: &Vec5Of<T>, i: usize) -> crate::Vec5 {
@@ -741,5 +751,8 @@ mod tests {
         for (i, v) in vs.iter().enumerate() {
             assert_eq!(lane5(&g, i), *v);
         }
+        let mut back = [crate::Vec5::zeros(); 4];
+        scatter5(&g, back.iter_mut());
+        assert_eq!(back, vs);
     }
 }

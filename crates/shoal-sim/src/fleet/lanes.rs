@@ -10,7 +10,7 @@ use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
 use shoal_core::controller::{ControlBlocks, StepOutputOf};
 use shoal_core::disturbance::DisturbanceModel;
-use shoal_core::lane::{gather5, lane5, F64x4, Lane, LaneFault, LaneMask, Vec5Of};
+use shoal_core::lane::{gather5, lane5, scatter5, F64x4, Lane, LaneFault, LaneMask, Vec5Of};
 use shoal_core::plant::PlantLanes;
 use shoal_core::vehicle::composite_disturbance_from_rates;
 use shoal_core::{Estimate, Vec5};
@@ -59,9 +59,9 @@ impl LaneSet {
     /// `out` (their four slots of the fleet's array).
     #[inline]
     pub(super) fn publish(&self, out: &mut [Estimate]) {
-        for (i, e) in out.iter_mut().enumerate() {
-            *e = self.blocks.estimator.estimate.lane(i);
-        }
+        let est = &self.blocks.estimator.estimate;
+        scatter5(&est.xhat1, out.iter_mut().map(|e| &mut e.xhat1));
+        scatter5(&est.xhat2, out.iter_mut().map(|e| &mut e.xhat2));
     }
 
     /// Steps the four followers; a failure is left in `self.error`, naming the follower of
@@ -136,15 +136,18 @@ impl LaneSet {
             )
         });
         let m = ctx.leader_states.len();
+        scatter5(&eta, samples.iter_mut().map(|s| &mut s.vehicle.eta_earth));
+        scatter5(&nu, samples.iter_mut().map(|s| &mut s.vehicle.nu_body));
+        let est = &out.estimate.xhat1;
+        scatter5(est, samples.iter_mut().map(|s| &mut s.vehicle.xhat1));
+        let tau = &out.tau_applied;
+        scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_applied));
+        let tau = &out.tau_cmd;
+        scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_cmd));
+        scatter5(&out.qhat, samples.iter_mut().map(|s| &mut s.vehicle.qhat));
         for (i, sample) in samples.iter_mut().enumerate() {
             let v = &mut sample.vehicle;
-            v.eta_earth = lane5(&eta, i);
-            v.nu_body = lane5(&nu, i);
-            v.xhat1 = lane5(&out.estimate.xhat1, i);
-            v.tau_applied = lane5(&out.tau_applied, i);
-            v.tau_cmd = lane5(&out.tau_cmd, i);
             v.saturated = out.saturated.map(|s| s.lane(i));
-            v.qhat = lane5(&out.qhat, i);
             (v.gamma_norm, v.q_true) = match (&q_true, diagnostics[i]) {
                 (Some(q), true) => (lane5(&out.gamma, i).norm(), lane5(q, i)),
                 _ => (f64::NAN, Vec5::repeat(f64::NAN)),
