@@ -4,7 +4,8 @@
 //! then every follower's [`Controller`](shoal_core::Controller) steps on *its own* measurement and *its in-neighbours'*
 //! messages of that same step (Jacobi-style), and every plant is integrated over dt. That is the
 //! explicit-Euler discretisation of the paper's closed loop (ARCHITECTURE.md at the repository's
-//! root shows the data flow). The simulator alone
+//! root shows the data flow). Followers are stepped four at a time in SIMD lanes where they can
+//! be (`fleet/lanes.rs`, [`Fleet::set_lanes`]), with the same result bit for bit. The simulator alone
 //! knows W and η_d = (W ⊗ I5) φ_L, and uses them only to measure E_c and E_e.
 
 use crate::active_graph::ActiveGraph;
@@ -335,8 +336,8 @@ impl Fleet {
         self.parallel && small && cores >= 2 && !in_pool
     }
 
-    /// Turns the stepping of followers in lanes on or off (on by default), effective from the
-    /// first step on. With it, a fleet on the ideal network, integrated by explicit Euler,
+    /// Turns the stepping of followers in lanes on or off (on by default); call it before the
+    /// first step, at which the fleet forms its lane sets (later it changes nothing). With it, a fleet on the ideal network, integrated by explicit Euler,
     /// with the distributed reference, steps its followers four at a time in the lanes of one
     /// set (the rest, fewer than four, one at a time); otherwise, or with it off, every
     /// follower is stepped alone. The results are bit-identical either way: a lane's

@@ -67,7 +67,10 @@ impl LaneSet {
     /// Steps the four followers; a failure is left in `self.error`, naming the follower of
     /// the first lane that failed (in the order of the checks of one follower's step: its
     /// measurement, its command, its γ, its plant) and leaving the set as the failed check
-    /// left it. `samples` are the four followers' samples.
+    /// left it. `samples` are the four followers' samples. (Stepped alone, every follower's
+    /// own first failing check is found and the fleet names the first of them: when two
+    /// followers of one set fail in the same step, at different checks, the lanes may name the
+    /// other one. Either way the run stops at that step.)
     #[inline]
     pub(super) fn step(&mut self, samples: &mut [FollowerSample], ctx: &StepContext) {
         if let Err(fault) = self.try_step(samples, ctx) {
