@@ -9,6 +9,12 @@
 //!
 //! A comparison gives a [`LaneMask`] (one truth value per lane), so that a branch of the scalar
 //! code becomes a `select` and a check that fails names the lane (the follower) it failed in.
+//!
+//! [`F64x4`] is a plain aligned array rather than a SIMD crate's vector (`wide`'s `f64x4`, say):
+//! for +, −, ×, ÷, √, compares and blends the compiler emits the same single AVX2 instruction
+//! per operation from the array loops (checked in the assembly), and what must match the
+//! one-follower path bit for bit beyond them (sin, cos, tanh) is libm's, which a SIMD crate's
+//! own approximations are not.
 
 use nalgebra::{ClosedAddAssign, ClosedDivAssign, ClosedMulAssign, ClosedSubAssign};
 use std::fmt::Debug;
