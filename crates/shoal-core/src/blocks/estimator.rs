@@ -34,17 +34,6 @@ pub struct EstimateOf<T: Lane> {
 /// One follower's estimate, the message it broadcasts.
 pub type Estimate = EstimateOf<f64>;
 
-impl<T: Lane> EstimateOf<T> {
-    /// Lane `i`'s estimate (`i < T::WIDTH`).
-    #[inline]
-    pub fn lane(&self, i: usize) -> Estimate {
-        EstimateOf {
-            xhat1: crate::lane::lane5(&self.xhat1, i),
-            xhat2: crate::lane::lane5(&self.xhat2, i),
-        }
-    }
-}
-
 /// The in-neighbour sums inside (9)'s signs at an estimate x̂, and the in-weight d = Σ a, for
 /// one follower ([`InNeighbourSums`]) or per lane of a lane set.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -230,11 +219,8 @@ impl Estimator {
         followers: impl Iterator<Item = (f64, &'a Estimate)>,
         dt: f64,
     ) -> EstimatorRates {
-        self.rates_where(
-            leaders.map(|(a, l)| (a, true, l)),
-            followers.map(|(a, f)| (a, true, f)),
-            dt,
-        )
+        let sums = InNeighbourSums::at(&self.estimate, leaders, followers);
+        self.rates_from_sums(&sums, dt)
     }
 }
 
