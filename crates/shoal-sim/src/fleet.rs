@@ -357,11 +357,10 @@ impl Fleet {
         let eligible = self.lanes
             && self.network.is_none()
             && self.integrator == Integrator::Euler
-            && !self.centralised
             && self
                 .followers
                 .iter()
-                .all(|f| !f.vehicle.has_inbox() && !f.vehicle.controller().needs_its_own_step());
+                .all(|f| !f.vehicle.controller().needs_its_own_step());
         if !eligible || !self.lane_sets.is_empty() {
             return;
         }
@@ -578,6 +577,15 @@ struct StepContext<'a> {
     names: &'a [String],
 }
 
+impl StepContext<'_> {
+    /// Follower k's row of W (what its η_d needs).
+    #[inline]
+    fn w_row(&self, k: usize) -> &[f64] {
+        let m = self.leader_states.len();
+        &self.w[k * m..(k + 1) * m]
+    }
+}
+
 /// Which followers' samples of a step carry the diagnostics nothing in the step needs: the
 /// true composite disturbance Q and ‖γ‖.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -621,8 +629,7 @@ impl Follower {
         sample: &mut FollowerSample,
         ctx: &StepContext,
     ) -> Result<(), CoreError> {
-        let m = ctx.leader_states.len();
-        let w_row = &ctx.w[k * m..(k + 1) * m];
+        let w_row = ctx.w_row(k);
         let reference = ctx.centralised.then(|| desired(w_row, ctx.leader_states));
         // the in-neighbours' messages are read in place from this step's shared arrays
         self.vehicle.step_into(

@@ -248,11 +248,6 @@ impl VehicleSim {
         &self.plant
     }
 
-    /// Whether this vehicle listens through an inbox (a network other than the ideal one).
-    pub fn has_inbox(&self) -> bool {
-        self.inbox.is_some()
-    }
-
     /// Its simulated plant's measurement (η, ν) at the start of the next step.
     pub fn measurement(&self) -> Measurement {
         self.plant.measurement()

@@ -36,7 +36,8 @@ pub(super) struct LaneSet {
 impl LaneSet {
     /// The set of the four vehicles `vehicles` (followers `first ..`), at their current state;
     /// `dist_groups[i]` is lane i's disturbance group. Every vehicle must be one a lane set can
-    /// step (no inbox, no step of its own: [`shoal_core::Controller::needs_its_own_step`]).
+    /// step (on the ideal network, no step of its own:
+    /// [`shoal_core::Controller::needs_its_own_step`]).
     pub(super) fn new(first: usize, vehicles: [&VehicleSim; 4], dist_groups: [usize; 4]) -> Self {
         let blocks: [&ControlBlocks; 4] = vehicles.map(|v| v.controller().blocks());
         let edges = |from: &[usize], weights: &[f64]| -> Box<[(usize, f64)]> {
@@ -138,7 +139,6 @@ impl LaneSet {
                 &out.tau_applied,
             )
         });
-        let m = ctx.leader_states.len();
         scatter5(&eta, samples.iter_mut().map(|s| &mut s.vehicle.eta_earth));
         scatter5(&nu, samples.iter_mut().map(|s| &mut s.vehicle.nu_body));
         let est = &out.estimate.xhat1;
@@ -155,11 +155,8 @@ impl LaneSet {
                 (Some(q), true) => (lane5(&out.gamma, i).norm(), lane5(q, i)),
                 _ => (f64::NAN, Vec5::repeat(f64::NAN)),
             };
-            let k = self.first + i;
-            sample.set_desired(desired_position(
-                &ctx.w[k * m..(k + 1) * m],
-                ctx.leader_states,
-            ));
+            let w_row = ctx.w_row(self.first + i);
+            sample.set_desired(desired_position(w_row, ctx.leader_states));
         }
         Ok(())
     }
