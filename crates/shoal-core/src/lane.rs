@@ -348,12 +348,7 @@ impl Lane for F64x4 {
         // lane calls libm::sincos
         let high = self.0.map(|x| ((x.to_bits() >> 32) as u32) & 0x7fff_ffff);
         if high.iter().all(|&h| h <= SMALL_HIGH_WORD) {
-            let tiny = Mask4::from_bools(high.map(|h| h < TINY_HIGH_WORD));
-            let (s, c) = sin_cos_kernels(self, F64x4::splat(0.0), None);
-            (
-                F64x4::select(tiny, self, s),
-                F64x4::select(tiny, F64x4::splat(1.0), c),
-            )
+            tiny_as_libm(self, high, sin_cos_kernels(self, F64x4::splat(0.0), None))
         } else if let Some(quadrants) = simple_quadrants(self, high) {
             sin_cos_reduced(self, high, quadrants)
         } else {
@@ -525,6 +520,13 @@ fn sin_cos_reduced(x: F64x4, high: [u32; 4], n: [i32; 4]) -> (F64x4, F64x4) {
     let (first, second) = (F64x4::select(swap, c, s), F64x4::select(swap, s, c));
     let sin = F64x4::select(is(2).or(is(3)), -first, first);
     let cos = F64x4::select(is(1).or(is(2)), -second, second);
+    tiny_as_libm(x, high, (sin, cos))
+}
+
+/// (sin, cos) with the lanes of |x| < 2⁻²⁷·√2 (by the high word of |x|) replaced by (x, 1), as
+/// `libm::sincos` returns them.
+#[inline(always)]
+fn tiny_as_libm(x: F64x4, high: [u32; 4], (sin, cos): (F64x4, F64x4)) -> (F64x4, F64x4) {
     let tiny = Mask4::from_bools(high.map(|h| h < TINY_HIGH_WORD));
     (
         F64x4::select(tiny, x, sin),
