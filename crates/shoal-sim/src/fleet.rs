@@ -365,6 +365,7 @@ impl Fleet {
             return;
         }
         let sets = self.followers.len() / 4;
+        let (w, m) = (&self.w, self.leader_states.len());
         self.lane_sets = self
             .followers
             .chunks_exact(4)
@@ -374,6 +375,7 @@ impl Fleet {
                     4 * j,
                     std::array::from_fn(|i| &four[i].vehicle),
                     std::array::from_fn(|i| four[i].dist_group),
+                    std::array::from_fn(|i| &w[(4 * j + i) * m..(4 * j + i + 1) * m]),
                 )
             })
             .collect();

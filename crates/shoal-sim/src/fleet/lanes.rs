@@ -5,7 +5,7 @@
 //! (evaluated at its own ν), its η_d from its row of W, the diagnostics it records.
 
 use super::{FollowerSample, StepContext, StepError};
-use crate::vehicle::{desired_position, VehicleSim};
+use crate::vehicle::VehicleSim;
 use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
 use shoal_core::controller::{ControlBlocks, StepOutputOf};
@@ -29,6 +29,8 @@ pub(super) struct LaneSet {
     disturbances: [Arc<dyn DisturbanceModel>; 4],
     /// Per lane, the index of its disturbance model among the fleet's distinct ones.
     dist_groups: [usize; 4],
+    /// Per leader j, the four followers' weights w_kj (their rows of W, for η_d).
+    w_columns: Box<[F64x4]>,
     /// A failure of the last step (collected in follower order after a parallel step).
     pub(super) error: Option<StepError>,
 }
@@ -37,8 +39,13 @@ impl LaneSet {
     /// The set of the four vehicles `vehicles` (followers `first ..`), at their current state;
     /// `dist_groups[i]` is lane i's disturbance group. Every vehicle must be one a lane set can
     /// step (on the ideal network, no step of its own:
-    /// [`shoal_core::Controller::needs_its_own_step`]).
-    pub(super) fn new(first: usize, vehicles: [&VehicleSim; 4], dist_groups: [usize; 4]) -> Self {
+    /// [`shoal_core::Controller::needs_its_own_step`]); `w_rows` are their rows of W.
+    pub(super) fn new(
+        first: usize,
+        vehicles: [&VehicleSim; 4],
+        dist_groups: [usize; 4],
+        w_rows: [&[f64]; 4],
+    ) -> Self {
         let blocks: [&ControlBlocks; 4] = vehicles.map(|v| v.controller().blocks());
         let edges = |from: &[usize], weights: &[f64]| -> Box<[(usize, f64)]> {
             from.iter().copied().zip(weights.iter().copied()).collect()
@@ -52,6 +59,9 @@ impl LaneSet {
             follower_in: vehicles.map(|v| edges(v.follower_in(), v.controller().in_weights().1)),
             disturbances: vehicles.map(|v| v.disturbance().clone()),
             dist_groups,
+            w_columns: (0..w_rows[0].len())
+                .map(|j| F64x4(w_rows.map(|row| row[j])))
+                .collect(),
             error: None,
         }
     }
@@ -148,6 +158,18 @@ impl LaneSet {
         let tau = &out.tau_cmd;
         scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_cmd));
         scatter5(&out.qhat, samples.iter_mut().map(|s| &mut s.vehicle.qhat));
+        // η_d = Σ_j w_kj φ_j (from 0, in leader order, as one follower's η_d), E_c, E_e
+        let mut eta_desired = Vec5Of::<F64x4>::zeros();
+        for (leader, &w) in ctx.leader_states.iter().zip(self.w_columns.iter()) {
+            let phi = &leader.phi;
+            let s = F64x4::splat;
+            eta_desired += Vec5Of::new(s(phi[0]), s(phi[1]), s(phi[2]), s(phi[3]), s(phi[4])) * w;
+        }
+        scatter5(&eta_desired, samples.iter_mut().map(|s| &mut s.eta_desired));
+        let ec = eta - eta_desired;
+        scatter5(&ec, samples.iter_mut().map(|s| &mut s.ec));
+        let ee = est - eta_desired;
+        scatter5(&ee, samples.iter_mut().map(|s| &mut s.ee));
         for (i, sample) in samples.iter_mut().enumerate() {
             let v = &mut sample.vehicle;
             v.saturated = out.saturated.map(|s| s.lane(i));
@@ -155,8 +177,6 @@ impl LaneSet {
                 (Some(q), true) => (lane5(&out.gamma, i).norm(), lane5(q, i)),
                 _ => (f64::NAN, Vec5::repeat(f64::NAN)),
             };
-            let w_row = ctx.w_row(self.first + i);
-            sample.set_desired(desired_position(w_row, ctx.leader_states));
         }
         Ok(())
     }
