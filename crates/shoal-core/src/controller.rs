@@ -17,7 +17,7 @@ use crate::blocks::tracking_differentiator::{Differentiator, DifferentiatorOf};
 use crate::blocks::virtual_control::{VirtualCommandOf, VirtualControl, VirtualControlOf};
 use crate::error::ensure_finite_lanes;
 use crate::kinematics::{Attitude, AttitudeOf};
-use crate::lane::{Lane, LaneFault, Vec5Of};
+use crate::lane::{Lane, LaneFault, OnFault, StopAtFault, Vec5Of};
 use crate::leader::LeaderState;
 use crate::params::{ControllerParams, EstimatorStart, Reference};
 use crate::vehicle::VehicleParams;
@@ -87,8 +87,9 @@ pub type ControlBlocks = ControlBlocksOf<f64>;
 impl<T: Lane> ControlBlocksOf<T> {
     /// One step of (19)–(35) and (3) from the pose x1 = η, the velocity x2 = η̇, J(η) and the
     /// estimator's rates at the current estimate: writes `out` and advances every block by
-    /// explicit Euler. A non-finite τ_s leaves `out` and every block as they were; a
-    /// non-finite γ is found once the blocks have advanced.
+    /// explicit Euler. A non-finite τ_s goes to `on_fault`; ended there ([`StopAtFault`]), it
+    /// leaves `out` and every block as they were. The new γ is checked after, by
+    /// [`Self::check_gamma`].
     #[inline]
     pub fn step_from_rates(
         &mut self,
@@ -97,6 +98,7 @@ impl<T: Lane> ControlBlocksOf<T> {
         rates: &EstimatorRatesOf<T>,
         dt: T,
         out: &mut StepOutputOf<T>,
+        on_fault: &mut impl OnFault,
     ) -> Result<(), LaneFault> {
         let est = self.estimator.estimate;
         // (19)–(22) virtual control, (24) its derivative
@@ -118,7 +120,7 @@ impl<T: Lane> ControlBlocksOf<T> {
         let tau_cmd = self
             .control_law
             .command_body_with_mass(&self.nominal_mass, att, &law);
-        ensure_finite_lanes("tau_cmd", &tau_cmd)?;
+        on_fault.check(ensure_finite_lanes("tau_cmd", &tau_cmd))?;
         let tau_applied = self.control_law.saturate(&tau_cmd);
         let delta_tau = tau_applied - tau_cmd;
         let inv_mass = &self.inv_mass;
@@ -130,7 +132,6 @@ impl<T: Lane> ControlBlocksOf<T> {
         self.observer.advance(x2, &b_tau, dt);
         let e2_b_dtau = || e2.dot(&att.apply(&delta_tau.component_mul(inv_mass)));
         self.auxiliary.advance(&delta_tau, e2_b_dtau, dt);
-        ensure_finite_lanes("gamma", &self.auxiliary.gamma)?;
 
         // field by field: a struct literal is built on the stack and then copied
         out.tau_cmd = tau_cmd;
@@ -144,6 +145,13 @@ impl<T: Lane> ControlBlocksOf<T> {
         out.alpha = alpha;
         out.attitude = *att;
         Ok(())
+    }
+
+    /// The check that follows [`Self::step_from_rates`]: the auxiliary system's new γ is
+    /// finite (the blocks have advanced and `out` holds the step's outputs either way).
+    #[inline]
+    pub fn check_gamma(&self) -> Result<(), LaneFault> {
+        ensure_finite_lanes("gamma", &self.auxiliary.gamma)
     }
 }
 
@@ -394,7 +402,8 @@ impl Controller {
             (Reference::Centralised, None) => return Err(CoreError::MissingReference),
         };
         self.blocks
-            .step_from_rates((&x1, &x2), &att, &rates, dt, out)
+            .step_from_rates((&x1, &x2), &att, &rates, dt, out, &mut StopAtFault)
+            .and_then(|()| self.blocks.check_gamma())
             .map_err(|f| f.error)
     }
 }
@@ -402,21 +411,22 @@ impl Controller {
 /// A measurement checked (finite, away from θ = ±90°), with its J(η) and x2 = η̇ = J(η)ν.
 #[inline]
 fn earth_velocity(meas: &Measurement) -> Result<(Attitude, Vec5), CoreError> {
-    earth_velocity_in_lanes(&meas.eta_earth, &meas.nu_body).map_err(|f| f.error)
+    earth_velocity_in_lanes(&meas.eta_earth, &meas.nu_body, &mut StopAtFault).map_err(|f| f.error)
 }
 
 /// The measurements (η, ν) of each lane checked as one follower's controller checks its own
 /// (η finite, then ν finite, then θ away from ±90°: the first failing lane is named), with
 /// J(η) and x2 = η̇ = J(η)ν: what a lane set's step computes before
-/// [`ControlBlocksOf::step_from_rates`].
+/// [`ControlBlocksOf::step_from_rates`]. A failed check goes to `on_fault`.
 #[inline(always)]
 pub fn earth_velocity_in_lanes<T: Lane>(
     eta_earth: &Vec5Of<T>,
     nu_body: &Vec5Of<T>,
+    on_fault: &mut impl OnFault,
 ) -> Result<(AttitudeOf<T>, Vec5Of<T>), LaneFault> {
-    ensure_finite_lanes("eta_earth", eta_earth)?;
-    ensure_finite_lanes("nu_body", nu_body)?;
-    let att = AttitudeOf::of_lanes(eta_earth)?;
+    on_fault.check(ensure_finite_lanes("eta_earth", eta_earth))?;
+    on_fault.check(ensure_finite_lanes("nu_body", nu_body))?;
+    let att = AttitudeOf::of_lanes_with(eta_earth, on_fault)?;
     let x2 = att.apply(nu_body);
     Ok((att, x2))
 }
@@ -491,14 +501,21 @@ mod tests {
                 // in lanes: the measurement, the in-neighbour slots, the estimator's rates
                 let eta4 = g(std::array::from_fn(|i| &meas[i].eta_earth));
                 let nu4 = g(std::array::from_fn(|i| &meas[i].nu_body));
-                let (att4, x2_4) = earth_velocity_in_lanes(&eta4, &nu4).unwrap();
+                let (att4, x2_4) = earth_velocity_in_lanes(&eta4, &nu4, &mut StopAtFault).unwrap();
                 let rates4 = lanes.estimator.rates_where(
                     leader_slots.leaders(&leaders),
                     follower_slots.followers(&own),
                     F64x4::splat(dt),
                 );
                 lanes
-                    .step_from_rates((&eta4, &x2_4), &att4, &rates4, F64x4::splat(dt), &mut out4)
+                    .step_from_rates(
+                        (&eta4, &x2_4),
+                        &att4,
+                        &rates4,
+                        F64x4::splat(dt),
+                        &mut out4,
+                        &mut StopAtFault,
+                    )
                     .unwrap();
                 for (i, c) in alone.iter_mut().enumerate() {
                     let ls: Vec<LeaderState> =

@@ -6,7 +6,7 @@
 //! J1 is a rotation (orthogonal); J2 is singular at θ = ±90°, reported as
 //! [`CoreError::SingularPitch`].
 
-use crate::lane::{Lane, LaneFault, LaneMask, Vec5Of};
+use crate::lane::{Lane, LaneFault, LaneMask, OnFault, StopAtFault, Vec5Of};
 use crate::{CoreError, Mat5, Vec5};
 use nalgebra::Matrix3;
 
@@ -71,19 +71,28 @@ impl<T: Lane> AttitudeOf<T> {
     /// angle before a singular pitch within a lane, as [`Attitude::of`] checks them).
     #[inline(always)]
     pub fn of_lanes(eta_earth: &Vec5Of<T>) -> Result<Self, LaneFault> {
+        Self::of_lanes_with(eta_earth, &mut StopAtFault)
+    }
+
+    /// [`Self::of_lanes`], a failed check handled by `on_fault` (which may let the lanes go on).
+    #[inline(always)]
+    pub fn of_lanes_with(
+        eta_earth: &Vec5Of<T>,
+        on_fault: &mut impl OnFault,
+    ) -> Result<Self, LaneFault> {
         let (theta, psi) = (eta_earth[3], eta_earth[4]);
         let non_finite = theta.is_finite().not().or(psi.is_finite().not());
         if let Some(lane) = non_finite.first() {
-            return Err(non_finite_angle(theta, psi, lane));
+            on_fault.check(Err(non_finite_angle(theta, psi, lane)))?;
         }
         let (s_theta, c_theta) = theta.sin_cos();
         if let Some(lane) = c_theta.lt(T::splat(MIN_COS_PITCH)).first() {
-            return Err(LaneFault {
+            on_fault.check(Err(LaneFault {
                 lane,
                 error: CoreError::SingularPitch {
                     theta: theta.lane(lane),
                 },
-            });
+            }))?;
         }
         let (s_psi, c_psi) = psi.sin_cos();
         Ok(AttitudeOf {

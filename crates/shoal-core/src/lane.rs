@@ -130,6 +130,67 @@ pub struct LaneFault {
     pub error: crate::CoreError,
 }
 
+/// What a failed check does to the step it is in. [`StopAtFault`] ends the step there (one
+/// follower's step, and any caller that needs the state left as the failing check found it);
+/// [`LowestLaneFault`] lets every lane finish the step and keeps the fault of the lowest lane
+/// that had one, at that lane's first failing check: what the same followers stepped one at a
+/// time would report first, since each stops at its own first failure and the lowest is named.
+/// (A lane that failed goes on with the values that failed, which harms no other lane: lanes
+/// never mix. Nothing in a step indexes by a value, so this cannot panic.)
+pub trait OnFault {
+    /// `Err` to end the step now, `Ok` to go on.
+    fn check(&mut self, result: Result<(), LaneFault>) -> Result<(), LaneFault>;
+}
+
+/// Ends the step at the first failed check ([`OnFault`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StopAtFault;
+
+impl OnFault for StopAtFault {
+    #[inline(always)]
+    fn check(&mut self, result: Result<(), LaneFault>) -> Result<(), LaneFault> {
+        result
+    }
+}
+
+/// Lets every lane finish the step and keeps the lowest lane's first fault ([`OnFault`]).
+#[derive(Debug, Clone, Default)]
+pub struct LowestLaneFault {
+    fault: Option<LaneFault>,
+}
+
+impl LowestLaneFault {
+    /// The fault kept, if any check failed.
+    pub fn into_result(self) -> Result<(), LaneFault> {
+        self.fault.map_or(Ok(()), Err)
+    }
+}
+
+impl OnFault for LowestLaneFault {
+    #[inline(always)]
+    fn check(&mut self, result: Result<(), LaneFault>) -> Result<(), LaneFault> {
+        if let Err(fault) = result {
+            self.keep(fault);
+        }
+        Ok(())
+    }
+}
+
+impl LowestLaneFault {
+    /// A lane's later fault never replaces its first; a lower lane's fault replaces a higher's.
+    #[cold]
+    #[inline(never)]
+    fn keep(&mut self, fault: LaneFault) {
+        if self
+            .fault
+            .as_ref()
+            .map_or(true, |kept| fault.lane < kept.lane)
+        {
+            self.fault = Some(fault);
+        }
+    }
+}
+
 impl Lane for f64 {
     const WIDTH: usize = 1;
     type Mask = bool;
@@ -590,6 +651,35 @@ pub(crate) fn assert_lane_is(lanes: &Vec5Of<F64x4>, i: usize, alone: &crate::Vec
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// The lowest lane's first fault is kept, whatever order the checks find them in: a
+    /// higher lane's fault never replaces it, nor does the same lane's later one; a lower
+    /// lane's does. Nothing failed: Ok.
+    #[test]
+    fn the_lowest_lanes_first_fault_is_kept() {
+        let fault = |lane, quantity| LaneFault {
+            lane,
+            error: crate::CoreError::NonFinite {
+                quantity,
+                value: f64::INFINITY,
+            },
+        };
+        let mut kept = LowestLaneFault::default();
+        assert_eq!(kept.check(Ok(())), Ok(()));
+        assert_eq!(kept.clone().into_result(), Ok(()));
+        for (lane, quantity) in [(2, "first"), (3, "second"), (2, "third")] {
+            assert_eq!(
+                kept.check(Err(fault(lane, quantity))),
+                Ok(()),
+                "it lets lanes go on"
+            );
+        }
+        assert_eq!(kept.clone().into_result(), Err(fault(2, "first")));
+        kept.check(Err(fault(1, "fourth"))).unwrap();
+        kept.check(Ok(())).unwrap();
+        assert_eq!(kept.into_result(), Err(fault(1, "fourth")));
+        assert_eq!(StopAtFault.check(Err(fault(0, "x"))), Err(fault(0, "x")));
+    }
 
     fn special() -> impl Strategy<Value = f64> {
         prop_oneof![

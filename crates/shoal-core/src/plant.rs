@@ -4,7 +4,7 @@
 use crate::disturbance::DisturbanceModel;
 use crate::error::{ensure_finite, ensure_finite_lanes};
 use crate::kinematics::{Attitude, AttitudeOf};
-use crate::lane::{gather5, lane5, F64x4, Lane, LaneFault, Vec5Of};
+use crate::lane::{gather5, lane5, F64x4, Lane, LaneFault, OnFault, StopAtFault, Vec5Of};
 use crate::vehicle::{VehicleLanes, VehicleOf, VehicleParams};
 use crate::{CoreError, Vec5};
 use serde::{Deserialize, Serialize};
@@ -49,10 +49,11 @@ fn start_of_step<T: Lane>(
     attitude: Option<&AttitudeOf<T>>,
     tau_applied: &Vec5Of<T>,
     tau_disturbance: &Vec5Of<T>,
+    on_fault: &mut impl OnFault,
 ) -> Result<(AttitudeOf<T>, Vec5Of<T>, Vec5Of<T>), LaneFault> {
     let attitude = match attitude {
         Some(a) if a.is_of(eta) => *a,
-        _ => AttitudeOf::of_lanes(eta)?,
+        _ => AttitudeOf::of_lanes_with(eta, on_fault)?,
     };
     let nu_dot = vehicle.nu_dot_at(
         &attitude,
@@ -71,10 +72,11 @@ fn euler_step<T: Lane>(
     (eta, nu): (&Vec5Of<T>, &Vec5Of<T>),
     (eta_dot, nu_dot): (&Vec5Of<T>, &Vec5Of<T>),
     dt: T,
+    on_fault: &mut impl OnFault,
 ) -> Result<(Vec5Of<T>, Vec5Of<T>), LaneFault> {
     let (eta_new, nu_new) = (eta + eta_dot * dt, nu + nu_dot * dt);
-    ensure_finite_lanes("eta_earth", &eta_new)?;
-    ensure_finite_lanes("nu_body", &nu_new)?;
+    on_fault.check(ensure_finite_lanes("eta_earth", &eta_new))?;
+    on_fault.check(ensure_finite_lanes("nu_body", &nu_new))?;
     Ok((eta_new, nu_new))
 }
 
@@ -176,12 +178,12 @@ impl Plant {
             attitude,
             tau_applied,
             &tau_disturbance,
+            &mut StopAtFault,
         )
         .map_err(|f| f.error)?;
         let (eta_new, nu_new) = match integrator {
-            Integrator::Euler => {
-                euler_step((&eta, &nu), (&eta_dot, &nu_dot), dt).map_err(|f| f.error)?
-            }
+            Integrator::Euler => euler_step((&eta, &nu), (&eta_dot, &nu_dot), dt, &mut StopAtFault)
+                .map_err(|f| f.error)?,
             Integrator::Rk4 => {
                 let h = dt;
                 let (k1e, k1n) = (eta_dot, nu_dot);
@@ -252,14 +254,15 @@ impl PlantLanes {
 
     /// Advances every lane's (η, ν) by one Euler step of `dt` under its applied input and its
     /// τ_d at the start of the step, reusing `attitude` if it is the lanes' own. A failing lane
-    /// (its pitch at the singularity, a non-finite state) is named and leaves every lane as it
-    /// was.
+    /// (its pitch at the singularity, a non-finite state) is named; ended there
+    /// ([`StopAtFault`]), the step leaves every lane as it was.
     pub fn step_euler(
         &mut self,
         attitude: Option<&AttitudeOf<F64x4>>,
         tau_applied: &Vec5Of<F64x4>,
         tau_disturbance: Vec5Of<F64x4>,
         dt: f64,
+        on_fault: &mut impl OnFault,
     ) -> Result<PlantRatesOf<F64x4>, LaneFault> {
         let (eta, nu) = (self.eta_earth, self.nu_body);
         let (attitude, nu_dot, eta_dot) = start_of_step(
@@ -269,8 +272,10 @@ impl PlantLanes {
             attitude,
             tau_applied,
             &tau_disturbance,
+            on_fault,
         )?;
-        let (eta_new, nu_new) = euler_step((&eta, &nu), (&eta_dot, &nu_dot), F64x4::splat(dt))?;
+        let dt = F64x4::splat(dt);
+        let (eta_new, nu_new) = euler_step((&eta, &nu), (&eta_dot, &nu_dot), dt, on_fault)?;
         self.eta_earth = eta_new;
         self.nu_body = nu_new;
         Ok(PlantRatesOf {
@@ -335,6 +340,7 @@ mod tests {
                     &gather5([&tau[0], &tau[1], &tau[2], &tau[3]]),
                     gather5([&tau_d[0], &tau_d[1], &tau_d[2], &tau_d[3]]),
                     dt,
+                    &mut StopAtFault,
                 )
                 .unwrap();
             for (i, p) in alone.iter_mut().enumerate() {
@@ -349,6 +355,35 @@ mod tests {
         }
     }
 
+    /// Lane 2's η is NaN (its η check fails), lane 0's input is infinite (only its ν check,
+    /// the later one, fails): ended at the first failed check, lane 2 is named; with every
+    /// lane's checks run, lane 0, the lowest, with its own first fault.
+    #[test]
+    fn the_lowest_failing_lane_is_found_when_every_lane_finishes() {
+        use crate::lane::LowestLaneFault;
+        let level = Plant::new(Preset::PaperFit.params(), Vec5::zeros(), Vec5::zeros());
+        let mut lost = level;
+        lost.eta_earth[0] = f64::NAN;
+        let lanes = PlantLanes::gather([&level, &level, &lost, &level]);
+        let mut tau = Vec5Of::<F64x4>::zeros();
+        tau[0].0[0] = f64::INFINITY;
+        let zero = Vec5Of::<F64x4>::zeros();
+        let quantity = |e: &CoreError| match e {
+            CoreError::NonFinite { quantity, .. } => *quantity,
+            other => panic!("{other:?}"),
+        };
+        let stopped = { lanes }
+            .step_euler(None, &tau, zero, 1e-3, &mut StopAtFault)
+            .unwrap_err();
+        assert_eq!((stopped.lane, quantity(&stopped.error)), (2, "eta_earth"));
+        let mut lowest = LowestLaneFault::default();
+        { lanes }
+            .step_euler(None, &tau, zero, 1e-3, &mut lowest)
+            .unwrap();
+        let kept = lowest.into_result().unwrap_err();
+        assert_eq!((kept.lane, quantity(&kept.error)), (0, "nu_body"));
+    }
+
     /// A lane that pitches past the singularity is named, and no lane moves.
     #[test]
     fn a_failing_lane_is_named_and_no_lane_moves() {
@@ -361,8 +396,12 @@ mod tests {
         let mut lanes = PlantLanes::gather([&level, &level, &pitched, &level]);
         let before = lanes;
         let zero = Vec5Of::<F64x4>::zeros();
-        lanes.step_euler(None, &zero, zero, 1e-3).unwrap();
-        let err = lanes.step_euler(None, &zero, zero, 1e-3).unwrap_err();
+        lanes
+            .step_euler(None, &zero, zero, 1e-3, &mut StopAtFault)
+            .unwrap();
+        let err = lanes
+            .step_euler(None, &zero, zero, 1e-3, &mut StopAtFault)
+            .unwrap_err();
         assert_eq!(err.lane, 2);
         assert!(
             matches!(err.error, CoreError::SingularPitch { .. }),
@@ -370,7 +409,9 @@ mod tests {
         );
         assert_ne!(lanes, before);
         let after_one = lanes;
-        assert!(lanes.step_euler(None, &zero, zero, 1e-3).is_err());
+        assert!(lanes
+            .step_euler(None, &zero, zero, 1e-3, &mut StopAtFault)
+            .is_err());
         assert_eq!(
             lanes, after_one,
             "a failed step leaves the lanes as they were"

@@ -105,7 +105,7 @@ fn single(c: &mut Criterion) {
 /// Four followers' plants (Euler) one after the other and in the four lanes of one
 /// `PlantLanes` (the same numbers bit for bit): throughput per follower-step.
 fn lanes(c: &mut Criterion) {
-    use shoal_core::lane::{gather5, F64x4, Vec5Of};
+    use shoal_core::lane::{gather5, F64x4, LowestLaneFault, StopAtFault, Vec5Of};
     use shoal_core::plant::PlantLanes;
     let start = |i: usize| {
         let x = i as f64;
@@ -151,7 +151,7 @@ fn lanes(c: &mut Criterion) {
     g.bench_function("plant_euler_in_lanes", |b| {
         b.iter(|| {
             in_lanes
-                .step_euler(None, black_box(&tau4), tau_d4, 1e-3)
+                .step_euler(None, black_box(&tau4), tau_d4, 1e-3, &mut StopAtFault)
                 .unwrap();
             (in_lanes.eta_earth, in_lanes.nu_body) = (eta0, nu0);
         })
@@ -226,19 +226,24 @@ fn lanes(c: &mut Criterion) {
         let dt4 = F64x4::splat(1e-3);
         g.bench_function("follower_step_in_lanes", |b| {
             b.iter(|| {
-                let att = AttitudeOf::of_lanes(&plants4.eta_earth).unwrap();
+                // the fleet's check policy: every lane finishes the step
+                let mut faults = LowestLaneFault::default();
+                let att = AttitudeOf::of_lanes_with(&plants4.eta_earth, &mut faults).unwrap();
                 let x2 = att.apply(&plants4.nu_body);
                 let rates = blocks.estimator.rates_where(
                     l4.iter().map(|(w, h, s)| (*w, *h, s)),
                     f4.iter().map(|(w, h, s)| (*w, *h, s)),
                     dt4,
                 );
+                let x = (&plants4.eta_earth, &x2);
                 blocks
-                    .step_from_rates((&plants4.eta_earth, &x2), &att, &rates, dt4, &mut out4)
+                    .step_from_rates(x, &att, &rates, dt4, &mut out4, &mut faults)
                     .unwrap();
+                let tau = &out4.tau_applied;
                 plants4
-                    .step_euler(Some(&out4.attitude), &out4.tau_applied, tau_d4, 1e-3)
+                    .step_euler(Some(&out4.attitude), tau, tau_d4, 1e-3, &mut faults)
                     .unwrap();
+                faults.into_result().unwrap();
                 (plants4.eta_earth, plants4.nu_body) = (eta0, nu0);
             })
         });

@@ -199,6 +199,70 @@ fn a_follower_failing_in_a_lane_is_named_at_the_same_step_as_alone() {
     assert_eq!((n_lanes, &e_lanes), (n_alone, &e_alone));
 }
 
+/// Two followers of one lane set failing in the same step at different checks: the flipped
+/// vehicle of the test above (lane 2) at its measurement's pitch, and lane 0 (a lower index)
+/// only at its plant, whose disturbance turns NaN from that step on. Stepped alone, the fleet
+/// names the lower index; in lanes every lane finishes the step, and the same follower is named
+/// with the same error.
+#[test]
+fn two_followers_failing_at_different_checks_of_one_step_name_the_lower_in_lanes_as_alone() {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/mismatch.toml");
+    let text = std::fs::read_to_string(p).unwrap();
+    let flipped_munk = "munk_sign = 1.0     # -1 too";
+    let mut s = Scenario::from_toml(&text.replace(flipped_munk, "munk_sign = -1.0    #")).unwrap();
+    let flipped = s.followers.remove(4);
+    s.followers.insert(2, flipped.clone());
+    let run = |s: &Scenario, lanes: bool| {
+        let v = s.validate().unwrap();
+        let mut fleet = Fleet::new(&v);
+        fleet.set_lanes(lanes);
+        let mut t_before = f64::NAN;
+        for n in 0..10_000 {
+            let t = fleet.time();
+            if let Err(e) = fleet.step() {
+                return (n, e, t_before, fleet.followers_in_lanes());
+            }
+            t_before = t;
+        }
+        panic!("no follower failed in 10 s: not evaluated");
+    };
+    let (n_flip, e_flip, t_before, _) = run(&s, false);
+    assert_eq!(e_flip.vehicle, flipped.name);
+    assert!(matches!(
+        e_flip.cause,
+        shoal_core::CoreError::SingularPitch { .. }
+    ));
+    // lane 0's τ_d,u: finite up to the step before, NaN at the flipped vehicle's failing step
+    // (state-dependent, so evaluated in the step, not ahead as a time part)
+    s.followers[0].disturbance = Some(DisturbanceSpec::Formula {
+        u: format!("sqrt({t_before} - t + 0*u)"),
+        v: "0".into(),
+        w: "0".into(),
+        q: "0".into(),
+        r: "0".into(),
+    });
+    let (n_alone, e_alone, _, _) = run(&s, false);
+    let (n_lanes, e_lanes, _, in_lanes) = run(&s, true);
+    assert_eq!(in_lanes, 4);
+    assert_eq!(n_alone, n_flip, "both fail in the same step");
+    assert_eq!(e_alone.vehicle, s.followers[0].name);
+    assert!(
+        matches!(
+            e_alone.cause,
+            shoal_core::CoreError::NonFinite {
+                quantity: "nu_body",
+                ..
+            }
+        ),
+        "lane 0 fails at its plant: {e_alone}"
+    );
+    // (the cause holds a NaN, which equals nothing: compared as printed)
+    assert_eq!(
+        (n_lanes, format!("{e_lanes:?}")),
+        (n_alone, format!("{e_alone:?}"))
+    );
+}
+
 /// What lanes cannot step is stepped alone: RK4, the centralised reference, a network other
 /// than the ideal one.
 #[test]

@@ -10,7 +10,8 @@ use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
 use shoal_core::controller::{ControlBlocks, StepOutputOf};
 use shoal_core::disturbance::DisturbanceModel;
-use shoal_core::lane::{gather5, lane5, scatter5, F64x4, Lane, LaneFault, LaneMask, Vec5Of};
+use shoal_core::lane::{gather5, lane5, scatter5, F64x4, Lane, LaneFault, LaneMask};
+use shoal_core::lane::{LowestLaneFault, OnFault, StopAtFault, Vec5Of};
 use shoal_core::plant::PlantLanes;
 use shoal_core::vehicle::composite_disturbance_from_rates;
 use shoal_core::{Estimate, Vec5};
@@ -75,36 +76,63 @@ impl LaneSet {
         scatter5(&est.xhat2, out.iter_mut().map(|e| &mut e.xhat2));
     }
 
-    /// Steps the four followers; a failure is left in `self.error`, naming the follower of
-    /// the first lane that failed (in the order of the checks of one follower's step: its
-    /// measurement, its command, its γ, its plant) and leaving the set as the failed check
-    /// left it. `samples` are the four followers' samples. (Stepped alone, every follower's
-    /// own first failing check is found and the fleet names the first of them: when two
-    /// followers of one set fail in the same step, at different checks, the lanes may name the
-    /// other one. Either way the run stops at that step.)
+    /// Steps the four followers; a failure is left in `self.error`, naming the lowest lane
+    /// that failed, with its first failing check (in the order of one follower's step: its
+    /// measurement, its command, its γ, its plant): the follower the fleet names when the same
+    /// followers are stepped alone, each stopped at its own first failure. `samples` are the
+    /// four followers' samples.
+    ///
+    /// The step ends at the first failed check ([`StopAtFault`]), which finds the lowest lane
+    /// failing that check. A lower lane may still fail a later one, so the checks are then run
+    /// for every lane ([`LowestLaneFault`]), only in this rare case: before the blocks
+    /// advance (measurement, command), the step again from the same state; after (γ, plant),
+    /// the plant's step, which a failing check leaves undone. A failed set's state is what
+    /// that left.
     #[inline]
     pub(super) fn step(&mut self, samples: &mut [FollowerSample], ctx: &StepContext) {
-        if let Err(fault) = self.try_step(samples, ctx) {
-            ctx.failed.store(true, std::sync::atomic::Ordering::Relaxed);
-            self.error = Some(StepError {
-                vehicle: ctx.names[self.first + fault.lane].clone(),
-                t: ctx.t,
-                cause: fault.error,
-            });
+        if let Err(failed) = self.try_step(samples, ctx, &mut StopAtFault) {
+            self.fail(failed, samples, ctx);
         }
     }
 
-    fn try_step(
+    #[cold]
+    #[inline(never)]
+    fn fail(&mut self, failed: Failed, samples: &mut [FollowerSample], ctx: &StepContext) {
+        let fault = match failed {
+            Failed::Unchanged(first) => {
+                let mut lowest = LowestLaneFault::default();
+                let again = self.try_step(samples, ctx, &mut lowest);
+                // (with every fault kept, the step itself goes through)
+                debug_assert!(again.is_ok());
+                lowest.into_result().err().unwrap_or(first)
+            }
+            Failed::Advanced(lowest) => lowest,
+        };
+        ctx.failed.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.error = Some(StepError {
+            vehicle: ctx.names[self.first + fault.lane].clone(),
+            t: ctx.t,
+            cause: fault.error,
+        });
+    }
+
+    /// The step; a failed check goes to `on_fault`. A fault found once the blocks have
+    /// advanced is completed here with the plant's checks of every lane (lanes below it may
+    /// fail only there).
+    #[inline(always)]
+    fn try_step<P: OnFault>(
         &mut self,
         samples: &mut [FollowerSample],
         ctx: &StepContext,
-    ) -> Result<(), LaneFault> {
+        on_fault: &mut P,
+    ) -> Result<(), Failed> {
         let dt = F64x4::splat(ctx.dt);
         let (eta, nu) = (self.plant.eta_earth, self.plant.nu_body);
         // the controller: (9)'s sums over each follower's in-neighbours at its estimate of
         // this step (the one it published), where its messages are; the signs and (19)–(35)
         // in lanes
-        let (attitude, x2) = earth_velocity_in_lanes(&eta, &nu)?;
+        let (attitude, x2) =
+            earth_velocity_in_lanes(&eta, &nu, on_fault).map_err(Failed::Unchanged)?;
         let sums: [InNeighbourSums; 4] = std::array::from_fn(|i| {
             InNeighbourSums::at(
                 &ctx.estimates[self.first + i],
@@ -122,7 +150,8 @@ impl LaneSet {
             .rates_from_sums(&sums_in_lanes(sums.each_ref()), dt);
         let mut out = StepOutputOf::<F64x4>::default();
         self.blocks
-            .step_from_rates((&eta, &x2), &attitude, &rates, dt, &mut out)?;
+            .step_from_rates((&eta, &x2), &attitude, &rates, dt, &mut out, on_fault)
+            .map_err(Failed::Unchanged)?;
         // the plant: each follower's τ_d at t and its ν, then one Euler step of the four
         let tau_d: [Vec5; 4] = std::array::from_fn(|i| {
             let nu_i = lane5(&nu, i);
@@ -132,12 +161,23 @@ impl LaneSet {
                 None => d.force(ctx.t, &nu_i),
             }
         });
-        let plant_rates = self.plant.step_euler(
-            Some(&out.attitude),
-            &out.tau_applied,
-            gather5(tau_d.each_ref()),
-            ctx.dt,
-        )?;
+        let tau_d = gather5(tau_d.each_ref());
+        let tau = &out.tau_applied;
+        let stepped = match self.blocks.check_gamma() {
+            Ok(()) => {
+                let mut stop = StopAtFault;
+                (self.plant).step_euler(Some(&out.attitude), tau, tau_d, ctx.dt, &mut stop)
+            }
+            Err(fault) => Err(fault),
+        };
+        let plant_rates = match stepped {
+            Ok(rates) => rates,
+            Err(first) => {
+                let lowest = self.plant_faults(first, &out, tau_d, ctx.dt);
+                // (the step failed: no samples)
+                return on_fault.check(Err(lowest)).map_err(Failed::Advanced);
+            }
+        };
         let diagnostics: [bool; 4] =
             std::array::from_fn(|i| ctx.diagnostics.includes(self.first + i));
         let q_true = diagnostics.iter().any(|&d| d).then(|| {
@@ -180,4 +220,31 @@ impl LaneSet {
         }
         Ok(())
     }
+
+    /// `first`, a fault found once the blocks have advanced (γ, or the plant's step, which
+    /// it left undone), or a lower lane's first fault in the plant's step.
+    #[cold]
+    #[inline(never)]
+    fn plant_faults(
+        &mut self,
+        first: LaneFault,
+        out: &StepOutputOf<F64x4>,
+        tau_d: Vec5Of<F64x4>,
+        dt: f64,
+    ) -> LaneFault {
+        let mut lowest = LowestLaneFault::default();
+        let _ = lowest.check(Err(first.clone()));
+        let tau = &out.tau_applied;
+        let _ = self
+            .plant
+            .step_euler(Some(&out.attitude), tau, tau_d, dt, &mut lowest);
+        lowest.into_result().err().unwrap_or(first)
+    }
+}
+
+/// How a lane set's step failed: before its blocks advanced (the set is as it was), or after
+/// (with the lowest lane's first fault, found over every lane).
+enum Failed {
+    Unchanged(LaneFault),
+    Advanced(LaneFault),
 }
