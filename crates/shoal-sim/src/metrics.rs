@@ -228,7 +228,7 @@ pub struct MetricsAccumulator {
     window_starts: Vec<f64>,
     observer: Option<(usize, usize, f64)>,
     last_above: Vec<Option<f64>>,
-    /// Per follower: its data was missing at the previous step (empty until one was).
+    /// Per follower: its data was missing at the previous step.
     was_absent: Vec<bool>,
     /// (saturated, all) channel-samples of the whole run.
     saturated_all: (u64, u64),
@@ -239,6 +239,97 @@ pub struct MetricsAccumulator {
 #[inline]
 fn norm(v: &Vec5) -> f64 {
     v.iter().fold(0.0, |sum, x| sum + x * x).sqrt()
+}
+
+/// What one step of the metrics needs to know besides the samples.
+struct StepFlags {
+    t: f64,
+    first: bool,
+    containment: bool,
+    estimation: bool,
+    saturation_counted: bool,
+    dt: f64,
+    settle_tolerance: f64,
+    tau_max: Vec5,
+}
+
+/// Followers folded in by one task of a parallel update.
+const FOLLOWERS_PER_TASK: usize = 256;
+/// From this many followers a step's metrics are folded in on rayon's pool when the caller is
+/// on it: the step loop of such a fleet runs there (the pool's other threads would wait for
+/// this one), and the update is ≈ 125 instructions per follower.
+const PARALLEL_FOLLOWERS: usize = 1024;
+
+impl StepFlags {
+    /// Folds followers `k0 ..` (their samples, metrics, last times above the settle tolerance,
+    /// data missing at the previous step) in; (saturated channel-samples, channel-samples).
+    fn fold(
+        &self,
+        k0: usize,
+        samples: &[FollowerSample],
+        followers: &mut [FollowerMetrics],
+        last_above: &mut [Option<f64>],
+        was_absent: &mut [bool],
+        absent: &[bool],
+    ) -> (u64, u64) {
+        let (mut n_sat_all, mut channels) = (0, 0);
+        for (i, (s, fm)) in samples.iter().zip(followers).enumerate() {
+            // missing data: the step joins (or starts) a gap and counts as unsettled
+            let missing = absent.get(k0 + i).copied().unwrap_or(false);
+            let was_missing = std::mem::replace(&mut was_absent[i], missing);
+            if missing {
+                match fm.missing.last_mut() {
+                    Some(gap) if was_missing => gap[1] = self.t,
+                    _ => fm.missing.push([self.t, self.t]),
+                }
+                last_above[i] = Some(self.t);
+                fm.final_ec = f64::NAN;
+                continue;
+            }
+            channels += 5;
+            let ec = norm(&s.ec);
+            if self.first {
+                fm.ec0 = ec;
+            }
+            fm.final_ec = ec;
+            fm.iae_ec += ec * self.dt;
+            let tau = &s.vehicle.tau_applied;
+            fm.effort += norm(tau) * self.dt;
+            if self.containment {
+                fm.max_ec_after = fm.max_ec_after.max(ec);
+            }
+            if self.estimation {
+                fm.max_ee_after = fm.max_ee_after.max(norm(&s.ee));
+            }
+            if ec >= self.settle_tolerance {
+                last_above[i] = Some(self.t);
+            }
+            let mut tau_abs = 0.0f64;
+            let mut beyond = false;
+            for (x, bound) in tau.iter().zip(self.tau_max.iter()) {
+                tau_abs = tau_abs.max(x.abs());
+                beyond |= x.abs() > *bound;
+            }
+            fm.max_abs_tau = fm.max_abs_tau.max(tau_abs);
+            if self.containment {
+                fm.max_abs_tau_after = fm.max_abs_tau_after.max(tau_abs);
+            }
+            if beyond {
+                fm.within_bounds = false;
+            }
+            let n_sat = s
+                .vehicle
+                .saturated
+                .iter()
+                .map(|&b| u64::from(b))
+                .sum::<u64>();
+            if self.saturation_counted {
+                fm.saturated_after += n_sat;
+            }
+            n_sat_all += n_sat;
+        }
+        (n_sat_all, channels)
+    }
 }
 
 impl MetricsAccumulator {
@@ -299,7 +390,7 @@ impl MetricsAccumulator {
             window_starts: starts,
             observer,
             last_above: vec![None; names.len()],
-            was_absent: Vec::new(),
+            was_absent: vec![false; names.len()],
             saturated_all: (0, 0),
         }
     }
@@ -323,84 +414,51 @@ impl MetricsAccumulator {
     /// a shorter slice leaves the rest present): their samples are not read, the step is
     /// added to their [`FollowerMetrics::missing`] times and counts as unsettled.
     pub fn update_with_absent(&mut self, t: f64, samples: &[FollowerSample], absent: &[bool]) {
-        if !absent.is_empty() && self.was_absent.is_empty() {
-            self.was_absent = vec![false; self.m.followers.len()];
-        }
         let m = &mut self.m;
-        let first = m.steps == 0;
+        let step = StepFlags {
+            t,
+            first: m.steps == 0,
+            containment: t >= m.containment_after,
+            estimation: t >= m.estimation_after,
+            saturation_counted: t >= m.saturation_free_after,
+            dt: self.dt,
+            settle_tolerance: m.settle_tolerance,
+            tau_max: self.tau_max,
+        };
         // the window containing t: the last start ≤ t
         let window = self.window_starts.iter().rposition(|&s| s <= t);
-        let containment = t >= m.containment_after;
-        let estimation = t >= m.estimation_after;
-        let saturation_counted = t >= m.saturation_free_after;
-        m.samples.containment += u64::from(containment);
-        m.samples.estimation += u64::from(estimation);
-        m.samples.saturation_free += u64::from(saturation_counted);
-        let mut n_sat_all = 0u64;
-        let mut channels = 0u64;
-        for (k, ((s, fm), last_above)) in samples
-            .iter()
-            .zip(&mut m.followers)
-            .zip(&mut self.last_above)
-            .enumerate()
-        {
-            if let Some(was) = self.was_absent.get_mut(k) {
-                let now = absent.get(k).copied().unwrap_or(false);
-                if now {
-                    match fm.missing.last_mut() {
-                        Some(gap) if *was => gap[1] = t,
-                        _ => fm.missing.push([t, t]),
-                    }
-                    *last_above = Some(t);
-                    fm.final_ec = f64::NAN;
-                }
-                *was = now;
-                if now {
-                    continue;
-                }
-            }
-            channels += 5;
-            let ec = norm(&s.ec);
-            if first {
-                fm.ec0 = ec;
-            }
-            fm.final_ec = ec;
-            fm.iae_ec += ec * self.dt;
-            let tau = &s.vehicle.tau_applied;
-            fm.effort += norm(tau) * self.dt;
-            if containment {
-                fm.max_ec_after = fm.max_ec_after.max(ec);
-            }
-            if estimation {
-                fm.max_ee_after = fm.max_ee_after.max(norm(&s.ee));
-            }
-            if ec >= m.settle_tolerance {
-                *last_above = Some(t);
-            }
-            let mut tau_abs = 0.0f64;
-            let mut beyond = false;
-            for (x, bound) in tau.iter().zip(self.tau_max.iter()) {
-                tau_abs = tau_abs.max(x.abs());
-                beyond |= x.abs() > *bound;
-            }
-            fm.max_abs_tau = fm.max_abs_tau.max(tau_abs);
-            if containment {
-                fm.max_abs_tau_after = fm.max_abs_tau_after.max(tau_abs);
-            }
-            if beyond {
-                fm.within_bounds = false;
-            }
-            let n_sat = s
-                .vehicle
-                .saturated
-                .iter()
-                .map(|&b| u64::from(b))
-                .sum::<u64>();
-            if saturation_counted {
-                fm.saturated_after += n_sat;
-            }
-            n_sat_all += n_sat;
-        }
+        m.samples.containment += u64::from(step.containment);
+        m.samples.estimation += u64::from(step.estimation);
+        m.samples.saturation_free += u64::from(step.saturation_counted);
+        let n = samples.len().min(m.followers.len());
+        let fold = |(c, (((s, fm), last), was)): (usize, _)| {
+            step.fold(c * FOLLOWERS_PER_TASK, s, fm, last, was, absent)
+        };
+        // each follower's metrics are its own (the same whichever thread folds them in), and
+        // the counts summed over followers are integers: the same in any order
+        let (n_sat_all, channels) =
+            if n >= PARALLEL_FOLLOWERS && rayon::current_thread_index().is_some() {
+                use rayon::prelude::*;
+                let (s, fm, last, was) = (
+                    samples[..n].par_chunks(FOLLOWERS_PER_TASK),
+                    m.followers[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+                    self.last_above[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+                    self.was_absent[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+                );
+                (s.zip(fm).zip(last).zip(was).enumerate())
+                    .map(fold)
+                    .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+            } else {
+                let (s, fm, last, was) = (
+                    samples[..n].chunks(FOLLOWERS_PER_TASK),
+                    m.followers[..n].chunks_mut(FOLLOWERS_PER_TASK),
+                    self.last_above[..n].chunks_mut(FOLLOWERS_PER_TASK),
+                    self.was_absent[..n].chunks_mut(FOLLOWERS_PER_TASK),
+                );
+                (s.zip(fm).zip(last).zip(was).enumerate())
+                    .map(fold)
+                    .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+            };
         self.saturated_all.0 += n_sat_all;
         self.saturated_all.1 += channels;
         if let Some(w) = window {
