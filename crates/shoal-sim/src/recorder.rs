@@ -245,6 +245,86 @@ pub struct CsvSink<W: Write> {
     groups: [bool; 11],
     /// Per follower, its in-neighbours' names (the `links` group).
     senders: Vec<Vec<String>>,
+    /// The row being written (reused).
+    row: Vec<u8>,
+    /// Per follower, where its message ages end in a row's ages.
+    age_ends: Vec<usize>,
+    /// A large fleet's row, formatted in parts on rayon's pool (reused).
+    parts: Vec<Vec<u8>>,
+}
+
+/// From this many followers a row is formatted on rayon's pool (when the caller is on it).
+const PARALLEL_ROW_FOLLOWERS: usize = 256;
+/// Followers per part of a row formatted in parallel.
+const FOLLOWERS_PER_PART: usize = 128;
+
+/// `,v` with v in ryu's shortest round-trip form.
+#[inline]
+fn put(o: &mut Vec<u8>, buf: &mut ryu::Buffer, v: f64) {
+    o.push(b',');
+    o.extend_from_slice(buf.format(v).as_bytes());
+}
+
+/// What a follower's cells of one row are made of.
+struct Cells<'a> {
+    groups: [bool; 11],
+    step: &'a Recorded<'a>,
+    age_ends: &'a [usize],
+}
+
+impl Cells<'_> {
+    /// Follower k's cells, each after a comma.
+    fn of(&self, o: &mut Vec<u8>, buf: &mut ryu::Buffer, k: usize) {
+        let [eta, nu, errors, tau, tau_cmd, q, qhat, gamma, hull_on, links_on, _] = self.groups;
+        let (s, hull) = (&self.step.followers[k], self.step.hull_distance[k]);
+        let ages = &self.step.link_ages
+            [k.checked_sub(1).map_or(0, |j| self.age_ends[j])..self.age_ends[k]];
+        if self.step.is_absent(k) {
+            // the follower's data is missing: its cells are empty, its ages skipped
+            let cells = 5 * (u8::from(eta) + u8::from(nu)) as usize
+                + 2 * usize::from(errors)
+                + 5 * [tau, tau_cmd, q, qhat].iter().filter(|&&on| on).count()
+                + usize::from(gamma)
+                + usize::from(hull_on)
+                + if links_on { ages.len() } else { 0 };
+            o.extend(std::iter::repeat(b',').take(cells));
+            return;
+        }
+        for (on, v) in [(eta, &s.vehicle.eta_earth), (nu, &s.vehicle.nu_body)] {
+            if on {
+                for &x in v.iter() {
+                    put(o, buf, x);
+                }
+            }
+        }
+        if errors {
+            put(o, buf, s.ec.norm());
+            put(o, buf, s.ee.norm());
+        }
+        for (on, v) in [
+            (tau, &s.vehicle.tau_applied),
+            (tau_cmd, &s.vehicle.tau_cmd),
+            (q, &s.vehicle.q_true),
+            (qhat, &s.vehicle.qhat),
+        ] {
+            if on {
+                for &x in v.iter() {
+                    put(o, buf, x);
+                }
+            }
+        }
+        if gamma {
+            put(o, buf, s.vehicle.gamma_norm);
+        }
+        if hull_on {
+            put(o, buf, hull);
+        }
+        if links_on {
+            for &a in ages {
+                put(o, buf, a);
+            }
+        }
+    }
 }
 
 impl<W: Write> CsvSink<W> {
@@ -263,6 +343,9 @@ impl<W: Write> CsvSink<W> {
             out,
             groups: g,
             senders: Vec::new(),
+            row: Vec::new(),
+            age_ends: Vec::new(),
+            parts: Vec::new(),
         }
     }
 
@@ -290,89 +373,79 @@ impl<W: Write> CsvSink<W> {
 impl<W: Write> Sink for CsvSink<W> {
     fn begin(&mut self, followers: &[String], leaders: &[String]) -> io::Result<()> {
         let groups = self.chosen();
-        writeln!(
-            self.out,
-            "{}",
-            columns_of(followers, leaders, &groups, &self.senders).join(",")
-        )
+        let columns = columns_of(followers, leaders, &groups, &self.senders);
+        // room for the longest row (a number is at most 24 characters, with its comma 25), so
+        // that recording allocates nothing once begun
+        const CELL: usize = 25;
+        let n = followers.len();
+        self.row.reserve(columns.len() * CELL + 1);
+        self.age_ends.reserve(n);
+        if n >= PARALLEL_ROW_FOLLOWERS {
+            let per_follower = (columns.len() - 1) / n.max(1)
+                + self.senders.iter().map(Vec::len).max().unwrap_or(0);
+            self.parts.resize_with(n.div_ceil(FOLLOWERS_PER_PART), || {
+                Vec::with_capacity(FOLLOWERS_PER_PART * per_follower * CELL)
+            });
+        }
+        writeln!(self.out, "{}", columns.join(","))
     }
 
     fn record(&mut self, step: &Recorded) -> io::Result<()> {
-        let (t, followers, leaders) = (step.t, step.followers, step.leaders);
-        let [eta, nu, errors, tau, tau_cmd, q, qhat, gamma, hull_on, links_on, leaders_on] =
-            self.groups;
-        let mut ages = step.link_ages;
-        let o = &mut self.out;
+        let n = step.followers.len().min(step.hull_distance.len());
+        // each follower's message ages: the next as many as it has senders (fewer where the
+        // slice ends)
+        self.age_ends.clear();
+        let mut end = 0;
+        for k in 0..n {
+            end += self
+                .senders
+                .get(k)
+                .map_or(0, Vec::len)
+                .min(step.link_ages.len() - end);
+            self.age_ends.push(end);
+        }
         let mut buf = ryu::Buffer::new();
         // ryu writes the shortest representation that reads back to the same f64 (as `{}` does,
         // three times faster); time is rounded to the nanosecond so 0.1-s rows read 12.3
-        o.write_all(buf.format((t * 1e9).round() / 1e9).as_bytes())?;
-        let mut put = |o: &mut W, v: f64| -> io::Result<()> {
-            o.write_all(b",")?;
-            o.write_all(buf.format(v).as_bytes())
+        let mut row = std::mem::take(&mut self.row);
+        row.clear();
+        row.extend_from_slice(buf.format((step.t * 1e9).round() / 1e9).as_bytes());
+        let cells = Cells {
+            groups: self.groups,
+            step,
+            age_ends: &self.age_ends,
         };
-        for (k, (s, &hull)) in followers.iter().zip(step.hull_distance).enumerate() {
-            if step.is_absent(k) {
-                // the follower's data is missing: its cells are empty, its ages skipped
-                let m = self.senders.get(k).map_or(0, Vec::len).min(ages.len());
-                ages = &ages[m..];
-                let cells = 5 * (u8::from(eta) + u8::from(nu)) as usize
-                    + 2 * usize::from(errors)
-                    + 5 * [tau, tau_cmd, q, qhat].iter().filter(|&&on| on).count()
-                    + usize::from(gamma)
-                    + usize::from(hull_on)
-                    + if links_on { m } else { 0 };
-                for _ in 0..cells {
-                    o.write_all(b",")?;
-                }
-                continue;
+        if n >= PARALLEL_ROW_FOLLOWERS && rayon::current_thread_index().is_some() {
+            // a large fleet's step loop runs on rayon's pool (its other threads would wait for
+            // this one): each task formats a run of followers, written in order
+            use rayon::prelude::*;
+            self.out.write_all(&row)?;
+            self.parts
+                .resize_with(n.div_ceil(FOLLOWERS_PER_PART), Vec::new);
+            self.parts.par_iter_mut().enumerate().for_each(|(c, part)| {
+                part.clear();
+                let mut buf = ryu::Buffer::new();
+                let from = c * FOLLOWERS_PER_PART;
+                (from..n.min(from + FOLLOWERS_PER_PART)).for_each(|k| cells.of(part, &mut buf, k));
+            });
+            for part in &self.parts {
+                self.out.write_all(part)?;
             }
-            for (on, v) in [(eta, &s.vehicle.eta_earth), (nu, &s.vehicle.nu_body)] {
-                if on {
-                    for &x in v.iter() {
-                        put(o, x)?;
-                    }
-                }
-            }
-            if errors {
-                put(o, s.ec.norm())?;
-                put(o, s.ee.norm())?;
-            }
-            for (on, v) in [
-                (tau, &s.vehicle.tau_applied),
-                (tau_cmd, &s.vehicle.tau_cmd),
-                (q, &s.vehicle.q_true),
-                (qhat, &s.vehicle.qhat),
-            ] {
-                if on {
-                    for &x in v.iter() {
-                        put(o, x)?;
-                    }
-                }
-            }
-            if gamma {
-                put(o, s.vehicle.gamma_norm)?;
-            }
-            if hull_on {
-                put(o, hull)?;
-            }
-            if links_on {
-                let m = self.senders.get(k).map_or(0, Vec::len).min(ages.len());
-                let (mine, rest) = ages.split_at(m);
-                for &a in mine {
-                    put(o, a)?;
-                }
-                ages = rest;
-            }
+            row.clear();
+        } else {
+            (0..n).for_each(|k| cells.of(&mut row, &mut buf, k));
         }
-        if leaders_on {
-            for l in leaders {
+        if self.groups[10] {
+            for l in step.leaders {
                 for &v in l.phi.iter() {
-                    put(o, v)?;
+                    put(&mut row, &mut buf, v);
                 }
             }
         }
-        o.write_all(b"\n")
+        row.push(b'\n');
+        let written = self.out.write_all(&row);
+        self.row = row;
+        written
     }
 
     fn finish(&mut self) -> io::Result<()> {

@@ -32,6 +32,9 @@ pub enum RunError {
 /// ([`Analysis::with_worker`]): they are a tenth of a small fleet's work, and a recorded step
 /// is handed over only every `record_stride` steps, so the hand-over costs nothing next to
 /// them. Rows reach the sink in order either way, so the output is the same byte for byte.
+/// A large fleet's step loop runs on rayon's pool, and there the metrics' update and the hull
+/// distances are spread over the pool's threads (each follower's numbers are its own, the
+/// same on any thread).
 pub struct Analysis<'s> {
     metrics: MetricsAccumulator,
     stride: u64,
@@ -47,6 +50,10 @@ enum Rows<'s> {
     /// On a worker thread, fed through a bounded queue of reused buffers.
     Worker(Worker<'s>),
 }
+
+/// From this many followers a recorded step's hull distances are computed on rayon's pool
+/// (when the caller is on it).
+const PARALLEL_HULL_DISTANCES: usize = 256;
 
 /// Turns a recorded step into a row: the hull distances, their statistics, the sink.
 struct RowWriter<'s, S: Sink + ?Sized> {
@@ -71,13 +78,27 @@ impl<S: Sink + ?Sized> RowWriter<'_, S> {
                 .iter()
                 .map(|l| l.phi.fixed_rows::<3>(0).into_owned()),
         );
-        for (k, (h, s)) in self.hull.iter_mut().zip(samples).enumerate() {
-            if absent.get(k).copied().unwrap_or(false) {
-                *h = f64::NAN;
-                continue;
-            }
-            let p = s.vehicle.eta_earth.fixed_rows::<3>(0).into_owned();
-            *h = distance_to_hull(&p, &self.leader_xyz).map_or(f64::NAN, |r| r.distance);
+        let leader_xyz = &self.leader_xyz[..];
+        let distance = |(k, (h, s)): (usize, (&mut f64, &FollowerSample))| {
+            *h = if absent.get(k).copied().unwrap_or(false) {
+                f64::NAN
+            } else {
+                let p = s.vehicle.eta_earth.fixed_rows::<3>(0).into_owned();
+                distance_to_hull(&p, leader_xyz).map_or(f64::NAN, |r| r.distance)
+            };
+        };
+        if samples.len() >= PARALLEL_HULL_DISTANCES && rayon::current_thread_index().is_some() {
+            // ≈ 6 000 instructions each, independent of one another: a large fleet's step loop
+            // runs on rayon's pool, whose other threads would wait for this one
+            use rayon::prelude::*;
+            let hull = self.hull.par_iter_mut().with_min_len(64);
+            hull.zip(samples).enumerate().for_each(distance);
+        } else {
+            self.hull
+                .iter_mut()
+                .zip(samples)
+                .enumerate()
+                .for_each(distance);
         }
         self.stats.update(t, &self.hull);
         self.sink.record(&Recorded {

@@ -245,3 +245,66 @@ fn a_fleet_names_its_vehicles_in_the_scenarios_order() {
     assert_eq!(followers, ["F5", "F2", "F3", "F4", "F1"]);
     assert_eq!(fleet.leader_names(), ["L6", "L7", "L8", "L9"]);
 }
+
+/// A large fleet's step loop runs on rayon's pool, and there the metrics' update, the hull
+/// distances and the CSV row are spread over the pool's threads; off the pool each is one
+/// loop. Fed the same steps of 1 100 generated followers (some of them missing for a while,
+/// at either side of a task's boundary), both give the same rows byte for byte and the same
+/// metrics.
+#[test]
+fn a_large_fleets_rows_and_metrics_are_the_same_spread_over_the_pool_as_in_one_loop() {
+    use shoal_sim::gen::{random_fleet, FleetSpec};
+    let mut s = random_fleet(&FleetSpec {
+        followers: 1_100,
+        leaders: 5,
+        seed: 7,
+        horizon: 0.012,
+        mean_in_degree: 2.5,
+    });
+    s.simulation.record_every = 0.003;
+    let v = s.validate().unwrap();
+    let mut fleet = Fleet::new(&v);
+    fleet.set_parallel(false);
+    let steps: Vec<_> = (0..=v.simulation.steps)
+        .map(|_| {
+            let t = fleet.time();
+            fleet.step().unwrap();
+            (t, fleet.samples().to_vec(), fleet.leader_states().to_vec())
+        })
+        .collect();
+    let missing = [0, 255, 256, 1_023, 1_024, 1_099];
+    let analyse = || {
+        let mut sink = CsvSink::new(Vec::new());
+        let mut analysis = Analysis::new(&v, &mut sink).unwrap();
+        for (n, (t, samples, leaders)) in steps.iter().enumerate() {
+            for &k in &missing {
+                analysis.set_absent(k, (4..9).contains(&n) && k % 2 == n % 2);
+            }
+            analysis.step(n as u64, *t, samples, leaders, &[]).unwrap();
+        }
+        let metrics = analysis.finish().unwrap();
+        (sink.into_inner(), metrics)
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let (csv_pool, metrics_pool) = pool.install(analyse);
+    let (csv_loop, metrics_loop) = std::thread::scope(|s| s.spawn(analyse).join().unwrap());
+    let rows = csv_loop.iter().filter(|&&c| c == b'\n').count();
+    assert_eq!(rows, 1 + 5, "header + rows at 0, 3, 6, 9, 12 ms");
+    assert!(csv_pool == csv_loop, "the rows differ");
+    assert_eq!(json(&metrics_pool), json(&metrics_loop));
+    // and each follower's own missing steps are its own: every other step of 4 … 8
+    for (k, f) in metrics_pool.followers.iter().enumerate() {
+        let expected: Vec<[f64; 2]> = if missing.contains(&k) {
+            (4..9)
+                .filter(|n| n % 2 == k % 2)
+                .map(|n| [steps[n].0; 2])
+                .collect()
+        } else {
+            Vec::new()
+        };
+        assert_eq!(f.missing, expected, "follower {k}");
+    }
+}
