@@ -230,6 +230,8 @@ pub struct MetricsAccumulator {
     last_above: Vec<Option<f64>>,
     /// Per follower: its data was missing at the previous step.
     was_absent: Vec<bool>,
+    /// Some entry of `was_absent` is true.
+    any_was_absent: bool,
     /// (saturated, all) channel-samples of the whole run.
     saturated_all: (u64, u64),
 }
@@ -244,6 +246,8 @@ fn norm(v: &Vec5) -> f64 {
 /// What one step of the metrics needs to know besides the samples.
 struct StepFlags {
     t: f64,
+    /// Some follower's data is missing at this step or was at the previous one.
+    tracking_missing: bool,
     first: bool,
     containment: bool,
     estimation: bool,
@@ -273,18 +277,27 @@ impl StepFlags {
         absent: &[bool],
     ) -> (u64, u64) {
         let (mut n_sat_all, mut channels) = (0, 0);
-        for (i, (s, fm)) in samples.iter().zip(followers).enumerate() {
-            // missing data: the step joins (or starts) a gap and counts as unsettled
-            let missing = absent.get(k0 + i).copied().unwrap_or(false);
-            let was_missing = std::mem::replace(&mut was_absent[i], missing);
-            if missing {
-                match fm.missing.last_mut() {
-                    Some(gap) if was_missing => gap[1] = self.t,
-                    _ => fm.missing.push([self.t, self.t]),
+        let followers = samples
+            .iter()
+            .zip(followers)
+            .zip(last_above)
+            .zip(was_absent);
+        for (i, (((s, fm), last_above), was_missing)) in followers.enumerate() {
+            if self.tracking_missing {
+                // missing data: the step joins (or starts) a gap and counts as unsettled
+                let missing = absent.get(k0 + i).copied().unwrap_or(false);
+                if missing {
+                    match fm.missing.last_mut() {
+                        Some(gap) if *was_missing => gap[1] = self.t,
+                        _ => fm.missing.push([self.t, self.t]),
+                    }
+                    *last_above = Some(self.t);
+                    fm.final_ec = f64::NAN;
                 }
-                last_above[i] = Some(self.t);
-                fm.final_ec = f64::NAN;
-                continue;
+                *was_missing = missing;
+                if missing {
+                    continue;
+                }
             }
             channels += 5;
             let ec = norm(&s.ec);
@@ -302,7 +315,7 @@ impl StepFlags {
                 fm.max_ee_after = fm.max_ee_after.max(norm(&s.ee));
             }
             if ec >= self.settle_tolerance {
-                last_above[i] = Some(self.t);
+                *last_above = Some(self.t);
             }
             let mut tau_abs = 0.0f64;
             let mut beyond = false;
@@ -391,6 +404,7 @@ impl MetricsAccumulator {
             observer,
             last_above: vec![None; names.len()],
             was_absent: vec![false; names.len()],
+            any_was_absent: false,
             saturated_all: (0, 0),
         }
     }
@@ -417,6 +431,7 @@ impl MetricsAccumulator {
         let m = &mut self.m;
         let step = StepFlags {
             t,
+            tracking_missing: !absent.is_empty() || self.any_was_absent,
             first: m.steps == 0,
             containment: t >= m.containment_after,
             estimation: t >= m.estimation_after,
@@ -431,9 +446,6 @@ impl MetricsAccumulator {
         m.samples.estimation += u64::from(step.estimation);
         m.samples.saturation_free += u64::from(step.saturation_counted);
         let n = samples.len().min(m.followers.len());
-        let fold = |(c, (((s, fm), last), was)): (usize, _)| {
-            step.fold(c * FOLLOWERS_PER_TASK, s, fm, last, was, absent)
-        };
         // each follower's metrics are its own (the same whichever thread folds them in), and
         // the counts summed over followers are integers: the same in any order
         let (n_sat_all, channels) =
@@ -445,20 +457,23 @@ impl MetricsAccumulator {
                     self.last_above[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
                     self.was_absent[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
                 );
+                let fold = |(c, (((s, fm), last), was)): (usize, _)| {
+                    step.fold(c * FOLLOWERS_PER_TASK, s, fm, last, was, absent)
+                };
                 (s.zip(fm).zip(last).zip(was).enumerate())
                     .map(fold)
                     .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
             } else {
-                let (s, fm, last, was) = (
-                    samples[..n].chunks(FOLLOWERS_PER_TASK),
-                    m.followers[..n].chunks_mut(FOLLOWERS_PER_TASK),
-                    self.last_above[..n].chunks_mut(FOLLOWERS_PER_TASK),
-                    self.was_absent[..n].chunks_mut(FOLLOWERS_PER_TASK),
-                );
-                (s.zip(fm).zip(last).zip(was).enumerate())
-                    .map(fold)
-                    .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+                step.fold(
+                    0,
+                    &samples[..n],
+                    &mut m.followers[..n],
+                    &mut self.last_above[..n],
+                    &mut self.was_absent[..n],
+                    absent,
+                )
             };
+        self.any_was_absent = absent.iter().any(|&a| a);
         self.saturated_all.0 += n_sat_all;
         self.saturated_all.1 += channels;
         if let Some(w) = window {
