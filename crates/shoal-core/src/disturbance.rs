@@ -3,6 +3,7 @@
 //! The paper's (docs/paper.md §3): τ_d,i = a_i sgn(ν_i) + b_i cos(t/60) + c_i sin(t/70), with
 //! a = [0.5, 0.3, 0.2, 0.6, 0.4], b = [0.6, 0.2, 0.6, 0.5, 0.5], c = [0.7, 0.3, 0.8, 0.5, 0.2].
 
+use crate::lane::{Lane, Vec5Of};
 use crate::sign::sgn;
 use crate::Vec5;
 use serde::{Deserialize, Serialize};
@@ -46,6 +47,12 @@ pub trait DisturbanceModel: Send + Sync + std::fmt::Debug {
     fn force_with_time_part(&self, _time_part: &Vec5, t: f64, nu_body: &Vec5) -> Vec5 {
         self.force(t, nu_body)
     }
+
+    /// The built-in model this is, if it is one (a lane set whose followers share it evaluates
+    /// it over the lanes).
+    fn builtin(&self) -> Option<&Disturbance> {
+        None
+    }
 }
 
 impl DisturbanceModel for Disturbance {
@@ -67,10 +74,31 @@ impl DisturbanceModel for Disturbance {
 
     #[inline]
     fn force_with_time_part(&self, time_part: &Vec5, _t: f64, nu_body: &Vec5) -> Vec5 {
+        self.force_with_time_part_in(time_part, nu_body)
+    }
+
+    fn builtin(&self) -> Option<&Disturbance> {
+        Some(self)
+    }
+}
+
+impl Disturbance {
+    /// τ_d(t, ν) given its time part, of one follower (`f64`) or of the followers of a lane set
+    /// that share this model: time part + (a ∘ sgn(ν)) · scale, channel by channel.
+    #[inline]
+    pub fn force_with_time_part_in<T: Lane>(
+        &self,
+        time_part: &Vec5,
+        nu_body: &Vec5Of<T>,
+    ) -> Vec5Of<T> {
         match self {
-            Disturbance::None => Vec5::zeros(),
+            Disturbance::None => Vec5Of::repeat(T::splat(0.0)),
             Disturbance::SignCosSin(d) => {
-                time_part + d.sign_amp.component_mul(&nu_body.map(sgn)) * d.scale
+                let at = |i: usize| {
+                    T::splat(time_part[i])
+                        + T::splat(d.sign_amp[i]) * nu_body[i].sgn() * T::splat(d.scale)
+                };
+                Vec5Of::new(at(0), at(1), at(2), at(3), at(4))
             }
         }
     }

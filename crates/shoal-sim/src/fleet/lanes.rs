@@ -9,7 +9,7 @@ use crate::vehicle::VehicleSim;
 use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
 use shoal_core::controller::{ControlBlocks, StepOutputOf};
-use shoal_core::disturbance::DisturbanceModel;
+use shoal_core::disturbance::{Disturbance, DisturbanceModel};
 use shoal_core::lane::{gather5, lane5, scatter5, F64x4, Lane, LaneFault, LaneMask};
 use shoal_core::lane::{LowestLaneFault, OnFault, StopAtFault, Vec5Of};
 use shoal_core::plant::PlantLanes;
@@ -30,6 +30,8 @@ pub(super) struct LaneSet {
     disturbances: [Arc<dyn DisturbanceModel>; 4],
     /// Per lane, the index of its disturbance model among the fleet's distinct ones.
     dist_groups: [usize; 4],
+    /// The built-in model all four lanes share, if they do (evaluated over the lanes).
+    shared_disturbance: Option<Disturbance>,
     /// Per leader j, the four followers' weights w_kj (their rows of W, for η_d).
     w_columns: Box<[F64x4]>,
     /// A failure of the last step (collected in follower order after a parallel step).
@@ -60,6 +62,12 @@ impl LaneSet {
             follower_in: vehicles.map(|v| edges(v.follower_in(), v.controller().in_weights().1)),
             disturbances: vehicles.map(|v| v.disturbance().clone()),
             dist_groups,
+            shared_disturbance: {
+                let first = vehicles[0].disturbance().builtin();
+                let same = vehicles.iter().all(|v| v.disturbance().builtin() == first)
+                    && dist_groups.iter().all(|&g| g == dist_groups[0]);
+                first.filter(|_| same).copied()
+            },
             w_columns: (0..w_rows[0].len())
                 .map(|j| F64x4(w_rows.map(|row| row[j])))
                 .collect(),
@@ -153,15 +161,22 @@ impl LaneSet {
             .step_from_rates((&eta, &x2), &attitude, &rates, dt, &mut out, on_fault)
             .map_err(Failed::Unchanged)?;
         // the plant: each follower's τ_d at t and its ν, then one Euler step of the four
-        let tau_d: [Vec5; 4] = std::array::from_fn(|i| {
-            let nu_i = lane5(&nu, i);
-            let d = &self.disturbances[i];
-            match &ctx.time_parts[self.dist_groups[i]] {
-                Some(tp) => d.force_with_time_part(tp, ctx.t, &nu_i),
-                None => d.force(ctx.t, &nu_i),
+        let shared =
+            (self.shared_disturbance.as_ref()).zip(ctx.time_parts[self.dist_groups[0]].as_ref());
+        let tau_d = match shared {
+            Some((d, time_part)) => d.force_with_time_part_in(time_part, &nu),
+            None => {
+                let tau_d: [Vec5; 4] = std::array::from_fn(|i| {
+                    let nu_i = lane5(&nu, i);
+                    let d = &self.disturbances[i];
+                    match &ctx.time_parts[self.dist_groups[i]] {
+                        Some(tp) => d.force_with_time_part(tp, ctx.t, &nu_i),
+                        None => d.force(ctx.t, &nu_i),
+                    }
+                });
+                gather5(tau_d.each_ref())
             }
-        });
-        let tau_d = gather5(tau_d.each_ref());
+        };
         let tau = &out.tau_applied;
         let stepped = match self.blocks.check_gamma() {
             Ok(()) => {
