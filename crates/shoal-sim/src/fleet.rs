@@ -528,7 +528,11 @@ impl Fleet {
             self.lane_sets
                 .par_iter_mut()
                 .zip(lane_samples.par_chunks_exact_mut(4))
-                .for_each(|(set, samples)| set.step(samples, &ctx));
+                .for_each(|(set, samples)| {
+                    if let Some(samples) = four(samples) {
+                        set.step(samples, &ctx);
+                    }
+                });
             self.followers
                 .par_iter_mut()
                 .zip(own_samples.par_iter_mut())
@@ -540,7 +544,9 @@ impl Fleet {
                 .iter_mut()
                 .zip(lane_samples.chunks_exact_mut(4))
             {
-                set.step(samples, &ctx);
+                if let Some(samples) = four(samples) {
+                    set.step(samples, &ctx);
+                }
             }
             for (j, (f, sample)) in self.followers.iter_mut().zip(own_samples).enumerate() {
                 f.step(in_lanes + j, sample, &ctx);
@@ -559,6 +565,13 @@ impl Fleet {
         self.step_index += 1;
         Ok(())
     }
+}
+
+/// A lane set's four samples as an array (whose writes need no length check per lane), from
+/// `chunks_exact_mut(4)`: never `None`.
+#[inline(always)]
+fn four(samples: &mut [FollowerSample]) -> Option<&mut [FollowerSample; 4]> {
+    samples.try_into().ok()
 }
 
 /// What every follower reads during one step (the same for all: Jacobi-style).

@@ -97,7 +97,7 @@ impl LaneSet {
     /// the plant's step, which a failing check leaves undone. A failed set's state is what
     /// that left.
     #[inline]
-    pub(super) fn step(&mut self, samples: &mut [FollowerSample], ctx: &StepContext) {
+    pub(super) fn step(&mut self, samples: &mut [FollowerSample; 4], ctx: &StepContext) {
         if let Err(failed) = self.try_step(samples, ctx, &mut StopAtFault) {
             self.fail(failed, samples, ctx);
         }
@@ -105,7 +105,7 @@ impl LaneSet {
 
     #[cold]
     #[inline(never)]
-    fn fail(&mut self, failed: Failed, samples: &mut [FollowerSample], ctx: &StepContext) {
+    fn fail(&mut self, failed: Failed, samples: &mut [FollowerSample; 4], ctx: &StepContext) {
         let fault = match failed {
             Failed::Unchanged(first) => {
                 let mut lowest = LowestLaneFault::default();
@@ -130,7 +130,7 @@ impl LaneSet {
     #[inline(always)]
     fn try_step<P: OnFault>(
         &mut self,
-        samples: &mut [FollowerSample],
+        samples: &mut [FollowerSample; 4],
         ctx: &StepContext,
         on_fault: &mut P,
     ) -> Result<(), Failed> {
