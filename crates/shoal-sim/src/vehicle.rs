@@ -9,6 +9,7 @@ use crate::comm::{Inbox, NetworkStep};
 use crate::model::Model;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement, StepOutput};
 use shoal_core::disturbance::DisturbanceModel;
+use shoal_core::lane::{Lane, Vec5Of};
 use shoal_core::leader::LeaderState;
 use shoal_core::plant::{Integrator, Plant};
 use shoal_core::topology::Node;
@@ -422,9 +423,17 @@ pub fn desired(w_row: &[f64], leaders: &[LeaderState]) -> (Vec5, Vec5) {
 /// η_d = Σ_j w_kj φ_j alone (the metrics need no η̇_d).
 #[inline]
 pub fn desired_position(w_row: &[f64], leaders: &[LeaderState]) -> Vec5 {
-    let mut eta_desired = Vec5::zeros();
-    for (l, &wkj) in leaders.iter().zip(w_row) {
-        eta_desired += l.phi * wkj;
+    desired_position_in(w_row, leaders)
+}
+
+/// [`desired_position`] of one follower (`weights` its row of W) or of the followers of a lane
+/// set (per leader j, their weights w_kj in lanes): summed from 0 in leader order.
+#[inline]
+pub fn desired_position_in<T: Lane>(weights: &[T], leaders: &[LeaderState]) -> Vec5Of<T> {
+    let mut eta_desired = Vec5Of::repeat(T::splat(0.0));
+    for (l, &w) in leaders.iter().zip(weights) {
+        let (phi, s) = (&l.phi, T::splat);
+        eta_desired += Vec5Of::new(s(phi[0]), s(phi[1]), s(phi[2]), s(phi[3]), s(phi[4])) * w;
     }
     eta_desired
 }

@@ -5,7 +5,7 @@
 //! (evaluated at its own ν), its η_d from its row of W, the diagnostics it records.
 
 use super::{FollowerSample, StepContext, StepError};
-use crate::vehicle::VehicleSim;
+use crate::vehicle::{desired_position_in, VehicleSim};
 use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
 use shoal_core::controller::{ControlBlocks, StepOutputOf};
@@ -213,13 +213,8 @@ impl LaneSet {
         let tau = &out.tau_cmd;
         scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_cmd));
         scatter5(&out.qhat, samples.iter_mut().map(|s| &mut s.vehicle.qhat));
-        // η_d = Σ_j w_kj φ_j (from 0, in leader order, as one follower's η_d), E_c, E_e
-        let mut eta_desired = Vec5Of::<F64x4>::zeros();
-        for (leader, &w) in ctx.leader_states.iter().zip(self.w_columns.iter()) {
-            let phi = &leader.phi;
-            let s = F64x4::splat;
-            eta_desired += Vec5Of::new(s(phi[0]), s(phi[1]), s(phi[2]), s(phi[3]), s(phi[4])) * w;
-        }
+        // η_d = Σ_j w_kj φ_j (one follower's formula over the lanes), E_c, E_e
+        let eta_desired = desired_position_in(&self.w_columns, ctx.leader_states);
         scatter5(&eta_desired, samples.iter_mut().map(|s| &mut s.eta_desired));
         let ec = eta - eta_desired;
         scatter5(&ec, samples.iter_mut().map(|s| &mut s.ec));
