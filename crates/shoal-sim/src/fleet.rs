@@ -567,6 +567,14 @@ impl Fleet {
     }
 }
 
+/// Whether work over `n` followers, from `from` of them, is spread over rayon's pool: only when
+/// the caller runs on the pool, as a large fleet's step loop does ([`crate::run::run`]), whose
+/// other threads would otherwise wait for it. (Off the pool the work stays one loop: a small
+/// fleet's helper threads already use the other cores.)
+pub(crate) fn spread_over_the_pool(n: usize, from: usize) -> bool {
+    n >= from && rayon::current_thread_index().is_some()
+}
+
 /// A lane set's four samples as an array (whose writes need no length check per lane), from
 /// `chunks_exact_mut(4)`: never `None`.
 #[inline(always)]

@@ -448,31 +448,30 @@ impl MetricsAccumulator {
         let n = samples.len().min(m.followers.len());
         // each follower's metrics are its own (the same whichever thread folds them in), and
         // the counts summed over followers are integers: the same in any order
-        let (n_sat_all, channels) =
-            if n >= PARALLEL_FOLLOWERS && rayon::current_thread_index().is_some() {
-                use rayon::prelude::*;
-                let (s, fm, last, was) = (
-                    samples[..n].par_chunks(FOLLOWERS_PER_TASK),
-                    m.followers[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
-                    self.last_above[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
-                    self.was_absent[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
-                );
-                let fold = |(c, (((s, fm), last), was)): (usize, _)| {
-                    step.fold(c * FOLLOWERS_PER_TASK, s, fm, last, was, absent)
-                };
-                (s.zip(fm).zip(last).zip(was).enumerate())
-                    .map(fold)
-                    .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
-            } else {
-                step.fold(
-                    0,
-                    &samples[..n],
-                    &mut m.followers[..n],
-                    &mut self.last_above[..n],
-                    &mut self.was_absent[..n],
-                    absent,
-                )
+        let (n_sat_all, channels) = if crate::fleet::spread_over_the_pool(n, PARALLEL_FOLLOWERS) {
+            use rayon::prelude::*;
+            let (s, fm, last, was) = (
+                samples[..n].par_chunks(FOLLOWERS_PER_TASK),
+                m.followers[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+                self.last_above[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+                self.was_absent[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+            );
+            let fold = |(c, (((s, fm), last), was)): (usize, _)| {
+                step.fold(c * FOLLOWERS_PER_TASK, s, fm, last, was, absent)
             };
+            (s.zip(fm).zip(last).zip(was).enumerate())
+                .map(fold)
+                .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+        } else {
+            step.fold(
+                0,
+                &samples[..n],
+                &mut m.followers[..n],
+                &mut self.last_above[..n],
+                &mut self.was_absent[..n],
+                absent,
+            )
+        };
         self.any_was_absent = absent.iter().any(|&a| a);
         self.saturated_all.0 += n_sat_all;
         self.saturated_all.1 += channels;

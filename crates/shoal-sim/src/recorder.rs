@@ -415,7 +415,7 @@ impl<W: Write> Sink for CsvSink<W> {
             step,
             age_ends: &self.age_ends,
         };
-        if n >= PARALLEL_ROW_FOLLOWERS && rayon::current_thread_index().is_some() {
+        if crate::fleet::spread_over_the_pool(n, PARALLEL_ROW_FOLLOWERS) {
             // a large fleet's step loop runs on rayon's pool (its other threads would wait for
             // this one): each task formats a run of followers, written in order
             use rayon::prelude::*;

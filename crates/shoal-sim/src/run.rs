@@ -87,7 +87,7 @@ impl<S: Sink + ?Sized> RowWriter<'_, S> {
                 distance_to_hull(&p, leader_xyz).map_or(f64::NAN, |r| r.distance)
             };
         };
-        if samples.len() >= PARALLEL_HULL_DISTANCES && rayon::current_thread_index().is_some() {
+        if crate::fleet::spread_over_the_pool(samples.len(), PARALLEL_HULL_DISTANCES) {
             // ≈ 6 000 instructions each, independent of one another: a large fleet's step loop
             // runs on rayon's pool, whose other threads would wait for this one
             use rayon::prelude::*;
