@@ -435,7 +435,8 @@ impl<W: Write> Sink for CsvSink<W> {
         } else {
             (0..n).for_each(|k| cells.of(&mut row, &mut buf, k));
         }
-        if self.groups[10] {
+        let [.., leaders_on] = self.groups;
+        if leaders_on {
             for l in step.leaders {
                 for &v in l.phi.iter() {
                     put(&mut row, &mut buf, v);
