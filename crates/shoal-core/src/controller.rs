@@ -13,7 +13,9 @@ use crate::blocks::disturbance_observer::{DisturbanceObserver, DisturbanceObserv
 use crate::blocks::estimator::{
     Estimate, EstimateOf, Estimator, EstimatorOf, EstimatorRates, EstimatorRatesOf,
 };
-use crate::blocks::tracking_differentiator::{Differentiator, DifferentiatorOf};
+use crate::blocks::tracking_differentiator::{
+    Differentiator, DifferentiatorOf, DifferentiatorStateOf,
+};
 use crate::blocks::virtual_control::{VirtualCommandOf, VirtualControl, VirtualControlOf};
 use crate::error::ensure_finite_lanes;
 use crate::kinematics::{Attitude, AttitudeOf};
@@ -84,7 +86,53 @@ pub struct ControlBlocksOf<T: Lane> {
 /// One follower's blocks.
 pub type ControlBlocks = ControlBlocksOf<f64>;
 
+/// What a [`ControlBlocksOf`] changes as it steps: the estimate x̂ of (9), the
+/// differentiator's state (24), the observer's ω1, ω3 (26) and the auxiliary system's γ (35).
+/// The gains, options and nominal model are the rest, the same at every step: a lane set
+/// keeps its state apart from the blocks it shares with the sets of the same gains
+/// ([`ControlBlocksOf::step_from_rates_at`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlStateOf<T: Lane> {
+    /// x̂1, x̂2 of (9): what the followers broadcast.
+    pub estimate: EstimateOf<T>,
+    differentiator: DifferentiatorStateOf<T>,
+    omega1: Vec5Of<T>,
+    omega3: Vec5Of<T>,
+    gamma: Vec5Of<T>,
+}
+
+impl<T: Lane> ControlStateOf<T> {
+    /// The check that follows [`ControlBlocksOf::step_from_rates_at`]: the auxiliary system's
+    /// new γ is finite.
+    #[inline]
+    pub fn check_gamma(&self) -> Result<(), LaneFault> {
+        ensure_finite_lanes("gamma", &self.gamma)
+    }
+}
+
 impl<T: Lane> ControlBlocksOf<T> {
+    /// What the blocks change as they step.
+    #[inline]
+    pub fn state(&self) -> ControlStateOf<T> {
+        ControlStateOf {
+            estimate: self.estimator.estimate,
+            differentiator: self.differentiator.state(),
+            omega1: self.observer.omega1,
+            omega3: self.observer.omega3,
+            gamma: self.auxiliary.gamma,
+        }
+    }
+
+    /// Puts `state` (of [`Self::state`]) in.
+    #[inline]
+    pub fn set_state(&mut self, state: &ControlStateOf<T>) {
+        self.estimator.estimate = state.estimate;
+        self.differentiator.set_state(&state.differentiator);
+        self.observer.omega1 = state.omega1;
+        self.observer.omega3 = state.omega3;
+        self.auxiliary.gamma = state.gamma;
+    }
+
     /// One step of (19)–(35) and (3) from the pose x1 = η, the velocity x2 = η̇, J(η) and the
     /// estimator's rates at the current estimate: writes `out` and advances every block by
     /// explicit Euler. A non-finite τ_s goes to `on_fault`; ended there ([`StopAtFault`]), it
@@ -93,6 +141,34 @@ impl<T: Lane> ControlBlocksOf<T> {
     #[inline]
     pub fn step_from_rates(
         &mut self,
+        x: (&Vec5Of<T>, &Vec5Of<T>),
+        att: &AttitudeOf<T>,
+        rates: &EstimatorRatesOf<T>,
+        dt: T,
+        out: &mut StepOutputOf<T>,
+        on_fault: &mut impl OnFault,
+    ) -> Result<(), LaneFault> {
+        let mut state = self.state();
+        let stepped = self.step_from_rates_at(&mut state, x, att, rates, dt, out, on_fault);
+        self.set_state(&state);
+        stepped
+    }
+
+    /// The check that follows [`Self::step_from_rates`]: the auxiliary system's new γ is
+    /// finite (the blocks have advanced and `out` holds the step's outputs either way).
+    #[inline]
+    pub fn check_gamma(&self) -> Result<(), LaneFault> {
+        ensure_finite_lanes("gamma", &self.auxiliary.gamma)
+    }
+
+    /// [`Self::step_from_rates`] of `state`: these blocks' gains and options, that state (a
+    /// lane set's, whose blocks are shared with the sets of the same gains; the blocks' own
+    /// state is not read). The new γ is checked after, by [`ControlStateOf::check_gamma`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn step_from_rates_at(
+        &self,
+        state: &mut ControlStateOf<T>,
         (x1, x2): (&Vec5Of<T>, &Vec5Of<T>),
         att: &AttitudeOf<T>,
         rates: &EstimatorRatesOf<T>,
@@ -100,16 +176,16 @@ impl<T: Lane> ControlBlocksOf<T> {
         out: &mut StepOutputOf<T>,
         on_fault: &mut impl OnFault,
     ) -> Result<(), LaneFault> {
-        let est = self.estimator.estimate;
+        let est = state.estimate;
         // (19)–(22) virtual control, (24) its derivative
         let VirtualCommandOf { e1, alpha, e1_law } = self.virtual_control.command(x1, &est, rates);
-        let alpha_rates = self.differentiator.rates(&alpha, dt);
+        let alpha_rates = (self.differentiator).rates_at(&mut state.differentiator, &alpha, dt);
         let e2 = self
             .virtual_control
             .velocity_error(x2, &alpha, &alpha_rates.alpha_d);
         // (34) control law with (26)'s ω3 and (35)'s γ, and (3) saturation
-        let omega3 = self.observer.output();
-        let gamma = self.auxiliary.output();
+        let omega3 = self.observer.output_at(&state.omega3);
+        let gamma = self.auxiliary.output_at(&state.gamma);
         let law = LawInputsOf {
             e1: e1_law,
             e2,
@@ -127,11 +203,12 @@ impl<T: Lane> ControlBlocksOf<T> {
         let b_tau = att.apply(&tau_applied.component_mul(inv_mass));
 
         // advance every block from this step's values
-        self.estimator.advance(rates, dt);
-        self.differentiator.advance(&alpha, dt);
-        self.observer.advance(x2, &b_tau, dt);
+        state.estimate.advance(rates, dt);
+        (self.differentiator).advance_at(&mut state.differentiator, &alpha, dt);
+        let omega = (&mut state.omega1, &mut state.omega3);
+        self.observer.advance_at(omega.0, omega.1, x2, &b_tau, dt);
         let e2_b_dtau = || e2.dot(&att.apply(&delta_tau.component_mul(inv_mass)));
-        self.auxiliary.advance(&delta_tau, e2_b_dtau, dt);
+        (self.auxiliary).advance_at(&mut state.gamma, &delta_tau, e2_b_dtau, dt);
 
         // field by field: a struct literal is built on the stack and then copied
         out.tau_cmd = tau_cmd;
@@ -145,13 +222,6 @@ impl<T: Lane> ControlBlocksOf<T> {
         out.alpha = alpha;
         out.attitude = *att;
         Ok(())
-    }
-
-    /// The check that follows [`Self::step_from_rates`]: the auxiliary system's new γ is
-    /// finite (the blocks have advanced and `out` holds the step's outputs either way).
-    #[inline]
-    pub fn check_gamma(&self) -> Result<(), LaneFault> {
-        ensure_finite_lanes("gamma", &self.auxiliary.gamma)
     }
 }
 

@@ -264,7 +264,26 @@ impl PlantLanes {
         dt: f64,
         on_fault: &mut impl OnFault,
     ) -> Result<PlantRatesOf<F64x4>, LaneFault> {
-        let (eta, nu) = (self.eta_earth, self.nu_body);
+        let (mut eta, mut nu) = (self.eta_earth, self.nu_body);
+        let d = tau_disturbance;
+        let rates = self.step_euler_at((&mut eta, &mut nu), attitude, tau_applied, d, dt, on_fault);
+        (self.eta_earth, self.nu_body) = (eta, nu);
+        rates
+    }
+
+    /// [`Self::step_euler`] of the state (η, ν) = `state`: these plants' models, that state (a
+    /// lane set's, whose plants are shared with the sets of the same models; the plants' own
+    /// state is not read).
+    pub fn step_euler_at(
+        &self,
+        state: (&mut Vec5Of<F64x4>, &mut Vec5Of<F64x4>),
+        attitude: Option<&AttitudeOf<F64x4>>,
+        tau_applied: &Vec5Of<F64x4>,
+        tau_disturbance: Vec5Of<F64x4>,
+        dt: f64,
+        on_fault: &mut impl OnFault,
+    ) -> Result<PlantRatesOf<F64x4>, LaneFault> {
+        let (eta, nu) = (*state.0, *state.1);
         let (attitude, nu_dot, eta_dot) = start_of_step(
             self.vehicle.as_lanes(),
             &self.inverse_mass,
@@ -275,9 +294,7 @@ impl PlantLanes {
             on_fault,
         )?;
         let dt = F64x4::splat(dt);
-        let (eta_new, nu_new) = euler_step((&eta, &nu), (&eta_dot, &nu_dot), dt, on_fault)?;
-        self.eta_earth = eta_new;
-        self.nu_body = nu_new;
+        (*state.0, *state.1) = euler_step((&eta, &nu), (&eta_dot, &nu_dot), dt, on_fault)?;
         Ok(PlantRatesOf {
             attitude,
             tau_disturbance,

@@ -160,7 +160,7 @@ fn lanes(c: &mut Criterion) {
     // in-neighbour, then the Euler plant reusing its J(η)): four one after the other, and four
     // in lanes (the estimator's sums over the gathered messages, the blocks, the plant)
     {
-        use shoal_core::blocks::estimator::EstimateOf;
+        use shoal_core::blocks::estimator::{EstimateOf, InNeighbourSumsOf};
         use shoal_core::controller::{blocks_in_lanes, StepOutputOf};
         use shoal_core::kinematics::AttitudeOf;
         use shoal_core::lane::Lane;
@@ -195,12 +195,14 @@ fn lanes(c: &mut Criterion) {
             })
         });
         let ctls: Vec<Controller> = (0..4).map(|_| controller()).collect();
-        let mut blocks = blocks_in_lanes([
+        // as a lane set holds them: the blocks' gains (shared) apart from their state
+        let blocks = blocks_in_lanes([
             ctls[0].blocks(),
             ctls[1].blocks(),
             ctls[2].blocks(),
             ctls[3].blocks(),
         ]);
+        let mut state = blocks.state();
         let all = Mask4::from_bools([true; 4]);
         let lanes_of = |v: &Vec5| gather5([v, v, v, v]);
         let l4: Vec<(F64x4, Mask4, LeaderStateOf<F64x4>)> = l
@@ -219,8 +221,9 @@ fn lanes(c: &mut Criterion) {
                 xhat2: lanes_of(&est[0].xhat2),
             },
         )];
-        let mut plants4 = PlantLanes::gather([&plants[0], &plants[1], &plants[2], &plants[3]]);
+        let plants4 = PlantLanes::gather([&plants[0], &plants[1], &plants[2], &plants[3]]);
         let (eta0, nu0) = (plants4.eta_earth, plants4.nu_body);
+        let (mut eta, mut nu) = (eta0, nu0);
         let tau_d4 = gather5([&tau_d[0], &tau_d[1], &tau_d[2], &tau_d[3]]);
         let mut out4 = StepOutputOf::<F64x4>::default();
         let dt4 = F64x4::splat(1e-3);
@@ -228,23 +231,25 @@ fn lanes(c: &mut Criterion) {
             b.iter(|| {
                 // the fleet's check policy: every lane finishes the step
                 let mut faults = LowestLaneFault::default();
-                let att = AttitudeOf::of_lanes_with(&plants4.eta_earth, &mut faults).unwrap();
-                let x2 = att.apply(&plants4.nu_body);
-                let rates = blocks.estimator.rates_where(
+                let att = AttitudeOf::of_lanes_with(&eta, &mut faults).unwrap();
+                let x2 = att.apply(&nu);
+                let sums = InNeighbourSumsOf::of(
+                    &state.estimate,
                     l4.iter().map(|(w, h, s)| (*w, *h, s)),
                     f4.iter().map(|(w, h, s)| (*w, *h, s)),
-                    dt4,
                 );
-                let x = (&plants4.eta_earth, &x2);
+                let rates = (blocks.estimator).rates_from_sums_at(&state.estimate, &sums, dt4);
+                let x = (&eta, &x2);
                 blocks
-                    .step_from_rates(x, &att, &rates, dt4, &mut out4, &mut faults)
+                    .step_from_rates_at(&mut state, x, &att, &rates, dt4, &mut out4, &mut faults)
                     .unwrap();
                 let tau = &out4.tau_applied;
+                let att = Some(&out4.attitude);
                 plants4
-                    .step_euler(Some(&out4.attitude), tau, tau_d4, 1e-3, &mut faults)
+                    .step_euler_at((&mut eta, &mut nu), att, tau, tau_d4, 1e-3, &mut faults)
                     .unwrap();
                 faults.into_result().unwrap();
-                (plants4.eta_earth, plants4.nu_body) = (eta0, nu0);
+                (eta, nu) = (eta0, nu0);
             })
         });
     }

@@ -366,6 +366,7 @@ impl Fleet {
         }
         let sets = self.followers.len() / 4;
         let (w, m) = (&self.w, self.leader_states.len());
+        let mut shared = Vec::new();
         self.lane_sets = self
             .followers
             .chunks_exact(4)
@@ -376,6 +377,7 @@ impl Fleet {
                     std::array::from_fn(|i| &four[i].vehicle),
                     std::array::from_fn(|i| four[i].dist_group),
                     std::array::from_fn(|i| &w[(4 * j + i) * m..(4 * j + i + 1) * m]),
+                    &mut shared,
                 )
             })
             .collect();

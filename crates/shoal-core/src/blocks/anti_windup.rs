@@ -44,8 +44,14 @@ impl<T: Lane> AuxiliarySystemOf<T> {
     /// The γ that enters (34) this step: γ, or 0 when the system is off.
     #[inline]
     pub fn output(&self) -> Vec5Of<T> {
+        self.output_at(&self.gamma)
+    }
+
+    /// [`Self::output`] at the state `gamma` (this system's gains, that state).
+    #[inline]
+    pub fn output_at(&self, gamma: &Vec5Of<T>) -> Vec5Of<T> {
         match self.variant {
-            AuxiliaryVariant::Paper | AuxiliaryVariant::Bounded => self.gamma,
+            AuxiliaryVariant::Paper | AuxiliaryVariant::Bounded => *gamma,
             AuxiliaryVariant::Off => Vec5Of::zeros(),
         }
     }
@@ -54,12 +60,29 @@ impl<T: Lane> AuxiliarySystemOf<T> {
     /// computes e2ᵀ B Δτ, called only where the form needs it (outside the ball, in some lane).
     #[inline]
     pub fn advance(&mut self, delta_tau: &Vec5Of<T>, e2_b_dtau: impl FnOnce() -> T, dt: T) {
+        let mut gamma = self.gamma;
+        self.advance_at(&mut gamma, delta_tau, e2_b_dtau, dt);
+        self.gamma = gamma;
+    }
+
+    /// [`Self::advance`] of the state `gamma` (this system's gains, that state: a lane set
+    /// keeps its state apart from the gains it shares).
+    #[inline]
+    pub fn advance_at(
+        &self,
+        gamma: &mut Vec5Of<T>,
+        delta_tau: &Vec5Of<T>,
+        e2_b_dtau: impl FnOnce() -> T,
+        dt: T,
+    ) {
         match self.variant {
             AuxiliaryVariant::Paper => {
-                let gamma_dot = self.rate_paper(delta_tau, e2_b_dtau);
-                self.gamma += gamma_dot * dt;
+                let gamma_dot = self.rate_paper_at(gamma, delta_tau, e2_b_dtau);
+                *gamma += gamma_dot * dt;
             }
-            AuxiliaryVariant::Bounded => self.step_bounded(delta_tau, e2_b_dtau, dt),
+            AuxiliaryVariant::Bounded => {
+                *gamma = self.bounded_step_of(gamma, delta_tau, e2_b_dtau, dt)
+            }
             AuxiliaryVariant::Off => {}
         }
     }
@@ -67,13 +90,23 @@ impl<T: Lane> AuxiliarySystemOf<T> {
     /// γ̇ of (35) as printed.
     #[inline]
     pub fn rate_paper(&self, delta_tau: &Vec5Of<T>, e2_b_dtau: impl FnOnce() -> T) -> Vec5Of<T> {
-        let g2 = norm_squared(&self.gamma);
+        self.rate_paper_at(&self.gamma, delta_tau, e2_b_dtau)
+    }
+
+    #[inline]
+    fn rate_paper_at(
+        &self,
+        gamma: &Vec5Of<T>,
+        delta_tau: &Vec5Of<T>,
+        e2_b_dtau: impl FnOnce() -> T,
+    ) -> Vec5Of<T> {
+        let g2 = norm_squared(gamma);
         let dead = g2.sqrt().lt(self.b).or(g2.eq(T::splat(0.0)));
         if dead.all() {
             return Vec5Of::zeros();
         }
-        let rate = -self.h4.component_mul(&self.gamma)
-            - self.gamma * ((e2_b_dtau().abs() + T::splat(0.5) * norm_squared(delta_tau)) / g2)
+        let rate = -self.h4.component_mul(gamma)
+            - gamma * ((e2_b_dtau().abs() + T::splat(0.5) * norm_squared(delta_tau)) / g2)
             + delta_tau;
         rate.map(|r| T::select(dead, T::splat(0.0), r))
     }
@@ -89,8 +122,20 @@ impl<T: Lane> AuxiliarySystemOf<T> {
     /// Step 2 keeps the direction of γ and stops on the ball, so γ can never be thrown across
     /// it, and every quantity stays finite for finite Δτ (an infinite S only lands γ on the ball).
     pub fn step_bounded(&mut self, delta_tau: &Vec5Of<T>, e2_b_dtau: impl FnOnce() -> T, dt: T) {
+        self.gamma = self.bounded_step_of(&self.gamma, delta_tau, e2_b_dtau, dt);
+    }
+
+    /// The γ that [`Self::step_bounded`] moves `gamma` to.
+    #[inline]
+    fn bounded_step_of(
+        &self,
+        gamma: &Vec5Of<T>,
+        delta_tau: &Vec5Of<T>,
+        e2_b_dtau: impl FnOnce() -> T,
+        dt: T,
+    ) -> Vec5Of<T> {
         let b = self.b;
-        let mut g = self.gamma + (delta_tau - self.h4.component_mul(&self.gamma)) * dt;
+        let mut g = gamma + (delta_tau - self.h4.component_mul(gamma)) * dt;
         let r2 = norm_squared(&g);
         let outside = T::splat(0.0).lt(b).and((b * b).lt(r2));
         if outside.any() {
@@ -100,7 +145,7 @@ impl<T: Lane> AuxiliarySystemOf<T> {
             let apply = outside.and(shrink.is_finite());
             g = g.map(|gi| T::select(apply, gi * shrink, gi));
         }
-        self.gamma = g;
+        g
     }
 }
 

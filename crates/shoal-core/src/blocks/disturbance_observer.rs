@@ -50,8 +50,14 @@ impl<T: Lane> DisturbanceObserverOf<T> {
     /// The estimate of Q that enters (34) this step: ω3, or 0 when the observer is off.
     #[inline]
     pub fn output(&self) -> Vec5Of<T> {
+        self.output_at(&self.omega3)
+    }
+
+    /// [`Self::output`] at the state ω3 = `omega3` (this block's gains, that state).
+    #[inline]
+    pub fn output_at(&self, omega3: &Vec5Of<T>) -> Vec5Of<T> {
         match self.variant {
-            ObserverVariant::SuperTwisting => self.omega3,
+            ObserverVariant::SuperTwisting => *omega3,
             ObserverVariant::Off => Vec5Of::zeros(),
         }
     }
@@ -59,20 +65,42 @@ impl<T: Lane> DisturbanceObserverOf<T> {
     /// ω2 of (26) at the current state and measurement x2.
     #[inline]
     pub fn omega2(&self, x2_earth: &Vec5Of<T>) -> Vec5Of<T> {
-        -sig_half(&(self.omega1 - x2_earth)).component_mul(&self.sqrt_c) * self.beta1 + self.omega3
+        self.omega2_at(&self.omega1, &self.omega3, x2_earth)
+    }
+
+    /// ω2 of (26) at the state ω1, ω3 and measurement x2.
+    #[inline]
+    fn omega2_at(&self, omega1: &Vec5Of<T>, omega3: &Vec5Of<T>, x2_earth: &Vec5Of<T>) -> Vec5Of<T> {
+        -sig_half(&(omega1 - x2_earth)).component_mul(&self.sqrt_c) * self.beta1 + omega3
     }
 
     /// One explicit Euler step of (26) from the measured x2 and `b_tau` = B τ with the
     /// *applied* (saturated) τ. Does nothing when the observer is off.
     #[inline]
     pub fn advance(&mut self, x2_earth: &Vec5Of<T>, b_tau: &Vec5Of<T>, dt: T) {
+        let (mut omega1, mut omega3) = (self.omega1, self.omega3);
+        self.advance_at(&mut omega1, &mut omega3, x2_earth, b_tau, dt);
+        (self.omega1, self.omega3) = (omega1, omega3);
+    }
+
+    /// [`Self::advance`] of the state ω1 = `omega1`, ω3 = `omega3` (this block's gains, that
+    /// state: a lane set keeps its state apart from the gains it shares).
+    #[inline]
+    pub fn advance_at(
+        &self,
+        omega1: &mut Vec5Of<T>,
+        omega3: &mut Vec5Of<T>,
+        x2_earth: &Vec5Of<T>,
+        b_tau: &Vec5Of<T>,
+        dt: T,
+    ) {
         if self.variant == ObserverVariant::Off {
             return;
         }
-        let omega2 = self.omega2(x2_earth);
-        let omega3_dot = -sgn_vec(&(self.omega3 - omega2)).component_mul(&self.c) * self.beta2;
-        self.omega1 += (omega2 + b_tau) * dt;
-        self.omega3 += omega3_dot * dt;
+        let omega2 = self.omega2_at(omega1, omega3, x2_earth);
+        let omega3_dot = -sgn_vec(&(*omega3 - omega2)).component_mul(&self.c) * self.beta2;
+        *omega1 += (omega2 + b_tau) * dt;
+        *omega3 += omega3_dot * dt;
     }
 }
 

@@ -34,6 +34,15 @@ pub struct EstimateOf<T: Lane> {
 /// One follower's estimate, the message it broadcasts.
 pub type Estimate = EstimateOf<f64>;
 
+impl<T: Lane> EstimateOf<T> {
+    /// Explicit Euler update with rates computed at the start of the step.
+    #[inline]
+    pub fn advance(&mut self, rates: &EstimatorRatesOf<T>, dt: T) {
+        self.xhat1 += rates.xhat1_dot * dt;
+        self.xhat2 += rates.xhat2_dot * dt;
+    }
+}
+
 /// The in-neighbour sums inside (9)'s signs at an estimate x̂, and the in-weight d = Σ a, for
 /// one follower ([`InNeighbourSums`]) or per lane of a lane set.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -182,7 +191,18 @@ impl<T: Lane> EstimatorOf<T> {
     /// in-neighbours on its own, where they are, then takes the signs in lanes).
     #[inline]
     pub fn rates_from_sums(&self, sums: &InNeighbourSumsOf<T>, dt: T) -> EstimatorRatesOf<T> {
-        let me = &self.estimate;
+        self.rates_from_sums_at(&self.estimate, sums, dt)
+    }
+
+    /// [`Self::rates_from_sums`] at the estimate `me` (this estimator's gains, that state: a
+    /// lane set keeps its state apart from the gains it shares).
+    #[inline]
+    pub fn rates_from_sums_at(
+        &self,
+        me: &EstimateOf<T>,
+        sums: &InNeighbourSumsOf<T>,
+        dt: T,
+    ) -> EstimatorRatesOf<T> {
         let (s1, s2, in_weight) = (&sums.s1, &sums.s2, sums.in_weight);
         match self.step {
             EstimatorStep::Explicit => EstimatorRatesOf {
@@ -204,8 +224,7 @@ impl<T: Lane> EstimatorOf<T> {
     /// Explicit Euler update with rates computed at the start of the step.
     #[inline]
     pub fn advance(&mut self, rates: &EstimatorRatesOf<T>, dt: T) {
-        self.estimate.xhat1 += rates.xhat1_dot * dt;
-        self.estimate.xhat2 += rates.xhat2_dot * dt;
+        self.estimate.advance(rates, dt);
     }
 }
 

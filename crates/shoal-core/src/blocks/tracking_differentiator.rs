@@ -44,22 +44,67 @@ impl<T: Lane> TrackingDifferentiatorOf<T> {
     /// Sets α_d = α and α_t = 0 on the first call (the paper's initial condition); no-op after.
     #[inline]
     pub fn initialise(&mut self, alpha: &Vec5Of<T>) {
-        if !self.initialised {
-            self.alpha_d = *alpha;
-            self.alpha_t = Vec5Of::zeros();
-            self.initialised = true;
-        }
+        let mut state = self.state();
+        state.initialise(alpha);
+        self.set_state(&state);
     }
 
     /// One explicit Euler step of (24) driven by `alpha`.
     #[inline]
     pub fn advance(&mut self, alpha: &Vec5Of<T>, dt: T) {
-        self.initialise(alpha);
+        let mut state = self.state();
+        self.advance_at(&mut state, alpha, dt);
+        self.set_state(&state);
+    }
+
+    /// [`Self::advance`] of the filter's part of `state` (this filter's bandwidth, that state).
+    #[inline]
+    fn advance_at(&self, state: &mut DifferentiatorStateOf<T>, alpha: &Vec5Of<T>, dt: T) {
+        state.initialise(alpha);
         let eps_d = self.eps_d;
         let alpha_t_dot =
-            -(self.alpha_d - alpha) * (eps_d * eps_d) - self.alpha_t * (T::splat(2.0) * eps_d);
-        self.alpha_d += self.alpha_t * dt;
-        self.alpha_t += alpha_t_dot * dt;
+            -(state.alpha_d - alpha) * (eps_d * eps_d) - state.alpha_t * (T::splat(2.0) * eps_d);
+        state.alpha_d += state.alpha_t * dt;
+        state.alpha_t += alpha_t_dot * dt;
+    }
+
+    #[inline]
+    fn state(&self) -> DifferentiatorStateOf<T> {
+        DifferentiatorStateOf {
+            alpha_d: self.alpha_d,
+            alpha_t: self.alpha_t,
+            initialised: self.initialised,
+            alpha_prev: None,
+        }
+    }
+
+    #[inline]
+    fn set_state(&mut self, state: &DifferentiatorStateOf<T>) {
+        (self.alpha_d, self.alpha_t) = (state.alpha_d, state.alpha_t);
+        self.initialised = state.initialised;
+    }
+}
+
+/// What a differentiator block changes as it steps (its bandwidth and source are the rest):
+/// the filter's α_d, α_t and whether it has started, and the previous α of the backward
+/// difference.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DifferentiatorStateOf<T: Lane> {
+    alpha_d: Vec5Of<T>,
+    alpha_t: Vec5Of<T>,
+    initialised: bool,
+    alpha_prev: Option<Vec5Of<T>>,
+}
+
+impl<T: Lane> DifferentiatorStateOf<T> {
+    /// α_d = α, α_t = 0 if the filter has not started.
+    #[inline]
+    fn initialise(&mut self, alpha: &Vec5Of<T>) {
+        if !self.initialised {
+            self.alpha_d = *alpha;
+            self.alpha_t = Vec5Of::zeros();
+            self.initialised = true;
+        }
     }
 }
 
@@ -103,19 +148,50 @@ impl<T: Lane> DifferentiatorOf<T> {
         &self.filter
     }
 
+    /// What the block changes as it steps.
+    #[inline]
+    pub fn state(&self) -> DifferentiatorStateOf<T> {
+        DifferentiatorStateOf {
+            alpha_prev: self.alpha_prev,
+            ..self.filter.state()
+        }
+    }
+
+    /// Puts `state` (of [`Self::state`]) in.
+    #[inline]
+    pub fn set_state(&mut self, state: &DifferentiatorStateOf<T>) {
+        self.filter.set_state(state);
+        self.alpha_prev = state.alpha_prev;
+    }
+
     /// α_d and α̇ at this step's α (the filter starts on the first α it sees).
     #[inline]
     pub fn rates(&mut self, alpha: &Vec5Of<T>, dt: T) -> AlphaRatesOf<T> {
-        self.filter.initialise(alpha);
+        let mut state = self.state();
+        let rates = self.rates_at(&mut state, alpha, dt);
+        self.set_state(&state);
+        rates
+    }
+
+    /// [`Self::rates`] at `state` (this block's bandwidth and source, that state: a lane set
+    /// keeps its state apart from the gains it shares).
+    #[inline]
+    pub fn rates_at(
+        &self,
+        state: &mut DifferentiatorStateOf<T>,
+        alpha: &Vec5Of<T>,
+        dt: T,
+    ) -> AlphaRatesOf<T> {
+        state.initialise(alpha);
         let alpha_dot = match self.source {
-            AlphaDerivative::TrackingDifferentiator => self.filter.alpha_t,
-            AlphaDerivative::BackwardDifference => match self.alpha_prev {
+            AlphaDerivative::TrackingDifferentiator => state.alpha_t,
+            AlphaDerivative::BackwardDifference => match state.alpha_prev {
                 Some(prev) => (alpha - prev) / dt,
                 None => Vec5Of::zeros(),
             },
         };
         AlphaRatesOf {
-            alpha_d: self.filter.alpha_d,
+            alpha_d: state.alpha_d,
             alpha_dot,
         }
     }
@@ -124,10 +200,18 @@ impl<T: Lane> DifferentiatorOf<T> {
     /// difference).
     #[inline]
     pub fn advance(&mut self, alpha: &Vec5Of<T>, dt: T) {
+        let mut state = self.state();
+        self.advance_at(&mut state, alpha, dt);
+        self.set_state(&state);
+    }
+
+    /// [`Self::advance`] of `state`.
+    #[inline]
+    pub fn advance_at(&self, state: &mut DifferentiatorStateOf<T>, alpha: &Vec5Of<T>, dt: T) {
         if self.source == AlphaDerivative::BackwardDifference {
-            self.alpha_prev = Some(*alpha);
+            state.alpha_prev = Some(*alpha);
         }
-        self.filter.advance(alpha, dt);
+        self.filter.advance_at(state, alpha, dt);
     }
 }
 

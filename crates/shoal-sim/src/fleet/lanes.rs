@@ -8,7 +8,7 @@ use super::{FollowerSample, StepContext, StepError};
 use crate::vehicle::{desired_position_in, VehicleSim};
 use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
-use shoal_core::controller::{ControlBlocks, StepOutputOf};
+use shoal_core::controller::{ControlBlocks, ControlStateOf, StepOutputOf};
 use shoal_core::disturbance::{Disturbance, DisturbanceModel};
 use shoal_core::lane::{gather5, lane5, scatter5, F64x4, Lane, LaneFault, LaneMask};
 use shoal_core::lane::{LowestLaneFault, OnFault, StopAtFault, Vec5Of};
@@ -20,10 +20,13 @@ use std::sync::Arc;
 /// Followers `first .. first + 4` (scenario order), stepped in the lanes of one set.
 pub(super) struct LaneSet {
     first: usize,
-    blocks: ControlBlocksOf<F64x4>,
-    plant: PlantLanes,
-    /// The nominal models' M⁻¹, for the true composite disturbance Q.
-    nominal_inverse_mass: Vec5Of<F64x4>,
+    /// The blocks' gains and the plants' models, shared by the sets that have the same.
+    gains: Arc<SetGains>,
+    /// What the blocks change as they step.
+    state: ControlStateOf<F64x4>,
+    /// The plants' state.
+    eta_earth: Vec5Of<F64x4>,
+    nu_body: Vec5Of<F64x4>,
     /// Per lane, its in-neighbour leaders and followers as (index, weight), in inbox order.
     leader_in: [Box<[(usize, f64)]>; 4],
     follower_in: [Box<[(usize, f64)]>; 4],
@@ -38,26 +41,66 @@ pub(super) struct LaneSet {
     pub(super) error: Option<StepError>,
 }
 
+/// What a lane set reads at every step and never changes: its four followers' gains, options
+/// and nominal models (its blocks), their vehicles' models (its plants) and the nominal models'
+/// M⁻¹, for the true composite disturbance Q. The blocks' and plants' own state is held at
+/// zero and never read: each set's state is its own ([`LaneSet`]). Sets of the same gains and
+/// models (a fleet of one vehicle type has one) share one, which a step then reads from the
+/// cache instead of a kilobyte of its own per follower.
+#[derive(PartialEq)]
+pub(super) struct SetGains {
+    blocks: ControlBlocksOf<F64x4>,
+    plant: PlantLanes,
+    nominal_inverse_mass: Vec5Of<F64x4>,
+}
+
+/// How many distinct [`SetGains`] a fleet's sets are matched against when they are made: a
+/// fleet of more distinct ones (every follower its own gains) shares none beyond these.
+pub(super) const SHARED_GAINS: usize = 16;
+
 impl LaneSet {
     /// The set of the four vehicles `vehicles` (followers `first ..`), at their current state;
     /// `dist_groups[i]` is lane i's disturbance group. Every vehicle must be one a lane set can
     /// step (on the ideal network, no step of its own:
-    /// [`shoal_core::Controller::needs_its_own_step`]); `w_rows` are their rows of W.
+    /// [`shoal_core::Controller::needs_its_own_step`]); `w_rows` are their rows of W. Its
+    /// gains are one of `shared` if that holds the same, and added to it if not (while it
+    /// holds fewer than [`SHARED_GAINS`]).
     pub(super) fn new(
         first: usize,
         vehicles: [&VehicleSim; 4],
         dist_groups: [usize; 4],
         w_rows: [&[f64]; 4],
+        shared: &mut Vec<Arc<SetGains>>,
     ) -> Self {
         let blocks: [&ControlBlocks; 4] = vehicles.map(|v| v.controller().blocks());
+        let mut gains = SetGains {
+            blocks: blocks_in_lanes(blocks),
+            plant: PlantLanes::gather(vehicles.map(|v| v.plant_sim().plant())),
+            nominal_inverse_mass: gather5(vehicles.map(|v| v.plant_sim().nominal_inverse_mass())),
+        };
+        let state = gains.blocks.state();
+        let (eta_earth, nu_body) = (gains.plant.eta_earth, gains.plant.nu_body);
+        gains.blocks.set_state(&ControlStateOf::default());
+        (gains.plant.eta_earth, gains.plant.nu_body) = Default::default();
+        let gains = match shared.iter().find(|g| ***g == gains) {
+            Some(same) => same.clone(),
+            None => {
+                let gains = Arc::new(gains);
+                if shared.len() < SHARED_GAINS {
+                    shared.push(gains.clone());
+                }
+                gains
+            }
+        };
         let edges = |from: &[usize], weights: &[f64]| -> Box<[(usize, f64)]> {
             from.iter().copied().zip(weights.iter().copied()).collect()
         };
         LaneSet {
             first,
-            blocks: blocks_in_lanes(blocks),
-            plant: PlantLanes::gather(vehicles.map(|v| v.plant_sim().plant())),
-            nominal_inverse_mass: gather5(vehicles.map(|v| v.plant_sim().nominal_inverse_mass())),
+            gains,
+            state,
+            eta_earth,
+            nu_body,
             leader_in: vehicles.map(|v| edges(v.leader_in(), v.controller().in_weights().0)),
             follower_in: vehicles.map(|v| edges(v.follower_in(), v.controller().in_weights().1)),
             disturbances: vehicles.map(|v| v.disturbance().clone()),
@@ -79,7 +122,7 @@ impl LaneSet {
     /// `out` (their four slots of the fleet's array).
     #[inline]
     pub(super) fn publish(&self, out: &mut [Estimate]) {
-        let est = &self.blocks.estimator.estimate;
+        let est = &self.state.estimate;
         scatter5(&est.xhat1, out.iter_mut().map(|e| &mut e.xhat1));
         scatter5(&est.xhat2, out.iter_mut().map(|e| &mut e.xhat2));
     }
@@ -135,7 +178,8 @@ impl LaneSet {
         on_fault: &mut P,
     ) -> Result<(), Failed> {
         let dt = F64x4::splat(ctx.dt);
-        let (eta, nu) = (self.plant.eta_earth, self.plant.nu_body);
+        let gains = &*self.gains;
+        let (eta, nu) = (self.eta_earth, self.nu_body);
         // the controller: (9)'s sums over each follower's in-neighbours at its estimate of
         // this step (the one it published), where its messages are; the signs and (19)–(35)
         // in lanes
@@ -152,13 +196,14 @@ impl LaneSet {
                     .map(|&(f, a)| (a, &ctx.estimates[f])),
             )
         });
-        let rates = self
-            .blocks
-            .estimator
-            .rates_from_sums(&sums_in_lanes(sums.each_ref()), dt);
+        let sums = sums_in_lanes(sums.each_ref());
+        let estimator = &gains.blocks.estimator;
+        let rates = estimator.rates_from_sums_at(&self.state.estimate, &sums, dt);
         let mut out = StepOutputOf::<F64x4>::default();
-        self.blocks
-            .step_from_rates((&eta, &x2), &attitude, &rates, dt, &mut out, on_fault)
+        let x = (&eta, &x2);
+        let state = &mut self.state;
+        (gains.blocks)
+            .step_from_rates_at(state, x, &attitude, &rates, dt, &mut out, on_fault)
             .map_err(Failed::Unchanged)?;
         // the plant: each follower's τ_d at t and its ν, then one Euler step of the four
         let shared =
@@ -178,10 +223,12 @@ impl LaneSet {
             }
         };
         let tau = &out.tau_applied;
-        let stepped = match self.blocks.check_gamma() {
+        let stepped = match self.state.check_gamma() {
             Ok(()) => {
                 let mut stop = StopAtFault;
-                (self.plant).step_euler(Some(&out.attitude), tau, tau_d, ctx.dt, &mut stop)
+                let state = (&mut self.eta_earth, &mut self.nu_body);
+                let att = Some(&out.attitude);
+                (gains.plant).step_euler_at(state, att, tau, tau_d, ctx.dt, &mut stop)
             }
             Err(fault) => Err(fault),
         };
@@ -200,7 +247,7 @@ impl LaneSet {
                 &plant_rates.attitude,
                 &nu,
                 &plant_rates.nu_dot,
-                &self.nominal_inverse_mass,
+                &gains.nominal_inverse_mass,
                 &out.tau_applied,
             )
         });
@@ -245,9 +292,9 @@ impl LaneSet {
         let mut lowest = LowestLaneFault::default();
         let _ = lowest.check(Err(first.clone()));
         let tau = &out.tau_applied;
-        let _ = self
-            .plant
-            .step_euler(Some(&out.attitude), tau, tau_d, dt, &mut lowest);
+        let state = (&mut self.eta_earth, &mut self.nu_body);
+        let att = Some(&out.attitude);
+        let _ = (self.gains.plant).step_euler_at(state, att, tau, tau_d, dt, &mut lowest);
         lowest.into_result().err().unwrap_or(first)
     }
 }
@@ -257,4 +304,51 @@ impl LaneSet {
 enum Failed {
     Unchanged(LaneFault),
     Advanced(LaneFault),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::Fleet;
+    use crate::gen::{random_fleet, FleetSpec};
+    use std::sync::Arc;
+
+    /// The distinct gains of a fleet's lane sets, after its first step (which makes them).
+    fn distinct_gains(s: &crate::Scenario) -> usize {
+        let mut fleet = Fleet::new(&s.validate().unwrap());
+        fleet.step().unwrap();
+        assert!(!fleet.lane_sets.is_empty(), "no lane set");
+        let mut distinct: Vec<&Arc<super::SetGains>> = Vec::new();
+        for set in &fleet.lane_sets {
+            if !distinct.iter().any(|g| Arc::ptr_eq(g, &set.gains)) {
+                distinct.push(&set.gains);
+            }
+        }
+        distinct.len()
+    }
+
+    /// A fleet of one vehicle type and one set of gains has one [`super::SetGains`] for all
+    /// its sets; one whose true vehicles alternate with period three has one per pattern of
+    /// four followers (three), and a set differing from another only in one lane's vehicle
+    /// is not given the other's.
+    #[test]
+    fn sets_of_the_same_gains_and_models_share_one_and_others_do_not() {
+        let mut s = random_fleet(&FleetSpec {
+            followers: 48,
+            leaders: 4,
+            seed: 5,
+            horizon: 1.0,
+            mean_in_degree: 2.0,
+        });
+        assert_eq!(distinct_gains(&s), 1);
+        let paper = s.vehicles.values().next().unwrap().clone();
+        let mut heavy = paper.clone();
+        heavy.k_theta = Some(25.0);
+        s.vehicles.insert("heavy".into(), heavy);
+        for (k, f) in s.followers.iter_mut().enumerate() {
+            f.true_vehicle = (k % 3 == 1).then(|| "heavy".to_string());
+        }
+        assert_eq!(distinct_gains(&s), 3);
+        s.followers[45].true_vehicle = Some("heavy".into());
+        assert_eq!(distinct_gains(&s), 4);
+    }
 }
