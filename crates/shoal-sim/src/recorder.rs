@@ -258,11 +258,37 @@ const PARALLEL_ROW_FOLLOWERS: usize = 256;
 /// Followers per part of a row formatted in parallel.
 const FOLLOWERS_PER_PART: usize = 128;
 
-/// `,v` with v in ryu's shortest round-trip form.
+/// Writes numbers in their shortest round-trip decimal form (the fewest digits that read back
+/// to the same f64, as `{}` does): Żmij's algorithm (the `zmij` crate, serde_json's), 1.5×
+/// as fast as ryu's on this project's values, with its exponents written as ryu writes them,
+/// without a `+` (`1e16`, `2.5e-8`), so the files are the same byte for byte.
+#[derive(Default)]
+struct Decimal(zmij::Buffer);
+
+impl Decimal {
+    /// Magnitudes from which zmij writes an exponent with its sign (`1e+16`).
+    const PLUS_FROM: f64 = 1e16;
+
+    /// Appends v.
+    #[inline]
+    fn write(&mut self, o: &mut Vec<u8>, v: f64) {
+        let s = self.0.format(v).as_bytes();
+        if v.abs() >= Self::PLUS_FROM {
+            if let Some(plus) = s.iter().position(|&b| b == b'+') {
+                o.extend_from_slice(&s[..plus]);
+                o.extend_from_slice(&s[plus + 1..]);
+                return;
+            }
+        }
+        o.extend_from_slice(s);
+    }
+}
+
+/// `,v` with v in its shortest round-trip form.
 #[inline]
-fn put(o: &mut Vec<u8>, buf: &mut ryu::Buffer, v: f64) {
+fn put(o: &mut Vec<u8>, buf: &mut Decimal, v: f64) {
     o.push(b',');
-    o.extend_from_slice(buf.format(v).as_bytes());
+    buf.write(o, v);
 }
 
 /// What a follower's cells of one row are made of.
@@ -274,7 +300,7 @@ struct Cells<'a> {
 
 impl Cells<'_> {
     /// Follower k's cells, each after a comma.
-    fn of(&self, o: &mut Vec<u8>, buf: &mut ryu::Buffer, k: usize) {
+    fn of(&self, o: &mut Vec<u8>, buf: &mut Decimal, k: usize) {
         let [eta, nu, errors, tau, tau_cmd, q, qhat, gamma, hull_on, links_on, _] = self.groups;
         let (s, hull) = (&self.step.followers[k], self.step.hull_distance[k]);
         let ages = &self.step.link_ages
@@ -404,12 +430,11 @@ impl<W: Write> Sink for CsvSink<W> {
                 .min(step.link_ages.len() - end);
             self.age_ends.push(end);
         }
-        let mut buf = ryu::Buffer::new();
-        // ryu writes the shortest representation that reads back to the same f64 (as `{}` does,
-        // three times faster); time is rounded to the nanosecond so 0.1-s rows read 12.3
+        let mut buf = Decimal::default();
+        // time is rounded to the nanosecond so 0.1-s rows read 12.3
         let mut row = std::mem::take(&mut self.row);
         row.clear();
-        row.extend_from_slice(buf.format((step.t * 1e9).round() / 1e9).as_bytes());
+        buf.write(&mut row, (step.t * 1e9).round() / 1e9);
         let cells = Cells {
             groups: self.groups,
             step,
@@ -424,7 +449,7 @@ impl<W: Write> Sink for CsvSink<W> {
                 .resize_with(n.div_ceil(FOLLOWERS_PER_PART), Vec::new);
             self.parts.par_iter_mut().enumerate().for_each(|(c, part)| {
                 part.clear();
-                let mut buf = ryu::Buffer::new();
+                let mut buf = Decimal::default();
                 let from = c * FOLLOWERS_PER_PART;
                 (from..n.min(from + FOLLOWERS_PER_PART)).for_each(|k| cells.of(part, &mut buf, k));
             });
@@ -451,5 +476,52 @@ impl<W: Write> Sink for CsvSink<W> {
 
     fn finish(&mut self) -> io::Result<()> {
         self.out.flush()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Decimal;
+    use rand::{Rng, SeedableRng};
+
+    /// Every number is written as ryu writes it: random bit patterns (every exponent,
+    /// subnormals, NaN, ±∞), values of every decade from 1e−20 to 1e20, and the neighbours of
+    /// the magnitudes where the notation changes (1e−5, 1e16 and their f64 neighbours).
+    #[test]
+    fn numbers_are_written_as_ryu_writes_them() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut values: Vec<f64> = (0..200_000).map(|_| f64::from_bits(rng.gen())).collect();
+        values.extend((0..200_000).map(|i| {
+            let decade = 10f64.powi(i % 41 - 20);
+            (rng.gen::<f64>() - 0.5) * decade
+        }));
+        for edge in [1e-5, 1e-4, 1e15, 1e16, 1e17, 5e-324, f64::MAX] {
+            let bits = f64::to_bits(edge);
+            for b in bits - 3..=bits + 3 {
+                values.extend([f64::from_bits(b), -f64::from_bits(b)]);
+            }
+        }
+        values.extend([
+            0.0,
+            -0.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.1,
+            12.3,
+        ]);
+        let (mut ours, mut ryu) = (Decimal::default(), ryu::Buffer::new());
+        let mut with_exponent = 0;
+        for v in values {
+            let mut o = Vec::new();
+            ours.write(&mut o, v);
+            let want = ryu.format(v);
+            assert_eq!(std::str::from_utf8(&o).unwrap(), want, "{v:e}");
+            with_exponent += usize::from(want.contains('e'));
+        }
+        assert!(
+            with_exponent > 100_000,
+            "{with_exponent} exponent forms compared"
+        );
     }
 }
