@@ -191,49 +191,53 @@ pub fn columns_of(
 ) -> Vec<String> {
     let has = |g| groups.contains(&g);
     let mut cols = vec!["time".to_string()];
+    // `owner.prefix_channel`, each name built once (not through `format!`: a fleet of 10 000
+    // followers has 600 000 of them)
+    let name = |owner: &str, prefix: &str, channel: &str| {
+        let mut s = String::with_capacity(owner.len() + 1 + prefix.len() + channel.len());
+        s.extend([owner, ".", prefix, channel]);
+        s
+    };
     for (k, f) in followers.iter().enumerate() {
-        let mut push = |s: &str| cols.push(format!("{f}.{s}"));
+        let mut push = |prefix: &str, channels: &[&str]| {
+            cols.extend(channels.iter().map(|c| name(f, prefix, c)));
+        };
         if has(ColumnGroup::Eta) {
-            ETA_CHANNELS.iter().for_each(|c| push(c));
+            push("", &ETA_CHANNELS);
         }
         if has(ColumnGroup::Nu) {
-            NU_CHANNELS.iter().for_each(|c| push(c));
+            push("", &NU_CHANNELS);
         }
         if has(ColumnGroup::Errors) {
-            push("ec_norm");
-            push("ee_norm");
+            push("", &["ec_norm", "ee_norm"]);
         }
         if has(ColumnGroup::Tau) {
-            NU_CHANNELS.iter().for_each(|c| push(&format!("tau_{c}")));
+            push("tau_", &NU_CHANNELS);
         }
         if has(ColumnGroup::TauCmd) {
-            NU_CHANNELS
-                .iter()
-                .for_each(|c| push(&format!("tau_cmd_{c}")));
+            push("tau_cmd_", &NU_CHANNELS);
         }
         if has(ColumnGroup::Q) {
-            ETA_CHANNELS.iter().for_each(|c| push(&format!("q_{c}")));
+            push("q_", &ETA_CHANNELS);
         }
         if has(ColumnGroup::Qhat) {
-            ETA_CHANNELS.iter().for_each(|c| push(&format!("qhat_{c}")));
+            push("qhat_", &ETA_CHANNELS);
         }
         if has(ColumnGroup::Gamma) {
-            push("gamma_norm");
+            push("", &["gamma_norm"]);
         }
         if has(ColumnGroup::Hull) {
-            push("hull_distance");
+            push("", &["hull_distance"]);
         }
         if has(ColumnGroup::Links) {
             for s in senders.get(k).map_or(&[][..], |v| v.as_slice()) {
-                push(&format!("age_{s}"));
+                push("age_", &[s.as_str()]);
             }
         }
     }
     if has(ColumnGroup::Leaders) {
         for l in leaders {
-            ETA_CHANNELS
-                .iter()
-                .for_each(|c| cols.push(format!("{l}.{c}")));
+            cols.extend(ETA_CHANNELS.iter().map(|c| name(l, "", c)));
         }
     }
     cols

@@ -79,9 +79,9 @@ impl DisturbanceSpec {
         };
         if let Disturbance::SignCosSin(d) = &builtin {
             check_num(&format!("{field}.scale"), d.scale, Domain::Finite)?;
-            check_vec(&format!("{field}.sign_amp"), &d.sign_amp, Domain::Finite)?;
-            check_vec(&format!("{field}.cos_amp"), &d.cos_amp, Domain::Finite)?;
-            check_vec(&format!("{field}.sin_amp"), &d.sin_amp, Domain::Finite)?;
+            check_vec(|| format!("{field}.sign_amp"), &d.sign_amp, Domain::Finite)?;
+            check_vec(|| format!("{field}.cos_amp"), &d.cos_amp, Domain::Finite)?;
+            check_vec(|| format!("{field}.sin_amp"), &d.sin_amp, Domain::Finite)?;
             check_num(
                 &format!("{field}.cos_period"),
                 d.cos_period,

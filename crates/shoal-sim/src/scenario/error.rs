@@ -91,27 +91,40 @@ pub(crate) enum Domain {
 
 /// Checks that `v` lies in `d`; the error names `field`.
 pub(crate) fn check_num(field: &str, v: f64, d: Domain) -> Result<(), ScenarioError> {
-    if let Domain::PositiveOrInfinite = d {
-        return if v > 0.0 {
-            Ok(())
-        } else {
-            Err(invalid(field, format!("must be > 0 (or inf), got {v}")))
-        };
-    }
-    if !v.is_finite() {
-        return Err(invalid(field, format!("must be a finite number, got {v}")));
-    }
-    match d {
-        Domain::Positive if v <= 0.0 => Err(invalid(field, format!("must be > 0, got {v}"))),
-        Domain::NonNegative if v < 0.0 => Err(invalid(field, format!("must be ≥ 0, got {v}"))),
-        _ => Ok(()),
+    match outside(v, d) {
+        Some(problem) => Err(invalid(field, problem)),
+        None => Ok(()),
     }
 }
 
-/// [`check_num`] of every component; the error names `field[i]`.
-pub(crate) fn check_vec(field: &str, v: &Vec5, d: Domain) -> Result<(), ScenarioError> {
-    for (i, &x) in v.iter().enumerate() {
-        check_num(&format!("{field}[{i}]"), x, d)?;
+/// What is wrong with `v` for `d`, if anything.
+fn outside(v: f64, d: Domain) -> Option<String> {
+    if let Domain::PositiveOrInfinite = d {
+        return (v <= 0.0 || v.is_nan()).then(|| format!("must be > 0 (or inf), got {v}"));
     }
-    Ok(())
+    if !v.is_finite() {
+        return Some(format!("must be a finite number, got {v}"));
+    }
+    match d {
+        Domain::Positive if v <= 0.0 => Some(format!("must be > 0, got {v}")),
+        Domain::NonNegative if v < 0.0 => Some(format!("must be ≥ 0, got {v}")),
+        _ => None,
+    }
+}
+
+/// [`check_num`] of every component; the error names `field[i]` (`field` is written only for
+/// an error: a scenario of 10 000 followers checks 100 000 components).
+pub(crate) fn check_vec(
+    field: impl FnOnce() -> String,
+    v: &Vec5,
+    d: Domain,
+) -> Result<(), ScenarioError> {
+    match v
+        .iter()
+        .enumerate()
+        .find_map(|(i, &x)| Some((i, outside(x, d)?)))
+    {
+        Some((i, problem)) => Err(invalid(format!("{}[{i}]", field()), problem)),
+        None => Ok(()),
+    }
 }

@@ -52,8 +52,8 @@ pub(crate) fn resolve(
         };
         let eta0 = Vec5::from(f.eta0);
         let nu0 = Vec5::from(f.nu0);
-        check_vec(&field("eta0"), &eta0, Domain::Finite)?;
-        check_vec(&field("nu0"), &nu0, Domain::Finite)?;
+        check_vec(|| field("eta0"), &eta0, Domain::Finite)?;
+        check_vec(|| field("nu0"), &nu0, Domain::Finite)?;
         if eta0[3].cos() < shoal_core::kinematics::MIN_COS_PITCH {
             return Err(invalid(
                 format!("{}[3]", field("eta0")),

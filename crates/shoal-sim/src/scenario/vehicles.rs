@@ -56,8 +56,12 @@ impl VehicleSpec {
             },
             munk_sign: self.munk_sign.or(base.map(|b| b.munk_sign)).unwrap_or(1.0),
         };
-        check_vec(&format!("{field}.mass"), &p.mass, Domain::Positive)?;
-        check_vec(&format!("{field}.damping"), &p.damping, Domain::NonNegative)?;
+        check_vec(|| format!("{field}.mass"), &p.mass, Domain::Positive)?;
+        check_vec(
+            || format!("{field}.damping"),
+            &p.damping,
+            Domain::NonNegative,
+        )?;
         check_num(&format!("{field}.k_theta"), p.k_theta, Domain::Finite)?;
         if p.munk_sign != 1.0 && p.munk_sign != -1.0 {
             return Err(invalid(format!("{field}.munk_sign"), "must be 1 or -1"));
