@@ -185,8 +185,10 @@ impl LaneSet {
         // in lanes
         let (attitude, x2) =
             earth_velocity_in_lanes(&eta, &nu, on_fault).map_err(Failed::Unchanged)?;
-        let sums: [InNeighbourSums; 4] = std::array::from_fn(|i| {
-            InNeighbourSums::at(
+        // (a loop, not `array::from_fn`, whose closure is not inlined)
+        let mut sums = [InNeighbourSums::default(); 4];
+        for (i, sum) in sums.iter_mut().enumerate() {
+            *sum = InNeighbourSums::at(
                 &ctx.estimates[self.first + i],
                 self.leader_in[i]
                     .iter()
@@ -194,8 +196,8 @@ impl LaneSet {
                 self.follower_in[i]
                     .iter()
                     .map(|&(f, a)| (a, &ctx.estimates[f])),
-            )
-        });
+            );
+        }
         let sums = sums_in_lanes(sums.each_ref());
         let estimator = &gains.blocks.estimator;
         let rates = estimator.rates_from_sums_at(&self.state.estimate, &sums, dt);
