@@ -13,6 +13,7 @@ use crate::comm::{LinkCounts, NetworkStep, SendSchedule};
 use crate::leaders::{LeaderFeed, SharedFeed, SharedTimeInputs, TimeInputs};
 use crate::model::Model;
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
+use shoal_core::controller::StepOutputOf;
 use shoal_core::leader::{leader_state, Leader, LeaderState, Path};
 use shoal_core::plant::Integrator;
 use shoal_core::Estimate;
@@ -530,9 +531,9 @@ impl Fleet {
             self.lane_sets
                 .par_iter_mut()
                 .zip(lane_samples.par_chunks_exact_mut(4))
-                .for_each(|(set, samples)| {
+                .for_each_init(StepOutputOf::default, |out, (set, samples)| {
                     if let Some(samples) = four(samples) {
-                        set.step(samples, &ctx);
+                        set.step(samples, &ctx, out);
                     }
                 });
             self.followers
@@ -541,13 +542,14 @@ impl Fleet {
                 .enumerate()
                 .for_each(|(j, (f, sample))| f.step(in_lanes + j, sample, &ctx));
         } else {
+            let mut out = StepOutputOf::default();
             for (set, samples) in self
                 .lane_sets
                 .iter_mut()
                 .zip(lane_samples.chunks_exact_mut(4))
             {
                 if let Some(samples) = four(samples) {
-                    set.step(samples, &ctx);
+                    set.step(samples, &ctx, &mut out);
                 }
             }
             for (j, (f, sample)) in self.followers.iter_mut().zip(own_samples).enumerate() {

@@ -139,20 +139,34 @@ impl LaneSet {
     /// advance (measurement, command), the step again from the same state; after (γ, plant),
     /// the plant's step, which a failing check leaves undone. A failed set's state is what
     /// that left.
+    ///
+    /// `out` is scratch for the blocks' outputs, every field of which the step writes (one for
+    /// many sets: zeroing a new one for each set was a memset of 1.5 KB per step).
     #[inline]
-    pub(super) fn step(&mut self, samples: &mut [FollowerSample; 4], ctx: &StepContext) {
-        if let Err(failed) = self.try_step(samples, ctx, &mut StopAtFault) {
-            self.fail(failed, samples, ctx);
+    pub(super) fn step(
+        &mut self,
+        samples: &mut [FollowerSample; 4],
+        ctx: &StepContext,
+        out: &mut StepOutputOf<F64x4>,
+    ) {
+        if let Err(failed) = self.try_step(samples, ctx, out, &mut StopAtFault) {
+            self.fail(failed, samples, ctx, out);
         }
     }
 
     #[cold]
     #[inline(never)]
-    fn fail(&mut self, failed: Failed, samples: &mut [FollowerSample; 4], ctx: &StepContext) {
+    fn fail(
+        &mut self,
+        failed: Failed,
+        samples: &mut [FollowerSample; 4],
+        ctx: &StepContext,
+        out: &mut StepOutputOf<F64x4>,
+    ) {
         let fault = match failed {
             Failed::Unchanged(first) => {
                 let mut lowest = LowestLaneFault::default();
-                let again = self.try_step(samples, ctx, &mut lowest);
+                let again = self.try_step(samples, ctx, out, &mut lowest);
                 // (with every fault kept, the step itself goes through)
                 debug_assert!(again.is_ok());
                 lowest.into_result().err().unwrap_or(first)
@@ -175,6 +189,7 @@ impl LaneSet {
         &mut self,
         samples: &mut [FollowerSample; 4],
         ctx: &StepContext,
+        out: &mut StepOutputOf<F64x4>,
         on_fault: &mut P,
     ) -> Result<(), Failed> {
         let dt = F64x4::splat(ctx.dt);
@@ -201,11 +216,10 @@ impl LaneSet {
         let sums = sums_in_lanes(sums.each_ref());
         let estimator = &gains.blocks.estimator;
         let rates = estimator.rates_from_sums_at(&self.state.estimate, &sums, dt);
-        let mut out = StepOutputOf::<F64x4>::default();
         let x = (&eta, &x2);
         let state = &mut self.state;
         (gains.blocks)
-            .step_from_rates_at(state, x, &attitude, &rates, dt, &mut out, on_fault)
+            .step_from_rates_at(state, x, &attitude, &rates, dt, out, on_fault)
             .map_err(Failed::Unchanged)?;
         // the plant: each follower's τ_d at t and its ν, then one Euler step of the four
         let shared =
@@ -237,7 +251,7 @@ impl LaneSet {
         let plant_rates = match stepped {
             Ok(rates) => rates,
             Err(first) => {
-                let lowest = self.plant_faults(first, &out, tau_d, ctx.dt);
+                let lowest = self.plant_faults(first, out, tau_d, ctx.dt);
                 // (the step failed: no samples)
                 return on_fault.check(Err(lowest)).map_err(Failed::Advanced);
             }
