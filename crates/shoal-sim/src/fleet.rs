@@ -100,6 +100,9 @@ pub struct Fleet {
     names: Vec<String>,
     /// Followers 0 .. 4·len, four to a set, stepped in lanes ([`Self::set_lanes`]).
     lane_sets: Vec<LaneSet>,
+    /// The lane sets' scratch for their blocks' outputs, stepped on the calling thread (every
+    /// field is written by each set's step; on the pool each task has its own).
+    lane_out: StepOutputOf<shoal_core::lane::F64x4>,
     /// The followers stepped one at a time: those after the lane sets' (all of them when the
     /// fleet does not step in lanes).
     followers: Vec<Follower>,
@@ -229,6 +232,7 @@ impl Fleet {
             leader_names: topo.leader_names().to_vec(),
             names: v.followers.iter().map(|f| f.name.clone()).collect(),
             lane_sets: Vec::new(),
+            lane_out: StepOutputOf::default(),
             lanes: true,
             time_parts: vec![None; dist_groups.len()],
             leaders: LeaderFeed::Inline(TimeInputs {
@@ -542,14 +546,14 @@ impl Fleet {
                 .enumerate()
                 .for_each(|(j, (f, sample))| f.step(in_lanes + j, sample, &ctx));
         } else {
-            let mut out = StepOutputOf::default();
+            let out = &mut self.lane_out;
             for (set, samples) in self
                 .lane_sets
                 .iter_mut()
                 .zip(lane_samples.chunks_exact_mut(4))
             {
                 if let Some(samples) = four(samples) {
-                    set.step(samples, &ctx, &mut out);
+                    set.step(samples, &ctx, out);
                 }
             }
             for (j, (f, sample)) in self.followers.iter_mut().zip(own_samples).enumerate() {
