@@ -501,7 +501,7 @@ mod tests {
         }));
         for edge in [1e-5, 1e-4, 1e15, 1e16, 1e17, 5e-324, f64::MAX] {
             let bits = f64::to_bits(edge);
-            for b in bits - 3..=bits + 3 {
+            for b in bits.saturating_sub(3)..=bits + 3 {
                 values.extend([f64::from_bits(b), -f64::from_bits(b)]);
             }
         }

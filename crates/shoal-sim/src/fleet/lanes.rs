@@ -1,8 +1,10 @@
 //! Four followers stepped at once, one per lane of [`F64x4`]: the controller's blocks, J(η) and
 //! the plant's Euler step are the one-follower code over the lane type (shoal-core's
 //! `…Of<T>` types), so every lane's sample and state are its follower's own bit for bit.
-//! What is not arithmetic on the lanes stays per follower: each follower's disturbance model
-//! (evaluated at its own ν), its η_d from its row of W, the diagnostics it records.
+//! A set holds its state alone; its gains and models are a table shared by the sets that have
+//! the same ([`SetGains`]). What is not arithmetic on the lanes stays per follower: the sums of
+//! (9) over its in-neighbours' messages, a disturbance model its set does not share (evaluated
+//! at its own ν), the diagnostics it records.
 
 use super::{FollowerSample, StepContext, StepError};
 use crate::vehicle::{desired_position_in, VehicleSim};
