@@ -369,4 +369,25 @@ mod tests {
         s.followers[45].true_vehicle = Some("heavy".into());
         assert_eq!(distinct_gains(&s), 4);
     }
+
+    /// A fleet of more distinct sets than [`super::SHARED_GAINS`] (every follower its own true
+    /// vehicle): no set is given another's table, the ones beyond the first sixteen included.
+    #[test]
+    fn sets_beyond_the_shared_tables_keep_their_own() {
+        let mut s = random_fleet(&FleetSpec {
+            followers: 4 * (super::SHARED_GAINS + 4),
+            leaders: 4,
+            seed: 5,
+            horizon: 1.0,
+            mean_in_degree: 2.0,
+        });
+        let paper = s.vehicles.values().next().unwrap().clone();
+        for (k, f) in s.followers.iter_mut().enumerate() {
+            let mut own = paper.clone();
+            own.k_theta = Some(20.0 + k as f64);
+            s.vehicles.insert(format!("v{k}"), own);
+            f.true_vehicle = Some(format!("v{k}"));
+        }
+        assert_eq!(distinct_gains(&s), super::SHARED_GAINS + 4);
+    }
 }
