@@ -11,6 +11,7 @@
 use crate::active_graph::ActiveGraph;
 use crate::comm::{LinkCounts, NetworkStep, SendSchedule};
 use crate::leaders::{LeaderFeed, SharedFeed, SharedTimeInputs, TimeInputs};
+use crate::metrics::{LaneFold, LaneMetrics};
 use crate::model::Model;
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
 use shoal_core::controller::StepOutputOf;
@@ -466,6 +467,26 @@ impl Fleet {
     /// followers `diagnostics` names (the others' hold NaN): no step needs them, only what is
     /// recorded or measured from them ([`crate::run::Analysis::diagnostics`] says which).
     pub fn step_with(&mut self, diagnostics: Diagnostics) -> Result<(), StepError> {
+        self.step_inner(diagnostics, None).map(|_| ())
+    }
+
+    /// [`Self::step_with`], the followers in lane sets folding their metrics into `fold` (its
+    /// sets, one per lane set, sized here at the first step) as they step: their samples are
+    /// then written only on steps whose `diagnostics` name one of a set's followers (the
+    /// others hold an earlier step's). Returns their saturated channel-samples.
+    pub(crate) fn step_folding(
+        &mut self,
+        diagnostics: Diagnostics,
+        fold: LaneFold<'_>,
+    ) -> Result<u64, StepError> {
+        self.step_inner(diagnostics, Some(fold))
+    }
+
+    fn step_inner(
+        &mut self,
+        diagnostics: Diagnostics,
+        fold: Option<LaneFold<'_>>,
+    ) -> Result<u64, StepError> {
         let t = self.time();
         if self.step_index == 0 {
             self.choose_leader_feed();
@@ -530,16 +551,33 @@ impl Fleet {
         };
         let on_the_pool = self.steps_on_the_pool();
         let (lane_samples, own_samples) = self.samples.split_at_mut(in_lanes);
+        let fold = fold.map(|LaneFold { step, sets }| {
+            if sets.len() != self.lane_sets.len() {
+                debug_assert_eq!(n, 0, "lane metrics sized after the first step");
+                sets.resize_with(self.lane_sets.len(), LaneMetrics::default);
+            }
+            (step, sets)
+        });
+        let mut lane_saturated = 0;
         if on_the_pool {
             use rayon::prelude::*;
-            self.lane_sets
-                .par_iter_mut()
-                .zip(lane_samples.par_chunks_exact_mut(4))
-                .for_each_init(StepOutputOf::default, |out, (set, samples)| {
+            let sets = self.lane_sets.par_iter_mut();
+            let sets = sets.zip(lane_samples.par_chunks_exact_mut(4));
+            match fold {
+                Some((step, metrics)) => {
+                    lane_saturated = sets
+                        .zip(metrics.par_iter_mut())
+                        .map_init(StepOutputOf::default, |out, ((set, samples), m)| {
+                            four(samples).map_or(0, |s| set.step(s, &ctx, out, Some((&step, m))))
+                        })
+                        .sum();
+                }
+                None => sets.for_each_init(StepOutputOf::default, |out, (set, samples)| {
                     if let Some(samples) = four(samples) {
-                        set.step(samples, &ctx, out);
+                        set.step(samples, &ctx, out, None);
                     }
-                });
+                }),
+            }
             self.followers
                 .par_iter_mut()
                 .zip(own_samples.par_iter_mut())
@@ -547,13 +585,22 @@ impl Fleet {
                 .for_each(|(j, (f, sample))| f.step(in_lanes + j, sample, &ctx));
         } else {
             let out = &mut self.lane_out;
-            for (set, samples) in self
-                .lane_sets
-                .iter_mut()
-                .zip(lane_samples.chunks_exact_mut(4))
-            {
-                if let Some(samples) = four(samples) {
-                    set.step(samples, &ctx, out);
+            let sets = self.lane_sets.iter_mut();
+            let sets = sets.zip(lane_samples.chunks_exact_mut(4));
+            match fold {
+                Some((step, metrics)) => {
+                    for ((set, samples), m) in sets.zip(metrics.iter_mut()) {
+                        if let Some(samples) = four(samples) {
+                            lane_saturated += set.step(samples, &ctx, out, Some((&step, m)));
+                        }
+                    }
+                }
+                None => {
+                    for (set, samples) in sets {
+                        if let Some(samples) = four(samples) {
+                            set.step(samples, &ctx, out, None);
+                        }
+                    }
                 }
             }
             for (j, (f, sample)) in self.followers.iter_mut().zip(own_samples).enumerate() {
@@ -571,7 +618,7 @@ impl Fleet {
             }
         }
         self.step_index += 1;
-        Ok(())
+        Ok(lane_saturated)
     }
 }
 

@@ -10,6 +10,9 @@ use crate::model::Model;
 use serde::Serialize;
 use shoal_core::Vec5;
 
+mod lanes;
+pub(crate) use lanes::LaneMetrics;
+
 /// Per-follower metrics.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FollowerMetrics {
@@ -234,6 +237,18 @@ pub struct MetricsAccumulator {
     any_was_absent: bool,
     /// (saturated, all) channel-samples of the whole run.
     saturated_all: (u64, u64),
+    /// The metrics of followers 0 .. 4·len, folded in by the fleet's lane sets (empty when
+    /// every follower is folded in here).
+    lanes: Vec<LaneMetrics>,
+}
+
+/// One step's flags and the metrics of a fleet's lane sets, for the sets to fold their
+/// followers in as they step ([`MetricsAccumulator::lane_fold`]).
+pub(crate) struct LaneFold<'a> {
+    /// What the step's fold needs besides its outputs.
+    pub(crate) step: StepFlags,
+    /// One per lane set, in the fleet's order; the fleet sizes it at its first step.
+    pub(crate) sets: &'a mut Vec<LaneMetrics>,
 }
 
 /// ‖v‖: the sum of squares from 0 in index order, as nalgebra's `norm` of a 5-vector adds
@@ -244,7 +259,7 @@ fn norm(v: &Vec5) -> f64 {
 }
 
 /// What one step of the metrics needs to know besides the samples.
-struct StepFlags {
+pub(crate) struct StepFlags {
     t: f64,
     /// Some follower's data is missing at this step or was at the previous one.
     tracking_missing: bool,
@@ -406,6 +421,7 @@ impl MetricsAccumulator {
             was_absent: vec![false; names.len()],
             any_was_absent: false,
             saturated_all: (0, 0),
+            lanes: Vec::new(),
         }
     }
 
@@ -428,10 +444,49 @@ impl MetricsAccumulator {
     /// a shorter slice leaves the rest present): their samples are not read, the step is
     /// added to their [`FollowerMetrics::missing`] times and counts as unsettled.
     pub fn update_with_absent(&mut self, t: f64, samples: &[FollowerSample], absent: &[bool]) {
-        let m = &mut self.m;
-        let step = StepFlags {
+        let step = self.flags(t, !absent.is_empty() || self.any_was_absent);
+        self.fold_step(&step, samples, absent, 0, 0);
+    }
+
+    /// This step's flags for the lane sets of a fleet to fold their followers' metrics in
+    /// ([`LaneMetrics::fold`], into `sets`, one per lane set, which the fleet sizes): `None`
+    /// when a follower's data is or was missing, which only the per-follower fold tracks. A
+    /// run folds either every step of its lane sets' followers in lanes or none.
+    pub(crate) fn lane_fold(&mut self, t: f64) -> Option<LaneFold<'_>> {
+        if self.any_was_absent {
+            debug_assert!(
+                self.lanes.is_empty(),
+                "missing data in a run folded in lanes"
+            );
+            return None;
+        }
+        Some(LaneFold {
+            step: self.flags(t, false),
+            sets: &mut self.lanes,
+        })
+    }
+
+    /// [`Self::update`] of a step whose followers `0 .. 4·sets` (the lane sets' of
+    /// [`Self::lane_fold`]) are already folded in, with `lane_saturated` saturated
+    /// channel-samples: the others are folded in from `samples` (theirs are the only ones read,
+    /// and follower k's for the observer claim when [`Self::observed_follower`] names it).
+    pub(crate) fn update_after_lanes(
+        &mut self,
+        t: f64,
+        samples: &[FollowerSample],
+        lane_saturated: u64,
+    ) {
+        let step = self.flags(t, false);
+        let in_lanes = 4 * self.lanes.len();
+        self.fold_step(&step, samples, &[], in_lanes, lane_saturated);
+    }
+
+    /// What a step at t needs to know besides its samples.
+    fn flags(&self, t: f64, tracking_missing: bool) -> StepFlags {
+        let m = &self.m;
+        StepFlags {
             t,
-            tracking_missing: !absent.is_empty() || self.any_was_absent,
+            tracking_missing,
             first: m.steps == 0,
             containment: t >= m.containment_after,
             estimation: t >= m.estimation_after,
@@ -439,39 +494,56 @@ impl MetricsAccumulator {
             dt: self.dt,
             settle_tolerance: m.settle_tolerance,
             tau_max: self.tau_max,
-        };
+        }
+    }
+
+    /// Folds the step in: followers `from ..` from `samples`, the ones before it counted as
+    /// folded in lanes with `lane_saturated` saturated channel-samples.
+    fn fold_step(
+        &mut self,
+        step: &StepFlags,
+        samples: &[FollowerSample],
+        absent: &[bool],
+        from: usize,
+        lane_saturated: u64,
+    ) {
+        let t = step.t;
+        let m = &mut self.m;
         // the window containing t: the last start ≤ t
         let window = self.window_starts.iter().rposition(|&s| s <= t);
         m.samples.containment += u64::from(step.containment);
         m.samples.estimation += u64::from(step.estimation);
         m.samples.saturation_free += u64::from(step.saturation_counted);
         let n = samples.len().min(m.followers.len());
+        let from = from.min(n);
         // each follower's metrics are its own (the same whichever thread folds them in), and
         // the counts summed over followers are integers: the same in any order
-        let (n_sat_all, channels) = if crate::fleet::spread_over_the_pool(n, PARALLEL_FOLLOWERS) {
-            use rayon::prelude::*;
-            let (s, fm, last, was) = (
-                samples[..n].par_chunks(FOLLOWERS_PER_TASK),
-                m.followers[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
-                self.last_above[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
-                self.was_absent[..n].par_chunks_mut(FOLLOWERS_PER_TASK),
-            );
-            let fold = |(c, (((s, fm), last), was)): (usize, _)| {
-                step.fold(c * FOLLOWERS_PER_TASK, s, fm, last, was, absent)
+        let (n_sat_all, channels) =
+            if crate::fleet::spread_over_the_pool(n - from, PARALLEL_FOLLOWERS) {
+                use rayon::prelude::*;
+                let (s, fm, last, was) = (
+                    samples[from..n].par_chunks(FOLLOWERS_PER_TASK),
+                    m.followers[from..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+                    self.last_above[from..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+                    self.was_absent[from..n].par_chunks_mut(FOLLOWERS_PER_TASK),
+                );
+                let fold = |(c, (((s, fm), last), was)): (usize, _)| {
+                    step.fold(from + c * FOLLOWERS_PER_TASK, s, fm, last, was, absent)
+                };
+                (s.zip(fm).zip(last).zip(was).enumerate())
+                    .map(fold)
+                    .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+            } else {
+                step.fold(
+                    from,
+                    &samples[from..n],
+                    &mut m.followers[from..n],
+                    &mut self.last_above[from..n],
+                    &mut self.was_absent[from..n],
+                    absent,
+                )
             };
-            (s.zip(fm).zip(last).zip(was).enumerate())
-                .map(fold)
-                .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
-        } else {
-            step.fold(
-                0,
-                &samples[..n],
-                &mut m.followers[..n],
-                &mut self.last_above[..n],
-                &mut self.was_absent[..n],
-                absent,
-            )
-        };
+        let (n_sat_all, channels) = (n_sat_all + lane_saturated, channels + 5 * from as u64);
         self.any_was_absent = absent.iter().any(|&a| a);
         self.saturated_all.0 += n_sat_all;
         self.saturated_all.1 += channels;
@@ -482,12 +554,14 @@ impl MetricsAccumulator {
         if let Some((k, ch, after)) = self.observer {
             // a vehicle whose true Q nobody knows (an external plant that does not say) gives
             // no sample: the claim is then not evaluated, rather than passed on nothing
-            let err = (samples[k].vehicle.qhat[ch] - samples[k].vehicle.q_true[ch]).abs();
             let here = !absent.get(k).copied().unwrap_or(false);
-            if t >= after && !err.is_nan() && here {
-                m.samples.observer += 1;
-                let e = m.observer_max_error.get_or_insert(0.0);
-                *e = e.max(err);
+            if t >= after && here {
+                let err = (samples[k].vehicle.qhat[ch] - samples[k].vehicle.q_true[ch]).abs();
+                if !err.is_nan() {
+                    m.samples.observer += 1;
+                    let e = m.observer_max_error.get_or_insert(0.0);
+                    *e = e.max(err);
+                }
             }
         }
         m.t_end = t;
@@ -515,6 +589,11 @@ impl MetricsAccumulator {
 
     /// The final metrics, with the hull distances tracked over the recorded steps.
     pub fn finish(mut self, hull: &HullStats) -> RunMetrics {
+        let lane_followers = self.m.followers.chunks_mut(4);
+        let lane_last = self.last_above.chunks_mut(4);
+        for ((set, fm), last) in self.lanes.iter().zip(lane_followers).zip(lane_last) {
+            set.write_into(fm, last);
+        }
         for (k, fm) in self.m.followers.iter_mut().enumerate() {
             fm.final_hull_distance = hull.last.get(k).copied().unwrap_or(f64::NAN);
             fm.max_hull_distance_after = hull.max_after.get(k).copied().unwrap_or(f64::NAN);

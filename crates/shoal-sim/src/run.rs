@@ -305,10 +305,58 @@ impl<'s> Analysis<'s> {
         leaders: &[LeaderState],
         link_ages: &[f64],
     ) -> std::io::Result<()> {
-        if self.absent.is_empty() {
-            self.metrics.update(t, samples);
+        self.step_after(None, (n, t), samples, leaders, link_ages)
+    }
+
+    /// Steps `fleet` at its step n and folds the step in ([`Self::step`]), the messages' ages
+    /// of a network other than the ideal one gathered into `link_ages`: one step of [`run`].
+    /// The followers the fleet steps in lanes fold their metrics in there, as the step leaves
+    /// their outputs, and write their samples only on the steps that read them (recorded
+    /// ones, the observer claim's follower's), which spares a large fleet's step a fifth of
+    /// its instructions.
+    pub fn step_fleet(
+        &mut self,
+        n: u64,
+        fleet: &mut Fleet,
+        link_ages: &mut Vec<f64>,
+    ) -> Result<(), RunError> {
+        let t = fleet.time();
+        let diagnostics = self.diagnostics(n, t);
+        let fold = if self.absent.is_empty() {
+            self.metrics.lane_fold(t)
         } else {
-            self.metrics.update_with_absent(t, samples, &self.absent);
+            None
+        };
+        let lane_saturated = match fold {
+            Some(fold) => Some(fleet.step_folding(diagnostics, fold)?),
+            None => {
+                fleet.step_with(diagnostics)?;
+                None
+            }
+        };
+        link_ages.clear();
+        if let Some(per_follower) = fleet.link_ages() {
+            per_follower.for_each(|a| link_ages.extend_from_slice(a));
+        }
+        let (samples, leaders) = (fleet.samples(), fleet.leader_states());
+        Ok(self.step_after(lane_saturated, (n, t), samples, leaders, link_ages)?)
+    }
+
+    /// [`Self::step`] of step n at time t, whose followers `0 .. 4·sets` are already folded
+    /// in by a fleet's lane sets with `lane_saturated` saturated channel-samples if it is
+    /// `Some` ([`MetricsAccumulator::update_after_lanes`]).
+    fn step_after(
+        &mut self,
+        lane_saturated: Option<u64>,
+        (n, t): (u64, f64),
+        samples: &[FollowerSample],
+        leaders: &[LeaderState],
+        link_ages: &[f64],
+    ) -> std::io::Result<()> {
+        match lane_saturated {
+            Some(saturated) => self.metrics.update_after_lanes(t, samples, saturated),
+            None if self.absent.is_empty() => self.metrics.update(t, samples),
+            None => self.metrics.update_with_absent(t, samples, &self.absent),
         }
         if n % self.stride != 0 {
             return Ok(());
@@ -411,13 +459,7 @@ fn step_loop(
         let every = (steps / 200).max(1);
         let mut ages = Vec::with_capacity(v.topology.edge_count());
         for n in 0..=steps {
-            let t = fleet.time();
-            fleet.step_with(analysis.diagnostics(n, t))?;
-            if let Some(per_follower) = fleet.link_ages() {
-                ages.clear();
-                per_follower.for_each(|a| ages.extend_from_slice(a));
-            }
-            analysis.step(n, t, fleet.samples(), fleet.leader_states(), &ages)?;
+            analysis.step_fleet(n, &mut fleet, &mut ages)?;
             if n % every == 0 {
                 progress(n, steps);
             }

@@ -117,15 +117,13 @@ fn stepping_allocates_nothing() {
     }
 }
 
-/// Allocations made by `steps` fleet steps and their analysis, after as many warm-up steps.
+/// Allocations made by `steps` steps of a run (the fleet's and their analysis',
+/// [`Analysis::step_fleet`]), after as many warm-up steps.
 fn analysed_steps_allocations(fleet: &mut Fleet, analysis: &mut Analysis, steps: u64) -> usize {
     let mut n = 0;
+    let mut ages = Vec::new();
     let mut step = |fleet: &mut Fleet, analysis: &mut Analysis| {
-        let t = fleet.time();
-        fleet.step().unwrap();
-        analysis
-            .step(n, t, fleet.samples(), fleet.leader_states(), &[])
-            .unwrap();
+        analysis.step_fleet(n, fleet, &mut ages).unwrap();
         n += 1;
     };
     for _ in 0..steps {

@@ -10,6 +10,8 @@ use shoal_core::params::{
 use shoal_core::plant::Integrator;
 use shoal_sim::fleet::{Diagnostics, Fleet, FollowerSample};
 use shoal_sim::gen::{random_fleet, FleetSpec};
+use shoal_sim::recorder::CsvSink;
+use shoal_sim::run::Analysis;
 use shoal_sim::scenario::DisturbanceSpec;
 use shoal_sim::Scenario;
 
@@ -276,5 +278,81 @@ fn fleets_lanes_cannot_step_are_stepped_one_follower_at_a_time() {
         let mut fleet = Fleet::new(&s.validate().unwrap());
         fleet.step().unwrap();
         assert_eq!(fleet.followers_in_lanes(), 0, "{}", s.name);
+    }
+}
+
+/// The CSV and the metrics (as summary.json writes them) of a run's steps
+/// ([`Analysis::step_fleet`], the step of `shoal run`) of `v`, in lanes or one follower at a
+/// time, on a pool of `threads` (stepping its followers there if `parallel`).
+fn analysed(
+    v: &shoal_sim::Model,
+    lanes: bool,
+    (threads, parallel): (usize, bool),
+) -> (String, String, usize) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let mut sink = CsvSink::new(Vec::new());
+    let mut fleet = Fleet::new(v);
+    fleet.set_lanes(lanes);
+    fleet.set_parallel(parallel);
+    let metrics = pool.install(|| {
+        let mut analysis = Analysis::new(v, &mut sink).unwrap();
+        let mut ages = Vec::new();
+        for n in 0..=v.simulation.steps {
+            analysis.step_fleet(n, &mut fleet, &mut ages).unwrap();
+        }
+        analysis.finish().unwrap()
+    });
+    let csv = String::from_utf8(sink.into_inner()).unwrap();
+    let json = serde_json::to_string(&metrics).unwrap();
+    (csv, json, fleet.followers_in_lanes())
+}
+
+/// A run whose lane sets fold their followers' metrics in as they step (writing their samples
+/// only on recorded steps and for the observer claim's follower) gives the CSV and the metrics
+/// of the same run stepped one follower at a time, byte for byte: stepped on one thread, on a
+/// pool of one and of two (where each task folds its sets in): with windows that open during the run, a
+/// settle tolerance crossed, saturated channels and an observer claim on a follower in a lane.
+#[test]
+fn metrics_folded_in_lanes_equal_the_per_follower_fold_in_a_run() {
+    let mut s = mixed_fleet(259);
+    s.simulation.horizon = 1.0;
+    s.simulation.record_every = 0.1;
+    let c = &mut s.claims;
+    (c.containment_after, c.estimation_after) = (Some(0.3), Some(0.2));
+    c.saturation_free_after = Some(0.5);
+    c.saturation_windows = vec![0.0, 0.25, 0.6];
+    c.settle_tolerance = 5.0;
+    c.observer = Some(shoal_sim::scenario::ObserverClaimSpec {
+        follower: s.followers[6].name.clone(),
+        channel: "y".into(),
+        after: 0.4,
+        bound: 1e9,
+    });
+    let v = s.validate().unwrap();
+    for threads in [(1, false), (1, true), (2, true)] {
+        let (csv_alone, json_alone, none) = analysed(&v, false, threads);
+        let (csv_lanes, json_lanes, in_lanes) = analysed(&v, true, threads);
+        assert_eq!((none, in_lanes), (0, 256));
+        assert_eq!(
+            csv_lanes.lines().count(),
+            12,
+            "a header and rows at 0, 0.1, …, 1 s"
+        );
+        assert!(csv_lanes == csv_alone, "{threads:?}: the CSV differs");
+        assert_eq!(json_lanes, json_alone, "{threads:?}");
+        // (the run saturates, crosses the tolerance and measures the observer)
+        let m: serde_json::Value = serde_json::from_str(&json_lanes).unwrap();
+        let sat = m["saturation"].as_array().unwrap();
+        assert!(
+            sat.iter().all(|w| w["saturated"].as_u64() > Some(0)),
+            "{sat:?}"
+        );
+        assert!(m["samples"]["observer"].as_u64() > Some(0));
+        let settled = m["followers"].as_array().unwrap().iter();
+        let settled = settled.filter(|f| f["settle_time"].as_f64() > Some(0.0));
+        assert!(settled.count() > 10, "some followers settle during the run");
     }
 }

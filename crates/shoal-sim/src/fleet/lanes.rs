@@ -7,6 +7,7 @@
 //! at its own ν), the diagnostics it records.
 
 use super::{FollowerSample, StepContext, StepError};
+use crate::metrics::{LaneMetrics, StepFlags};
 use crate::vehicle::{desired_position_in, VehicleSim};
 use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
@@ -144,15 +145,24 @@ impl LaneSet {
     ///
     /// `out` is scratch for the blocks' outputs, every field of which the step writes (one for
     /// many sets: zeroing a new one for each set was a memset of 1.5 KB per step).
+    ///
+    /// With `metrics`, the step folds its followers' metrics into them (returning their
+    /// saturated channel-samples) and writes their samples only when the step's diagnostics
+    /// name one of them; without, it writes them at every step (and returns 0).
     #[inline]
     pub(super) fn step(
         &mut self,
         samples: &mut [FollowerSample; 4],
         ctx: &StepContext,
         out: &mut StepOutputOf<F64x4>,
-    ) {
-        if let Err(failed) = self.try_step(samples, ctx, out, &mut StopAtFault) {
-            self.fail(failed, samples, ctx, out);
+        metrics: Option<(&StepFlags, &mut LaneMetrics)>,
+    ) -> u64 {
+        match self.try_step(samples, ctx, out, &mut StopAtFault, metrics) {
+            Ok(saturated) => saturated,
+            Err(failed) => {
+                self.fail(failed, samples, ctx, out);
+                0
+            }
         }
     }
 
@@ -168,7 +178,7 @@ impl LaneSet {
         let fault = match failed {
             Failed::Unchanged(first) => {
                 let mut lowest = LowestLaneFault::default();
-                let again = self.try_step(samples, ctx, out, &mut lowest);
+                let again = self.try_step(samples, ctx, out, &mut lowest, None);
                 // (with every fault kept, the step itself goes through)
                 debug_assert!(again.is_ok());
                 lowest.into_result().err().unwrap_or(first)
@@ -185,7 +195,7 @@ impl LaneSet {
 
     /// The step; a failed check goes to `on_fault`. A fault found once the blocks have
     /// advanced is completed here with the plant's checks of every lane (lanes below it may
-    /// fail only there).
+    /// fail only there). The metrics are folded in only by a step that went through.
     #[inline(always)]
     fn try_step<P: OnFault>(
         &mut self,
@@ -193,7 +203,8 @@ impl LaneSet {
         ctx: &StepContext,
         out: &mut StepOutputOf<F64x4>,
         on_fault: &mut P,
-    ) -> Result<(), Failed> {
+        metrics: Option<(&StepFlags, &mut LaneMetrics)>,
+    ) -> Result<u64, Failed> {
         let dt = F64x4::splat(ctx.dt);
         let gains = &*self.gains;
         let (eta, nu) = (self.eta_earth, self.nu_body);
@@ -255,7 +266,10 @@ impl LaneSet {
             Err(first) => {
                 let lowest = self.plant_faults(first, out, tau_d, ctx.dt);
                 // (the step failed: no samples)
-                return on_fault.check(Err(lowest)).map_err(Failed::Advanced);
+                return on_fault
+                    .check(Err(lowest))
+                    .map(|()| 0)
+                    .map_err(Failed::Advanced);
             }
         };
         let diagnostics: [bool; 4] =
@@ -269,21 +283,32 @@ impl LaneSet {
                 &out.tau_applied,
             )
         });
+        // η_d = Σ_j w_kj φ_j (one follower's formula over the lanes), E_c, E_e
+        let eta_desired = desired_position_in(&self.w_columns, ctx.leader_states);
+        let est = &out.estimate.xhat1;
+        let ec = eta - eta_desired;
+        let ee = est - eta_desired;
+        let (saturated, write_samples) = match metrics {
+            Some((step, metrics)) => {
+                let tau = &out.tau_applied;
+                let saturated = metrics.fold(step, &ec, &ee, tau, &out.saturated);
+                (saturated, q_true.is_some())
+            }
+            None => (0, true),
+        };
+        if !write_samples {
+            return Ok(saturated);
+        }
         scatter5(&eta, samples.iter_mut().map(|s| &mut s.vehicle.eta_earth));
         scatter5(&nu, samples.iter_mut().map(|s| &mut s.vehicle.nu_body));
-        let est = &out.estimate.xhat1;
         scatter5(est, samples.iter_mut().map(|s| &mut s.vehicle.xhat1));
         let tau = &out.tau_applied;
         scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_applied));
         let tau = &out.tau_cmd;
         scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_cmd));
         scatter5(&out.qhat, samples.iter_mut().map(|s| &mut s.vehicle.qhat));
-        // η_d = Σ_j w_kj φ_j (one follower's formula over the lanes), E_c, E_e
-        let eta_desired = desired_position_in(&self.w_columns, ctx.leader_states);
         scatter5(&eta_desired, samples.iter_mut().map(|s| &mut s.eta_desired));
-        let ec = eta - eta_desired;
         scatter5(&ec, samples.iter_mut().map(|s| &mut s.ec));
-        let ee = est - eta_desired;
         scatter5(&ee, samples.iter_mut().map(|s| &mut s.ee));
         for (i, sample) in samples.iter_mut().enumerate() {
             let v = &mut sample.vehicle;
@@ -293,7 +318,7 @@ impl LaneSet {
                 _ => (f64::NAN, Vec5::repeat(f64::NAN)),
             };
         }
-        Ok(())
+        Ok(saturated)
     }
 
     /// `first`, a fault found once the blocks have advanced (γ, or the plant's step, which

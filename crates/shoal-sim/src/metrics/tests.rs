@@ -273,6 +273,37 @@ fn the_accumulator_folds_every_step_into_the_metrics_worked_out_by_hand() {
     assert_eq!(m.fleet_settle_time(), None, "F2 never settles");
 }
 
+/// The metrics of followers folded four at a time in lanes ([`LaneMetrics`], as a fleet's
+/// lane set folds them as it steps) are those of the per-follower fold, bit for bit, on the
+/// steps worked out by hand (windows opening during the run, a follower at the settle
+/// tolerance, |τ| beyond τ_max and at it, saturated channels, the observer claim): the first
+/// four followers in one set, the fifth folded per follower.
+#[test]
+fn metrics_folded_in_lanes_are_those_of_the_per_follower_fold() {
+    use shoal_core::lane::{gather5, Mask4};
+    let v = model(OBSERVER);
+    let mut acc = MetricsAccumulator::new(&v);
+    for (n, step) in steps().iter().enumerate() {
+        let t = n as f64 * 0.5;
+        let samples = samples(step);
+        let four: [&FollowerSample; 4] = std::array::from_fn(|i| &samples[i]);
+        let (ec, ee) = (gather5(four.map(|s| &s.ec)), gather5(four.map(|s| &s.ee)));
+        let tau = gather5(four.map(|s| &s.vehicle.tau_applied));
+        let saturated: [Mask4; 5] =
+            std::array::from_fn(|c| Mask4::from_bools(four.map(|s| s.vehicle.saturated[c])));
+        let fold = acc.lane_fold(t).expect("no data is missing");
+        fold.sets.resize_with(1, LaneMetrics::default);
+        let lane_saturated = fold.sets[0].fold(&fold.step, &ec, &ee, &tau, &saturated);
+        acc.update_after_lanes(t, &samples, lane_saturated);
+    }
+    let hull = hull(&acc);
+    let in_lanes = serde_json::to_string(&acc.finish(&hull)).unwrap();
+    assert_eq!(
+        in_lanes,
+        serde_json::to_string(&run(&model(OBSERVER))).unwrap()
+    );
+}
+
 #[test]
 fn fleet_wide_values_are_the_worst_follower_and_nan_when_one_is_not_measured() {
     let mut m = run(&model(OBSERVER));
