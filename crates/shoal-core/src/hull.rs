@@ -175,13 +175,28 @@ fn finish(x: &Vec3, set: &Corral, q: impl Fn(usize) -> Vec3) -> HullProjection {
 /// Weights μ (Σμ = 1) of the minimum-norm point of the affine hull of {q_i : i ∈ set}: the
 /// first `set.len()` entries of the result.
 ///
-/// The (n+1)×(n+1) system [G 1; 1ᵀ 0] [μ; ν] = [0; 1] (G the Gram matrix) is solved as a 6×6
-/// system on the stack, padded with identity rows and columns: the padding does not change
-/// the elimination of the leading block (its entries below the diagonal are zero), so the
-/// result is that of the small system.
+/// The (n+1)×(n+1) system [G 1; 1ᵀ 0] [μ; ν] = [0; 1] (G the Gram matrix) is solved by
+/// nalgebra's LU of that size, on the stack (a set of two solves a 3×3 system, not the 6×6
+/// of the largest set).
 fn affine_min_norm(q: impl Fn(usize) -> Vec3, set: &[usize]) -> Option<[f64; MAX_SET]> {
-    let n = set.len();
-    let mut a = SMatrix::<f64, { MAX_SET + 1 }, { MAX_SET + 1 }>::identity();
+    match set.len() {
+        1 => kkt_solve::<2>(q, set),
+        2 => kkt_solve::<3>(q, set),
+        3 => kkt_solve::<4>(q, set),
+        4 => kkt_solve::<5>(q, set),
+        5 => kkt_solve::<6>(q, set),
+        _ => None,
+    }
+}
+
+/// [`affine_min_norm`] of a set of `D − 1` points.
+#[inline]
+fn kkt_solve<const D: usize>(q: impl Fn(usize) -> Vec3, set: &[usize]) -> Option<[f64; MAX_SET]>
+where
+    nalgebra::Const<D>: nalgebra::DimMin<nalgebra::Const<D>, Output = nalgebra::Const<D>>,
+{
+    let n = D - 1;
+    let mut a = SMatrix::<f64, D, D>::zeros();
     for (r, &i) in set.iter().enumerate() {
         for (c, &j) in set.iter().enumerate() {
             a[(r, c)] = q(i).dot(&q(j));
@@ -189,8 +204,7 @@ fn affine_min_norm(q: impl Fn(usize) -> Vec3, set: &[usize]) -> Option<[f64; MAX
         a[(r, n)] = 1.0;
         a[(n, r)] = 1.0;
     }
-    a[(n, n)] = 0.0;
-    let mut b = SVector::<f64, { MAX_SET + 1 }>::zeros();
+    let mut b = SVector::<f64, D>::zeros();
     b[n] = 1.0;
     let sol = a.lu().solve(&b)?;
     let mut mu = [0.0; MAX_SET];
@@ -210,6 +224,63 @@ mod tests {
             s ^= s << 17;
             (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         }
+    }
+
+    /// The system of [`affine_min_norm`] padded to 6×6 with identity rows and columns, solved
+    /// by nalgebra's LU of that size: what the hull query solved before it solved each set's
+    /// system at its own size.
+    fn affine_min_norm_padded(q: impl Fn(usize) -> Vec3, set: &[usize]) -> Option<[f64; 5]> {
+        let n = set.len();
+        let mut a = SMatrix::<f64, 6, 6>::identity();
+        for (r, &i) in set.iter().enumerate() {
+            for (c, &j) in set.iter().enumerate() {
+                a[(r, c)] = q(i).dot(&q(j));
+            }
+            a[(r, n)] = 1.0;
+            a[(n, r)] = 1.0;
+        }
+        a[(n, n)] = 0.0;
+        let mut b = SVector::<f64, 6>::zeros();
+        b[n] = 1.0;
+        let sol = a.lu().solve(&b)?;
+        let mut mu = [0.0; MAX_SET];
+        mu[..n].copy_from_slice(&sol.as_slice()[..n]);
+        mu[..n].iter().all(|m| m.is_finite()).then_some(mu)
+    }
+
+    /// Each set's system solved at its own size gives the weights of the padded 6×6 system
+    /// bit for bit (the padding's rows and columns are never pivots and leave the leading
+    /// block's elimination alone), on random sets of one to five points: spread, repeated,
+    /// collinear, coplanar, and at scales from 10⁻⁶ to 10⁶.
+    #[test]
+    fn each_sets_system_at_its_size_is_the_padded_system_bit_for_bit() {
+        let mut r = uniform(0x5eed);
+        let (mut compared, mut singular) = (0, 0);
+        for case in 0..20_000 {
+            let scale = 10f64.powi(case % 13 - 6);
+            let mut p = [Vec3::zeros(); 5];
+            for pt in &mut p {
+                *pt = Vec3::new(r(), r(), r()) * scale;
+            }
+            match case % 4 {
+                1 => p[2] = p[0],                                             // repeated
+                2 => p[2] = p[0] + (p[1] - p[0]) * r(),                       // collinear
+                3 => p[3] = p[0] + (p[1] - p[0]) * r() + (p[2] - p[0]) * r(), // coplanar
+                _ => {}
+            }
+            let q = |i: usize| p[i];
+            for n in 1..=5 {
+                let set: Vec<usize> = (0..n).collect();
+                let (own, padded) = (affine_min_norm(q, &set), affine_min_norm_padded(q, &set));
+                let bits = |m: Option<[f64; 5]>| m.map(|m| m.map(f64::to_bits));
+                assert_eq!(bits(own), bits(padded), "case {case}, {n} points");
+                compared += 1;
+                singular += usize::from(own.is_none());
+            }
+        }
+        assert_eq!(compared, 100_000);
+        // the degenerate sets do reach the singular path, and most sets do not
+        assert!(singular > 1_000 && singular < 50_000, "{singular} singular");
     }
 
     fn tetra() -> Vec<Vec3> {
