@@ -291,8 +291,51 @@ impl Decimal {
 /// `,v` with v in its shortest round-trip form.
 #[inline]
 fn put(o: &mut Vec<u8>, buf: &mut Decimal, v: f64) {
-    o.push(b',');
-    buf.write(o, v);
+    if v.abs() >= Decimal::PLUS_FROM {
+        o.push(b',');
+        buf.write(o, v);
+        return;
+    }
+    // a cell of at most `CELL` bytes, written with fixed-size copies: appending each number's
+    // few bytes with `extend_from_slice` was a call to memcpy per cell, a fifth of a row's
+    // instructions
+    const CELL: usize = 25;
+    let at = o.len();
+    o.extend_from_slice(&[b','; CELL]);
+    let digits = buf.0.format(v).as_bytes();
+    let n = digits.len();
+    if copy_short(&mut o[at + 1..], digits) {
+        o.truncate(at + 1 + n);
+    } else {
+        o.truncate(at + 1);
+        o.extend_from_slice(digits);
+    }
+}
+
+/// Copies `src` to the start of `dst` by two overlapping copies of a fixed size (16, 8 or 4
+/// bytes, or byte by byte below 4), which compile to a few moves; false (nothing copied)
+/// when `src` is longer than 24 bytes or than `dst`.
+#[inline(always)]
+fn copy_short(dst: &mut [u8], src: &[u8]) -> bool {
+    let n = src.len();
+    if n > 24 || n > dst.len() {
+        return false;
+    }
+    if n >= 16 {
+        dst[..16].copy_from_slice(&src[..16]);
+        dst[n - 16..n].copy_from_slice(&src[n - 16..]);
+    } else if n >= 8 {
+        dst[..8].copy_from_slice(&src[..8]);
+        dst[n - 8..n].copy_from_slice(&src[n - 8..]);
+    } else if n >= 4 {
+        dst[..4].copy_from_slice(&src[..4]);
+        dst[n - 4..n].copy_from_slice(&src[n - 4..]);
+    } else {
+        for (d, s) in dst.iter_mut().zip(src) {
+            *d = *s;
+        }
+    }
+    true
 }
 
 /// What a follower's cells of one row are made of.
@@ -514,15 +557,24 @@ mod tests {
             0.1,
             12.3,
         ]);
+        // 10.5, 100.5, …: numbers of every length from four characters on
+        values.extend((1..16).flat_map(|d| [10f64.powi(d) + 0.5, -10f64.powi(d) - 0.5]));
         let (mut ours, mut ryu) = (Decimal::default(), ryu::Buffer::new());
-        let mut with_exponent = 0;
+        let (mut with_exponent, mut lengths) = (0, [0usize; 25]);
         for v in values {
             let mut o = Vec::new();
             ours.write(&mut o, v);
             let want = ryu.format(v);
             assert_eq!(std::str::from_utf8(&o).unwrap(), want, "{v:e}");
             with_exponent += usize::from(want.contains('e'));
+            // a cell after others: its comma and the same digits, whatever their length
+            let mut cell = b"12.5".to_vec();
+            super::put(&mut cell, &mut ours, v);
+            assert_eq!(std::str::from_utf8(&cell).unwrap(), format!("12.5,{want}"));
+            lengths[want.len()] += 1;
         }
+        // every length a number is written in, from "0.0" to 24 characters
+        assert!(lengths[3..=24].iter().all(|&n| n > 0), "{lengths:?}");
         assert!(
             with_exponent > 100_000,
             "{with_exponent} exponent forms compared"
