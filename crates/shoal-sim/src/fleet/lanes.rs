@@ -288,29 +288,39 @@ impl LaneSet {
         let est = &out.estimate.xhat1;
         let ec = eta - eta_desired;
         let ee = est - eta_desired;
-        let (saturated, write_samples) = match metrics {
+        // with the metrics folded in here, a sample is read only where the diagnostics are
+        // (a recorded step: all four; the observer claim's follower: one)
+        let (saturated, written) = match metrics {
             Some((step, metrics)) => {
                 let tau = &out.tau_applied;
                 let saturated = metrics.fold(step, &ec, &ee, tau, &out.saturated);
-                (saturated, q_true.is_some())
+                (saturated, diagnostics)
             }
-            None => (0, true),
+            None => (0, [true; 4]),
         };
-        if !write_samples {
-            return Ok(saturated);
+        if written == [true; 4] {
+            scatter5(&eta, samples.iter_mut().map(|s| &mut s.vehicle.eta_earth));
+            scatter5(&nu, samples.iter_mut().map(|s| &mut s.vehicle.nu_body));
+            scatter5(est, samples.iter_mut().map(|s| &mut s.vehicle.xhat1));
+            let tau = &out.tau_applied;
+            scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_applied));
+            let tau = &out.tau_cmd;
+            scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_cmd));
+            scatter5(&out.qhat, samples.iter_mut().map(|s| &mut s.vehicle.qhat));
+            scatter5(&eta_desired, samples.iter_mut().map(|s| &mut s.eta_desired));
+            scatter5(&ec, samples.iter_mut().map(|s| &mut s.ec));
+            scatter5(&ee, samples.iter_mut().map(|s| &mut s.ee));
+        } else {
+            for (i, sample) in samples.iter_mut().enumerate().filter(|(i, _)| written[*i]) {
+                let v = &mut sample.vehicle;
+                (v.eta_earth, v.nu_body, v.xhat1) = (lane5(&eta, i), lane5(&nu, i), lane5(est, i));
+                v.tau_applied = lane5(&out.tau_applied, i);
+                (v.tau_cmd, v.qhat) = (lane5(&out.tau_cmd, i), lane5(&out.qhat, i));
+                sample.eta_desired = lane5(&eta_desired, i);
+                (sample.ec, sample.ee) = (lane5(&ec, i), lane5(&ee, i));
+            }
         }
-        scatter5(&eta, samples.iter_mut().map(|s| &mut s.vehicle.eta_earth));
-        scatter5(&nu, samples.iter_mut().map(|s| &mut s.vehicle.nu_body));
-        scatter5(est, samples.iter_mut().map(|s| &mut s.vehicle.xhat1));
-        let tau = &out.tau_applied;
-        scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_applied));
-        let tau = &out.tau_cmd;
-        scatter5(tau, samples.iter_mut().map(|s| &mut s.vehicle.tau_cmd));
-        scatter5(&out.qhat, samples.iter_mut().map(|s| &mut s.vehicle.qhat));
-        scatter5(&eta_desired, samples.iter_mut().map(|s| &mut s.eta_desired));
-        scatter5(&ec, samples.iter_mut().map(|s| &mut s.ec));
-        scatter5(&ee, samples.iter_mut().map(|s| &mut s.ee));
-        for (i, sample) in samples.iter_mut().enumerate() {
+        for (i, sample) in samples.iter_mut().enumerate().filter(|(i, _)| written[*i]) {
             let v = &mut sample.vehicle;
             v.saturated = out.saturated.map(|s| s.lane(i));
             (v.gamma_norm, v.q_true) = match (&q_true, diagnostics[i]) {
