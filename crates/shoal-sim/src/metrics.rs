@@ -432,10 +432,10 @@ impl MetricsAccumulator {
 
     /// Folds in one step's samples at time t.
     ///
-    /// Runs at every step of a run on the stepping thread (8 % of its instructions with
-    /// nalgebra's generic norms and maps; the loops below compute the same numbers in the same
-    /// order, so the metrics are unchanged bit for bit, and test
-    /// `norm_matches_nalgebra_bit_for_bit` holds them to that).
+    /// Runs at every step (the loops below compute the numbers nalgebra's generic norms and
+    /// maps would, in the same order: test `norm_matches_nalgebra_bit_for_bit`). In a run the
+    /// followers the fleet steps in lanes are folded in there instead (`lane_fold`),
+    /// by the same operations over the lanes.
     pub fn update(&mut self, t: f64, samples: &[FollowerSample]) {
         self.update_with_absent(t, samples, &[]);
     }
