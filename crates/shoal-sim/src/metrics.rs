@@ -444,20 +444,19 @@ impl MetricsAccumulator {
     /// a shorter slice leaves the rest present): their samples are not read, the step is
     /// added to their [`FollowerMetrics::missing`] times and counts as unsettled.
     pub fn update_with_absent(&mut self, t: f64, samples: &[FollowerSample], absent: &[bool]) {
+        self.retire_lanes();
         let step = self.flags(t, !absent.is_empty() || self.any_was_absent);
         self.fold_step(&step, samples, absent, 0, 0);
     }
 
     /// This step's flags for the lane sets of a fleet to fold their followers' metrics in
-    /// ([`LaneMetrics::fold`], into `sets`, one per lane set, which the fleet sizes): `None`
-    /// when a follower's data is or was missing, which only the per-follower fold tracks. A
-    /// run folds either every step of its lane sets' followers in lanes or none.
+    /// ([`LaneMetrics::fold`], into `sets`, one per lane set, which the fleet sizes at the
+    /// first step). Lanes start at the first step only, and end at the first step folded in
+    /// per follower after them (a follower's data missing, which only the per-follower fold
+    /// tracks): the lanes' metrics are then written into the followers' own, and every later
+    /// step is folded in per follower (`None`).
     pub(crate) fn lane_fold(&mut self, t: f64) -> Option<LaneFold<'_>> {
-        if self.any_was_absent {
-            debug_assert!(
-                self.lanes.is_empty(),
-                "missing data in a run folded in lanes"
-            );
+        if self.lanes.is_empty() && self.m.steps > 0 {
             return None;
         }
         Some(LaneFold {
@@ -479,6 +478,17 @@ impl MetricsAccumulator {
         let step = self.flags(t, false);
         let in_lanes = 4 * self.lanes.len();
         self.fold_step(&step, samples, &[], in_lanes, lane_saturated);
+    }
+
+    /// Writes the metrics folded in lanes into the followers' own, from which the
+    /// per-follower fold goes on (no step is folded in lanes after: they start at the first).
+    fn retire_lanes(&mut self) {
+        let lane_followers = self.m.followers.chunks_mut(4);
+        let lane_last = self.last_above.chunks_mut(4);
+        for ((set, fm), last) in self.lanes.iter().zip(lane_followers).zip(lane_last) {
+            set.write_into(fm, last);
+        }
+        self.lanes.clear();
     }
 
     /// What a step at t needs to know besides its samples.
@@ -589,11 +599,7 @@ impl MetricsAccumulator {
 
     /// The final metrics, with the hull distances tracked over the recorded steps.
     pub fn finish(mut self, hull: &HullStats) -> RunMetrics {
-        let lane_followers = self.m.followers.chunks_mut(4);
-        let lane_last = self.last_above.chunks_mut(4);
-        for ((set, fm), last) in self.lanes.iter().zip(lane_followers).zip(lane_last) {
-            set.write_into(fm, last);
-        }
+        self.retire_lanes();
         for (k, fm) in self.m.followers.iter_mut().enumerate() {
             fm.final_hull_distance = hull.last.get(k).copied().unwrap_or(f64::NAN);
             fm.max_hull_distance_after = hull.max_after.get(k).copied().unwrap_or(f64::NAN);

@@ -223,3 +223,36 @@ fn two_gaps_are_two_and_a_gap_from_the_first_step_counts() {
     let first = csv.lines().nth(1).unwrap();
     assert!(cells(header, first, "F5").iter().all(|c| c.is_empty()));
 }
+
+/// A follower's data missing in a run stepped as `shoal run` steps it
+/// ([`Analysis::step_fleet`], the paper's first four followers in a lane set that folds their
+/// metrics in): from the first missing step on, every follower is folded in per follower, from
+/// the metrics its lane had reached; a gap from the first step keeps the lanes out. Either way
+/// the metrics and the CSV are those of the same run with every follower stepped and folded in
+/// alone.
+#[test]
+fn missing_data_in_a_run_folded_in_lanes_gives_the_per_follower_metrics() {
+    let v = paper(4.0);
+    let run = |lanes: bool, gap: &std::ops::Range<u64>| -> (String, String, usize) {
+        let mut sink = CsvSink::new(Vec::new());
+        let mut fleet = Fleet::new(&v);
+        fleet.set_lanes(lanes);
+        let mut analysis = Analysis::new(&v, &mut sink).unwrap();
+        let mut ages = Vec::new();
+        for n in 0..=v.simulation.steps {
+            analysis.set_absent(1, gap.contains(&n));
+            analysis.step_fleet(n, &mut fleet, &mut ages).unwrap();
+        }
+        let metrics = serde_json::to_string(&analysis.finish().unwrap()).unwrap();
+        let csv = String::from_utf8(sink.into_inner()).unwrap();
+        (metrics, csv, fleet.followers_in_lanes())
+    };
+    for gap in [1500..2500, 0..100] {
+        let (metrics_lanes, csv_lanes, in_lanes) = run(true, &gap);
+        let (metrics_alone, csv_alone, _) = run(false, &gap);
+        assert_eq!(in_lanes, 4);
+        assert_eq!(metrics_lanes, metrics_alone, "gap {gap:?}");
+        assert!(csv_lanes == csv_alone, "gap {gap:?}: the CSV differs");
+        assert!(metrics_lanes.contains("\"missing\":[["), "the gap is named");
+    }
+}
