@@ -471,9 +471,9 @@ impl Fleet {
     }
 
     /// [`Self::step_with`], the followers in lane sets folding their metrics into `fold` (its
-    /// sets, one per lane set, sized here at the first step) as they step: their samples are
-    /// then written only on steps whose `diagnostics` name one of a set's followers (the
-    /// others hold an earlier step's). Returns their saturated channel-samples.
+    /// sets, one per lane set, sized here at the first step) as they step: of their samples
+    /// only those of the followers `diagnostics` names are written (the others hold an earlier
+    /// step's). Returns their saturated channel-samples.
     pub(crate) fn step_folding(
         &mut self,
         diagnostics: Diagnostics,

@@ -147,8 +147,8 @@ impl LaneSet {
     /// many sets: zeroing a new one for each set was a memset of 1.5 KB per step).
     ///
     /// With `metrics`, the step folds its followers' metrics into them (returning their
-    /// saturated channel-samples) and writes their samples only when the step's diagnostics
-    /// name one of them; without, it writes them at every step (and returns 0).
+    /// saturated channel-samples) and writes the samples of the followers the step's
+    /// diagnostics name, only; without, it writes all four at every step (and returns 0).
     #[inline]
     pub(super) fn step(
         &mut self,
