@@ -273,43 +273,46 @@ impl Decimal {
     /// Magnitudes from which zmij writes an exponent with its sign (`1e+16`).
     const PLUS_FROM: f64 = 1e16;
 
-    /// Appends v.
+    /// Appends a comma if `comma` (a cell), then v.
     #[inline]
-    fn write(&mut self, o: &mut Vec<u8>, v: f64) {
+    fn write_after(&mut self, o: &mut Vec<u8>, comma: bool, v: f64) {
         let s = self.0.format(v).as_bytes();
         if v.abs() >= Self::PLUS_FROM {
             if let Some(plus) = s.iter().position(|&b| b == b'+') {
+                o.extend_from_slice(&b","[..usize::from(comma)]);
                 o.extend_from_slice(&s[..plus]);
                 o.extend_from_slice(&s[plus + 1..]);
                 return;
             }
         }
-        o.extend_from_slice(s);
+        // `CELL` commas grown at once, the number put in after the first if `comma` by
+        // fixed-size copies, then cut to its length: appending each number's few bytes with
+        // `extend_from_slice` was a call to memcpy per number, a fifth of a row's instructions
+        let at = o.len() + usize::from(comma);
+        o.extend_from_slice(&[b','; CELL]);
+        if copy_short(&mut o[at..], s) {
+            o.truncate(at + s.len());
+        } else {
+            o.truncate(at);
+            o.extend_from_slice(s);
+        }
+    }
+
+    /// Appends v.
+    #[inline]
+    fn write(&mut self, o: &mut Vec<u8>, v: f64) {
+        self.write_after(o, false, v);
     }
 }
+
+/// The longest number [`Decimal`] writes, 24 bytes (`-2.2250738585072014e-308`), and its comma:
+/// the most bytes of one CSV cell.
+const CELL: usize = 25;
 
 /// `,v` with v in its shortest round-trip form.
 #[inline]
 fn put(o: &mut Vec<u8>, buf: &mut Decimal, v: f64) {
-    if v.abs() >= Decimal::PLUS_FROM {
-        o.push(b',');
-        buf.write(o, v);
-        return;
-    }
-    // a cell of at most `CELL` bytes, written with fixed-size copies: appending each number's
-    // few bytes with `extend_from_slice` was a call to memcpy per cell, a fifth of a row's
-    // instructions
-    const CELL: usize = 25;
-    let at = o.len();
-    o.extend_from_slice(&[b','; CELL]);
-    let digits = buf.0.format(v).as_bytes();
-    let n = digits.len();
-    if copy_short(&mut o[at + 1..], digits) {
-        o.truncate(at + 1 + n);
-    } else {
-        o.truncate(at + 1);
-        o.extend_from_slice(digits);
-    }
+    buf.write_after(o, true, v);
 }
 
 /// Copies `src` to the start of `dst` by two overlapping copies of a fixed size (16, 8 or 4
@@ -447,9 +450,8 @@ impl<W: Write> Sink for CsvSink<W> {
     fn begin(&mut self, followers: &[String], leaders: &[String]) -> io::Result<()> {
         let groups = self.chosen();
         let columns = columns_of(followers, leaders, &groups, &self.senders);
-        // room for the longest row (a number is at most 24 characters, with its comma 25), so
-        // that recording allocates nothing once begun
-        const CELL: usize = 25;
+        // room for the longest row (`CELL` bytes a number), so that recording allocates
+        // nothing once begun
         let n = followers.len();
         self.row.reserve(columns.len() * CELL + 1);
         self.age_ends.reserve(n);
@@ -562,10 +564,18 @@ mod tests {
         let (mut ours, mut ryu) = (Decimal::default(), ryu::Buffer::new());
         let (mut with_exponent, mut lengths) = (0, [0usize; 25]);
         for v in values {
+            let want = ryu.format(v);
             let mut o = Vec::new();
             ours.write(&mut o, v);
-            let want = ryu.format(v);
             assert_eq!(std::str::from_utf8(&o).unwrap(), want, "{v:e}");
+            // after other bytes (a row's time after nothing, a number after a cell)
+            let mut o = b"7".to_vec();
+            ours.write(&mut o, v);
+            assert_eq!(
+                std::str::from_utf8(&o).unwrap(),
+                format!("7{want}"),
+                "{v:e}"
+            );
             with_exponent += usize::from(want.contains('e'));
             // a cell after others: its comma and the same digits, whatever their length
             let mut cell = b"12.5".to_vec();
