@@ -3,7 +3,7 @@
 //! The paper's (docs/paper.md §3): τ_d,i = a_i sgn(ν_i) + b_i cos(t/60) + c_i sin(t/70), with
 //! a = [0.5, 0.3, 0.2, 0.6, 0.4], b = [0.6, 0.2, 0.6, 0.5, 0.5], c = [0.7, 0.3, 0.8, 0.5, 0.2].
 
-use crate::lane::{Lane, Vec5Of};
+use crate::lane::{gather5, lane5, F64x4, Lane, Vec5Of};
 use crate::sign::sgn;
 use crate::Vec5;
 use serde::{Deserialize, Serialize};
@@ -53,6 +53,37 @@ pub trait DisturbanceModel: Send + Sync + std::fmt::Debug {
     fn builtin(&self) -> Option<&Disturbance> {
         None
     }
+
+    /// τ_d of the four followers of a lane set that share this model, lane i at lane i's ν:
+    /// [`Self::force_with_time_part`] given `Some(time_part(t))`, [`Self::force`] given `None`,
+    /// of each lane, bit for bit. By default each lane is evaluated alone ([`each_lane`]); a
+    /// model that can evaluate its four followers at once overrides it.
+    fn force_in_lanes(
+        &self,
+        time_part: Option<&Vec5>,
+        t: f64,
+        nu_body: &Vec5Of<F64x4>,
+    ) -> Vec5Of<F64x4> {
+        each_lane(self, time_part, t, nu_body)
+    }
+}
+
+/// [`DisturbanceModel::force_in_lanes`] lane by lane: `model`'s one-follower evaluation of
+/// each lane's ν.
+pub fn each_lane<M: DisturbanceModel + ?Sized>(
+    model: &M,
+    time_part: Option<&Vec5>,
+    t: f64,
+    nu_body: &Vec5Of<F64x4>,
+) -> Vec5Of<F64x4> {
+    let tau_d: [Vec5; 4] = std::array::from_fn(|i| {
+        let nu_i = lane5(nu_body, i);
+        match time_part {
+            Some(tp) => model.force_with_time_part(tp, t, &nu_i),
+            None => model.force(t, &nu_i),
+        }
+    });
+    gather5(tau_d.each_ref())
 }
 
 impl DisturbanceModel for Disturbance {
@@ -79,6 +110,18 @@ impl DisturbanceModel for Disturbance {
 
     fn builtin(&self) -> Option<&Disturbance> {
         Some(self)
+    }
+
+    fn force_in_lanes(
+        &self,
+        time_part: Option<&Vec5>,
+        t: f64,
+        nu_body: &Vec5Of<F64x4>,
+    ) -> Vec5Of<F64x4> {
+        match time_part {
+            Some(tp) => self.force_with_time_part_in(tp, nu_body),
+            None => each_lane(self, None, t, nu_body),
+        }
     }
 }
 
@@ -286,5 +329,16 @@ impl DisturbanceModel for ScaledDisturbance {
 
     fn force_with_time_part(&self, time_part: &Vec5, t: f64, nu_body: &Vec5) -> Vec5 {
         self.inner.force_with_time_part(time_part, t, nu_body) * self.factor
+    }
+
+    /// The inner model's lanes, each scaled as [`Self::force_with_time_part`] scales it.
+    fn force_in_lanes(
+        &self,
+        time_part: Option<&Vec5>,
+        t: f64,
+        nu_body: &Vec5Of<F64x4>,
+    ) -> Vec5Of<F64x4> {
+        let factor = F64x4::splat(self.factor);
+        (self.inner.force_in_lanes(time_part, t, nu_body)).map(|x| x * factor)
     }
 }

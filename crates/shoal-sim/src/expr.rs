@@ -8,9 +8,12 @@
 
 use exmex::prelude::*;
 use exmex::{FloatOpsFactory, MakeOperators, Operator};
+use shoal_core::disturbance::each_lane;
+use shoal_core::lane::{F64x4, Lane, Vec5Of};
 use shoal_core::sign::sgn;
 
 mod compiled;
+use compiled::Compiled;
 
 /// exmex's float operators plus `sgn` and `pi`.
 #[derive(Clone, Debug)]
@@ -219,6 +222,8 @@ struct SplitChannel {
     time_compiled: Option<compiled::Compiled>,
     /// [`signed_sum`] of the other terms, compiled as one formula.
     rest_compiled: Option<compiled::Compiled>,
+    /// The same over the four followers of a lane set.
+    rest_lanes: Option<compiled::Compiled<F64x4>>,
 }
 
 /// Σ ±term from 0, in order, each term evaluated by `eval` (normally [`Formula::eval`]).
@@ -301,8 +306,10 @@ impl SplitChannel {
                 split.rest_terms.push((negated, term));
             }
         }
-        split.time_compiled = summed_compiled(&split.time_terms);
-        split.rest_compiled = summed_compiled(&split.rest_terms);
+        split.time_compiled = summed_traced(&split.time_terms).and_then(|t| Compiled::new(&t));
+        let rest = summed_traced(&split.rest_terms);
+        split.rest_compiled = rest.as_ref().and_then(Compiled::new);
+        split.rest_lanes = rest.as_ref().and_then(Compiled::new);
         Some(split)
     }
 
@@ -325,13 +332,14 @@ impl SplitChannel {
     }
 }
 
-/// [`signed_sum`] of `terms` compiled as one formula: the same operations in the same order.
-fn summed_compiled(terms: &[(bool, Formula)]) -> Option<compiled::Compiled> {
+/// [`signed_sum`] of `terms` traced as one formula, to be compiled: the same operations in the
+/// same order.
+fn summed_traced(terms: &[(bool, Formula)]) -> Option<compiled::Traced> {
     let traced = terms
         .iter()
         .map(|(negated, f)| Some((*negated, compiled::Traced::new(&f.text, &f.slots)?)))
         .collect::<Option<Vec<_>>>()?;
-    compiled::Compiled::new(&compiled::Traced::signed_sum(traced)?)
+    compiled::Traced::signed_sum(traced)
 }
 
 impl FormulaDisturbance {
@@ -341,6 +349,27 @@ impl FormulaDisturbance {
         let channels = [parse(0)?, parse(1)?, parse(2)?, parse(3)?, parse(4)?];
         let split = faithful_split(&channels);
         Ok(FormulaDisturbance { channels, split })
+    }
+
+    /// Whether the four followers of a lane set sharing this model are evaluated at once
+    /// (given the time part, [`DisturbanceModel::force_in_lanes`]): every channel split into its
+    /// terms of t alone and the rest, and the rest compiled. Otherwise lane by lane.
+    ///
+    /// [`DisturbanceModel::force_in_lanes`]: shoal_core::disturbance::DisturbanceModel::force_in_lanes
+    pub fn evaluates_in_lanes(&self) -> bool {
+        self.lanes_form().is_some()
+    }
+
+    /// Each channel's terms other than those of t alone, compiled over lanes.
+    fn lanes_form(&self) -> Option<[&Compiled<F64x4>; 5]> {
+        let split = self.split.as_ref()?;
+        Some([
+            split[0].rest_lanes.as_ref()?,
+            split[1].rest_lanes.as_ref()?,
+            split[2].rest_lanes.as_ref()?,
+            split[3].rest_lanes.as_ref()?,
+            split[4].rest_lanes.as_ref()?,
+        ])
     }
 }
 
@@ -401,6 +430,23 @@ impl shoal_core::disturbance::DisturbanceModel for FormulaDisturbance {
         };
         let vals = disturbance_values(t, nu);
         shoal_core::Vec5::from_fn(|i, _| time_part[i] + split[i].rest_sum(&vals))
+    }
+
+    /// With the time part given and every channel's other terms compiled, those terms over the
+    /// four lanes at once (each lane `force_with_time_part` of its ν, bit for bit);
+    /// otherwise lane by lane.
+    fn force_in_lanes(
+        &self,
+        time_part: Option<&shoal_core::Vec5>,
+        t: f64,
+        nu: &Vec5Of<F64x4>,
+    ) -> Vec5Of<F64x4> {
+        let Some((time_part, rest)) = time_part.zip(self.lanes_form()) else {
+            return each_lane(self, time_part, t, nu);
+        };
+        let vals = [F64x4::splat(t), nu[0], nu[1], nu[2], nu[3], nu[4]];
+        let at = |i: usize| F64x4::splat(time_part[i]) + rest[i].eval(&vals);
+        Vec5Of::new(at(0), at(1), at(2), at(3), at(4))
     }
 }
 

@@ -2,7 +2,10 @@
 //! operator and function a scenario may use, and must actually be used.
 
 use proptest::prelude::*;
-use shoal_sim::expr::{Formula, FormulaAxis, DISTURBANCE_VARS};
+use shoal_core::disturbance::DisturbanceModel;
+use shoal_core::lane::{F64x4, Vec5Of};
+use shoal_core::Vec5;
+use shoal_sim::expr::{Formula, FormulaAxis, FormulaDisturbance, DISTURBANCE_VARS};
 
 const UNARY_FUNCTIONS: [&str; 27] = [
     "abs", "signum", "sgn", "sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh",
@@ -192,5 +195,118 @@ fn a_tree_deeper_than_the_bound_runs_on_exmex_and_one_at_the_bound_compiles() {
                 );
             }
         }
+    }
+}
+
+/// A disturbance channel of terms ± term ± …, some of t alone: the split a lane set's shared
+/// model evaluates its time terms once a step from, the other terms over the lanes.
+fn channel() -> impl Strategy<Value = String> {
+    let term = prop_oneof![
+        formula(),
+        // a term of t alone, split off as the time part
+        (
+            0.1f64..3.0,
+            prop::sample::select(UNARY_FUNCTIONS.to_vec()),
+            prop::sample::select(vec!["60", "70", "7", "1"]),
+        )
+            .prop_map(|(a, f, p)| format!("{a}*{f}(t/{p})")),
+    ];
+    prop::collection::vec((prop::sample::select(vec![" + ", " - "]), term), 1..4).prop_map(
+        |terms| {
+            terms
+                .into_iter()
+                .enumerate()
+                .map(|(i, (sign, t))| if i == 0 { t } else { format!("{sign}{t}") })
+                .collect::<String>()
+        },
+    )
+}
+
+/// Lane i of a 5-vector of lanes.
+fn lane_of(v: &Vec5Of<F64x4>, i: usize) -> Vec5 {
+    Vec5::from_fn(|r, _| v[r].0[i])
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1500, ..ProptestConfig::default() })]
+
+    #[test]
+    fn a_formula_disturbance_over_four_lanes_is_each_lanes_own_bit_for_bit(
+        channels in prop::collection::vec(channel(), 5),
+        t in value(),
+        nus in prop::collection::vec(prop::collection::vec(value(), 5), 4),
+    ) {
+        let texts: [&str; 5] = std::array::from_fn(|i| channels[i].as_str());
+        let Ok(d) = FormulaDisturbance::new(texts) else {
+            return Ok(());
+        };
+        let nu = Vec5Of::from_fn(|r, _| F64x4(std::array::from_fn(|i| nus[i][r])));
+        let time_part = d.time_part(t);
+        let lanes = d.force_in_lanes(time_part.as_ref(), t, &nu);
+        for i in 0..4 {
+            let nu_i = lane_of(&nu, i);
+            let alone = match &time_part {
+                Some(tp) => d.force_with_time_part(tp, t, &nu_i),
+                None => d.force(t, &nu_i),
+            };
+            let lane = lane_of(&lanes, i);
+            for c in 0..5 {
+                prop_assert!(
+                    same_bits(lane[c], alone[c]),
+                    "{texts:?} channel {c}, lane {i}, t = {t}, ν = {nu_i:?}: lanes {:?}, alone {:?} (in lanes: {})",
+                    lane[c],
+                    alone[c],
+                    d.evaluates_in_lanes()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn most_generated_disturbances_evaluate_in_lanes_so_the_property_is_not_vacuous() {
+    use proptest::strategy::ValueTree;
+    use proptest::test_runner::TestRunner;
+    let mut runner = TestRunner::deterministic();
+    let strategy = prop::collection::vec(channel(), 5);
+    let (total, mut parsed, mut in_lanes) = (400, 0, 0);
+    for _ in 0..total {
+        let channels = strategy.new_tree(&mut runner).unwrap().current();
+        let texts: [&str; 5] = std::array::from_fn(|i| channels[i].as_str());
+        if let Ok(d) = FormulaDisturbance::new(texts) {
+            parsed += 1;
+            in_lanes += usize::from(d.evaluates_in_lanes());
+        }
+    }
+    // the split is refused for the whole model where one channel's terms summed differ from
+    // it at a sample point (an infinity, a cancellation): those are evaluated lane by lane.
+    // (67 of these 400 sets split; the paper disturbance written as formulas always does)
+    assert!(parsed * 2 >= total, "only {parsed} of {total} parse");
+    assert!(
+        in_lanes * 10 >= parsed,
+        "only {in_lanes} of {parsed} in lanes ({total} drawn)"
+    );
+}
+
+#[test]
+fn the_paper_disturbance_as_formulas_evaluates_in_lanes() {
+    let d = FormulaDisturbance::new([
+        "0.5*sgn(u) + 0.6*cos(t/60) + 0.7*sin(t/70)",
+        "0.3*sgn(v) + 0.2*cos(t/60) + 0.3*sin(t/70)",
+        "0.2*sgn(w) + 0.6*cos(t/60) + 0.8*sin(t/70)",
+        "0.6*sgn(q) + 0.5*cos(t/60) + 0.5*sin(t/70)",
+        "0.4*sgn(r) + 0.5*cos(t/60) + 0.2*sin(t/70)",
+    ])
+    .unwrap();
+    assert!(d.evaluates_in_lanes());
+    // and is then the built-in model's value, lane by lane
+    let paper = shoal_core::disturbance::Disturbance::paper();
+    let t = 123.4;
+    let nu = Vec5Of::from_fn(|r, _| F64x4([0.3, -0.2, 0.0, -0.0].map(|x| x * (r as f64 + 1.0))));
+    let lanes = d.force_in_lanes(d.time_part(t).as_ref(), t, &nu);
+    for i in 0..4 {
+        let want = paper.force(t, &lane_of(&nu, i));
+        let got = lane_of(&lanes, i);
+        assert!((got - want).norm() < 1e-12, "lane {i}: {got:?} vs {want:?}");
     }
 }

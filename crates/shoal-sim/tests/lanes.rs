@@ -97,12 +97,16 @@ fn assert_same_samples(a: &Fleet, b: &Fleet, what: &str) {
 /// pool of `threads`, comparing every sample of every step; returns how many followers were
 /// in lanes and how many samples were compared.
 fn compare(s: &Scenario, steps: usize, threads: usize) -> (usize, usize) {
-    let v = s.validate().unwrap();
+    compare_validated(&s.validate().unwrap(), steps, threads)
+}
+
+/// [`compare`] of a validated scenario.
+fn compare_validated(v: &shoal_sim::model::Model, steps: usize, threads: usize) -> (usize, usize) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
-    let (mut lanes, mut alone) = (Fleet::new(&v), Fleet::new(&v));
+    let (mut lanes, mut alone) = (Fleet::new(v), Fleet::new(v));
     alone.set_lanes(false);
     let mut compared = 0;
     pool.install(|| {
@@ -125,6 +129,37 @@ fn a_mixed_fleet_in_lanes_equals_its_followers_stepped_alone_with_one_and_two_th
         let (in_lanes, compared) = compare(&s, 400, threads);
         assert_eq!(in_lanes, 1000);
         assert_eq!(compared, 1003 * 400);
+    }
+}
+
+#[test]
+fn a_formula_or_a_scaled_model_every_follower_shares_in_lanes_equals_them_alone() {
+    // the fleet's model shared by all (each lane set evaluates it over its four lanes): the
+    // mismatch scenario's formulas, then those scaled as a sweep scales a run's models (the
+    // paper's built-in model scaled, and the formulas scaled)
+    let mut s = mixed_fleet(40);
+    s.disturbance = scenario_file("mismatch").disturbance;
+    for f in &mut s.followers {
+        f.disturbance = None;
+    }
+    let (in_lanes, _) = compare(&s, 500, 1);
+    assert_eq!(in_lanes, 40);
+    for formula in [false, true] {
+        let mut s = s.clone();
+        if !formula {
+            s.disturbance = scenario_file("paper").disturbance;
+        }
+        let mut v = s.validate().unwrap();
+        let shared: std::sync::Arc<dyn shoal_core::disturbance::DisturbanceModel> =
+            std::sync::Arc::new(shoal_core::disturbance::ScaledDisturbance {
+                factor: 1.37,
+                inner: v.followers[0].disturbance.clone(),
+            });
+        for f in &mut v.followers {
+            f.disturbance = shared.clone();
+        }
+        let (in_lanes, _) = compare_validated(&v, 500, 1);
+        assert_eq!(in_lanes, 40, "formula {formula}");
     }
 }
 

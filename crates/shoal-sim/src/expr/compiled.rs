@@ -24,6 +24,8 @@ use std::sync::Arc;
 use exmex::prelude::*;
 use exmex::{BinOp, MakeOperators, Operator};
 
+use shoal_core::lane::{F64x4, Lane};
+
 use super::ShoalOps;
 
 /// The longest operator list whose operators can be traced.
@@ -71,26 +73,49 @@ const MAX_DEPTH: usize = 64;
 /// A compiled formula: closures calling closures, one per operation of the traced tree, each
 /// monomorphised for its operator and for where its operands come from (a number, one of the
 /// caller's values, or another closure), so that `0.5*sgn(u)` is one call doing `0.5 * sgn(v[1])`.
+/// Over `f64` (one follower) or [`F64x4`] (the four followers of a lane set, each lane the
+/// `f64` evaluation of that lane's values bit for bit: every operation is the `f64` one of each
+/// lane, numbers are folded in `f64` and then put in every lane).
 #[derive(Clone)]
-pub(super) struct Compiled {
-    eval: Eval,
+pub(super) struct Compiled<T: Value = f64> {
+    eval: Eval<T>,
 }
 
-impl fmt::Debug for Compiled {
+impl<T: Value> fmt::Debug for Compiled<T> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str("Compiled")
     }
 }
 
-type Eval = Arc<dyn Fn(&[f64]) -> f64 + Send + Sync>;
+type Eval<T> = Arc<dyn Fn(&[T]) -> T + Send + Sync>;
 
-/// A compiled sub-tree: a number or a caller's value (read in place by the operation that uses
-/// it), or a closure.
+/// The numbers a compiled formula evaluates over: `f64`, or four of them in lanes.
+pub(super) trait Value: Lane + 'static {
+    /// `f` of each lane (an operator of exmex's list that has no lane form of its own).
+    fn each2(self, other: Self, f: fn(f64, f64) -> f64) -> Self;
+}
+
+impl Value for f64 {
+    #[inline(always)]
+    fn each2(self, other: Self, f: fn(f64, f64) -> f64) -> Self {
+        f(self, other)
+    }
+}
+
+impl Value for F64x4 {
+    #[inline(always)]
+    fn each2(self, other: Self, f: fn(f64, f64) -> f64) -> Self {
+        F64x4(std::array::from_fn(|i| f(self.0[i], other.0[i])))
+    }
+}
+
+/// A compiled sub-tree: a number (folded in `f64`) or a caller's value (read in place by the
+/// operation that uses it), or a closure.
 #[derive(Clone)]
-enum Part {
+enum Part<T> {
     Const(f64),
     Var(usize),
-    Call(Eval),
+    Call(Eval<T>),
 }
 
 impl Compiled {
@@ -98,14 +123,19 @@ impl Compiled {
     pub(super) fn compile(text: &str, slots: &[usize]) -> Option<Compiled> {
         Compiled::new(&Traced::new(text, slots)?)
     }
+}
 
+impl<T: Value> Compiled<T> {
     /// The compiled form of a traced formula; `None` if it names an operator the `f64` list
     /// lacks or is deeper than [`MAX_DEPTH`].
-    pub(super) fn new(traced: &Traced) -> Option<Compiled> {
+    pub(super) fn new(traced: &Traced) -> Option<Compiled<T>> {
         let f64_ops = ShoalOps::make();
-        let eval: Eval = match compile(&traced.0, &f64_ops, 0)? {
-            Part::Const(c) => Arc::new(move |_: &[f64]| c),
-            Part::Var(slot) => Arc::new(move |v: &[f64]| v[slot]),
+        let eval: Eval<T> = match compile::<T>(&traced.0, &f64_ops, 0)? {
+            Part::Const(c) => {
+                let c = T::splat(c);
+                Arc::new(move |_: &[T]| c)
+            }
+            Part::Var(slot) => Arc::new(move |v: &[T]| v[slot]),
             Part::Call(f) => f,
         };
         Some(Compiled { eval })
@@ -113,14 +143,14 @@ impl Compiled {
 
     /// The formula's value, `values[slot]` standing for each variable.
     #[inline]
-    pub(super) fn eval(&self, values: &[f64]) -> f64 {
+    pub(super) fn eval(&self, values: &[T]) -> T {
         (self.eval)(values)
     }
 }
 
 /// The compiled sub-tree `node`; sub-trees of numbers are folded with the same `f64`
 /// functions. `None` if the tree names an operator the `f64` list lacks or is too deep.
-fn compile(node: &Sym, f64_ops: &[Operator<'_, f64>], depth: usize) -> Option<Part> {
+fn compile<T: Value>(node: &Sym, f64_ops: &[Operator<'_, f64>], depth: usize) -> Option<Part<T>> {
     if depth > MAX_DEPTH {
         return None;
     }
@@ -131,13 +161,14 @@ fn compile(node: &Sym, f64_ops: &[Operator<'_, f64>], depth: usize) -> Option<Pa
             let op = f64_ops.get(*k)?;
             let f = op.unary().ok()?;
             let arg = compile(arg, f64_ops, depth + 1)?;
-            // exmex's own functions for these, written out so that they inline
+            // exmex's own functions for these, written out so that they inline (and, in
+            // lanes, are one operation over the four)
             match op.repr() {
-                "-" => unary(|x: f64| -x, arg),
-                "sgn" => unary(shoal_core::sign::sgn, arg),
-                "abs" => unary(f64::abs, arg),
-                "sqrt" => unary(f64::sqrt, arg),
-                _ => unary(f, arg),
+                "-" => unary(|x: f64| -x, |x: T| -x, arg),
+                "sgn" => unary(shoal_core::sign::sgn, T::sgn, arg),
+                "abs" => unary(f64::abs, T::abs, arg),
+                "sqrt" => unary(f64::sqrt, T::sqrt, arg),
+                _ => unary(f, move |x: T| x.map_lanes(f), arg),
             }
         }
         Node::Binary(k, a, b) => {
@@ -147,46 +178,64 @@ fn compile(node: &Sym, f64_ops: &[Operator<'_, f64>], depth: usize) -> Option<Pa
             let b = compile(b, f64_ops, depth + 1)?;
             // exmex's float list defines these as these very expressions
             match op.repr() {
-                "+" => binary(|x: f64, y: f64| x + y, a, b),
-                "-" => binary(|x: f64, y: f64| x - y, a, b),
-                "*" => binary(|x: f64, y: f64| x * y, a, b),
-                "/" => binary(|x: f64, y: f64| x / y, a, b),
-                "^" => binary(f64::powf, a, b),
-                _ => binary(f, a, b),
+                "+" => binary(|x: f64, y: f64| x + y, |x: T, y: T| x + y, a, b),
+                "-" => binary(|x: f64, y: f64| x - y, |x: T, y: T| x - y, a, b),
+                "*" => binary(|x: f64, y: f64| x * y, |x: T, y: T| x * y, a, b),
+                "/" => binary(|x: f64, y: f64| x / y, |x: T, y: T| x / y, a, b),
+                "^" => binary(f64::powf, |x: T, y: T| x.each2(y, f64::powf), a, b),
+                _ => binary(f, move |x: T, y: T| x.each2(y, f), a, b),
             }
         }
     })
 }
 
-/// `f(arg)`, folded if `arg` is a number.
-fn unary<F>(f: F, arg: Part) -> Part
+/// `f(arg)` (`fold` of a number, `f` of the others: the same function, of `f64` and of `T`),
+/// folded if `arg` is a number.
+fn unary<T, G, F>(fold: G, f: F, arg: Part<T>) -> Part<T>
 where
-    F: Fn(f64) -> f64 + Copy + Send + Sync + 'static,
+    T: Value,
+    G: Fn(f64) -> f64,
+    F: Fn(T) -> T + Copy + Send + Sync + 'static,
 {
     match arg {
-        Part::Const(c) => Part::Const(f(c)),
-        Part::Var(s) => Part::Call(Arc::new(move |v: &[f64]| f(v[s]))),
-        Part::Call(g) => Part::Call(Arc::new(move |v: &[f64]| f(g(v)))),
+        Part::Const(c) => Part::Const(fold(c)),
+        Part::Var(s) => Part::Call(Arc::new(move |v: &[T]| f(v[s]))),
+        Part::Call(g) => Part::Call(Arc::new(move |v: &[T]| f(g(v)))),
     }
 }
 
-/// `f(a, b)`, folded if both are numbers; `a` is evaluated before `b`, as exmex does.
-fn binary<F>(f: F, a: Part, b: Part) -> Part
+/// `f(a, b)` (`fold` of two numbers, `f` otherwise), folded if both are numbers; `a` is
+/// evaluated before `b`, as exmex does.
+fn binary<T, G, F>(fold: G, f: F, a: Part<T>, b: Part<T>) -> Part<T>
 where
-    F: Fn(f64, f64) -> f64 + Copy + Send + Sync + 'static,
+    T: Value,
+    G: Fn(f64, f64) -> f64,
+    F: Fn(T, T) -> T + Copy + Send + Sync + 'static,
 {
     use Part::{Call, Const, Var};
-    let call = |e: Eval| Call(e);
+    let call = |e: Eval<T>| Call(e);
     match (a, b) {
-        (Const(x), Const(y)) => Const(f(x, y)),
-        (Const(x), Var(s)) => call(Arc::new(move |v: &[f64]| f(x, v[s]))),
-        (Var(s), Const(y)) => call(Arc::new(move |v: &[f64]| f(v[s], y))),
-        (Var(s), Var(r)) => call(Arc::new(move |v: &[f64]| f(v[s], v[r]))),
-        (Const(x), Call(g)) => call(Arc::new(move |v: &[f64]| f(x, g(v)))),
-        (Call(g), Const(y)) => call(Arc::new(move |v: &[f64]| f(g(v), y))),
-        (Var(s), Call(g)) => call(Arc::new(move |v: &[f64]| f(v[s], g(v)))),
-        (Call(g), Var(s)) => call(Arc::new(move |v: &[f64]| f(g(v), v[s]))),
-        (Call(g), Call(h)) => call(Arc::new(move |v: &[f64]| {
+        (Const(x), Const(y)) => Const(fold(x, y)),
+        (Const(x), Var(s)) => {
+            let x = T::splat(x);
+            call(Arc::new(move |v: &[T]| f(x, v[s])))
+        }
+        (Var(s), Const(y)) => {
+            let y = T::splat(y);
+            call(Arc::new(move |v: &[T]| f(v[s], y)))
+        }
+        (Var(s), Var(r)) => call(Arc::new(move |v: &[T]| f(v[s], v[r]))),
+        (Const(x), Call(g)) => {
+            let x = T::splat(x);
+            call(Arc::new(move |v: &[T]| f(x, g(v))))
+        }
+        (Call(g), Const(y)) => {
+            let y = T::splat(y);
+            call(Arc::new(move |v: &[T]| f(g(v), y)))
+        }
+        (Var(s), Call(g)) => call(Arc::new(move |v: &[T]| f(v[s], g(v)))),
+        (Call(g), Var(s)) => call(Arc::new(move |v: &[T]| f(g(v), v[s]))),
+        (Call(g), Call(h)) => call(Arc::new(move |v: &[T]| {
             let x = g(v);
             f(x, h(v))
         })),

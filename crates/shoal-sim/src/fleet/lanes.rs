@@ -36,7 +36,9 @@ pub(super) struct LaneSet {
     disturbances: [Arc<dyn DisturbanceModel>; 4],
     /// Per lane, the index of its disturbance model among the fleet's distinct ones.
     dist_groups: [usize; 4],
-    /// The built-in model all four lanes share, if they do (evaluated over the lanes).
+    /// The four lanes have one model (one group): evaluated by its lanes' form.
+    one_model: bool,
+    /// The built-in model all four lanes share, if they do (evaluated over the lanes, inlined).
     shared_disturbance: Option<Disturbance>,
     /// Per leader j, the four followers' weights w_kj (their rows of W, for η_d).
     w_columns: Box<[F64x4]>,
@@ -108,6 +110,7 @@ impl LaneSet {
             follower_in: vehicles.map(|v| edges(v.follower_in(), v.controller().in_weights().1)),
             disturbances: vehicles.map(|v| v.disturbance().clone()),
             dist_groups,
+            one_model: dist_groups.iter().all(|&g| g == dist_groups[0]),
             shared_disturbance: {
                 let first = vehicles[0].disturbance().builtin();
                 let same = vehicles.iter().all(|v| v.disturbance().builtin() == first)
@@ -239,6 +242,11 @@ impl LaneSet {
             (self.shared_disturbance.as_ref()).zip(ctx.time_parts[self.dist_groups[0]].as_ref());
         let tau_d = match shared {
             Some((d, time_part)) => d.force_with_time_part_in(time_part, &nu),
+            // one model for the four (a formula, a scaled model): its own lanes' evaluation
+            None if self.one_model => {
+                let time_part = ctx.time_parts[self.dist_groups[0]].as_ref();
+                self.disturbances[0].force_in_lanes(time_part, ctx.t, &nu)
+            }
             None => {
                 let tau_d: [Vec5; 4] = std::array::from_fn(|i| {
                     let nu_i = lane5(&nu, i);
