@@ -93,6 +93,8 @@ pub trait Lane:
     fn lane(self, i: usize) -> f64;
     /// `f` of each lane, called once per lane.
     fn map_lanes(self, f: impl Fn(f64) -> f64) -> Self;
+    /// `f` of each lane of the two, called once per lane.
+    fn zip_lanes(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self;
     /// sin and cos of each lane (`libm::sincos`, one argument reduction for both).
     fn sin_cos(self) -> (Self, Self);
     /// |x| of each lane.
@@ -206,6 +208,10 @@ impl Lane for f64 {
     #[inline]
     fn map_lanes(self, f: impl Fn(f64) -> f64) -> Self {
         f(self)
+    }
+    #[inline]
+    fn zip_lanes(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        f(self, other)
     }
     #[inline]
     fn sin_cos(self) -> (Self, Self) {
@@ -400,6 +406,10 @@ impl Lane for F64x4 {
     #[inline]
     fn map_lanes(self, f: impl Fn(f64) -> f64) -> Self {
         F64x4(self.0.map(f))
+    }
+    #[inline]
+    fn zip_lanes(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        self.zip(other, f)
     }
     #[inline]
     fn sin_cos(self) -> (Self, Self) {

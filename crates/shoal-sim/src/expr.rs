@@ -306,7 +306,9 @@ impl SplitChannel {
                 split.rest_terms.push((negated, term));
             }
         }
-        split.time_compiled = summed_traced(&split.time_terms).and_then(|t| Compiled::new(&t));
+        split.time_compiled = summed_traced(&split.time_terms)
+            .as_ref()
+            .and_then(Compiled::new);
         let rest = summed_traced(&split.rest_terms);
         split.rest_compiled = rest.as_ref().and_then(Compiled::new);
         split.rest_lanes = rest.as_ref().and_then(Compiled::new);

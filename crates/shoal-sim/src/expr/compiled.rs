@@ -24,7 +24,7 @@ use std::sync::Arc;
 use exmex::prelude::*;
 use exmex::{BinOp, MakeOperators, Operator};
 
-use shoal_core::lane::{F64x4, Lane};
+use shoal_core::lane::Lane;
 
 use super::ShoalOps;
 
@@ -73,7 +73,7 @@ const MAX_DEPTH: usize = 64;
 /// A compiled formula: closures calling closures, one per operation of the traced tree, each
 /// monomorphised for its operator and for where its operands come from (a number, one of the
 /// caller's values, or another closure), so that `0.5*sgn(u)` is one call doing `0.5 * sgn(v[1])`.
-/// Over `f64` (one follower) or [`F64x4`] (the four followers of a lane set, each lane the
+/// Over `f64` (one follower) or `F64x4` (the four followers of a lane set, each lane the
 /// `f64` evaluation of that lane's values bit for bit: every operation is the `f64` one of each
 /// lane, numbers are folded in `f64` and then put in every lane).
 #[derive(Clone)]
@@ -90,24 +90,9 @@ impl<T: Value> fmt::Debug for Compiled<T> {
 type Eval<T> = Arc<dyn Fn(&[T]) -> T + Send + Sync>;
 
 /// The numbers a compiled formula evaluates over: `f64`, or four of them in lanes.
-pub(super) trait Value: Lane + 'static {
-    /// `f` of each lane (an operator of exmex's list that has no lane form of its own).
-    fn each2(self, other: Self, f: fn(f64, f64) -> f64) -> Self;
-}
+pub(super) trait Value: Lane + 'static {}
 
-impl Value for f64 {
-    #[inline(always)]
-    fn each2(self, other: Self, f: fn(f64, f64) -> f64) -> Self {
-        f(self, other)
-    }
-}
-
-impl Value for F64x4 {
-    #[inline(always)]
-    fn each2(self, other: Self, f: fn(f64, f64) -> f64) -> Self {
-        F64x4(std::array::from_fn(|i| f(self.0[i], other.0[i])))
-    }
-}
+impl<T: Lane + 'static> Value for T {}
 
 /// A compiled sub-tree: a number (folded in `f64`) or a caller's value (read in place by the
 /// operation that uses it), or a closure.
@@ -182,8 +167,8 @@ fn compile<T: Value>(node: &Sym, f64_ops: &[Operator<'_, f64>], depth: usize) ->
                 "-" => binary(|x: f64, y: f64| x - y, |x: T, y: T| x - y, a, b),
                 "*" => binary(|x: f64, y: f64| x * y, |x: T, y: T| x * y, a, b),
                 "/" => binary(|x: f64, y: f64| x / y, |x: T, y: T| x / y, a, b),
-                "^" => binary(f64::powf, |x: T, y: T| x.each2(y, f64::powf), a, b),
-                _ => binary(f, move |x: T, y: T| x.each2(y, f), a, b),
+                "^" => binary(f64::powf, |x: T, y: T| x.zip_lanes(y, f64::powf), a, b),
+                _ => binary(f, move |x: T, y: T| x.zip_lanes(y, f), a, b),
             }
         }
     })
