@@ -12,7 +12,7 @@ use crate::vehicle::{desired_position_in, VehicleSim};
 use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
 use shoal_core::controller::{ControlBlocks, ControlStateOf, StepOutputOf};
-use shoal_core::disturbance::{Disturbance, DisturbanceModel};
+use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::lane::{gather5, lane5, scatter5, F64x4, Lane, LaneFault, LaneMask};
 use shoal_core::lane::{LowestLaneFault, OnFault, StopAtFault, Vec5Of};
 use shoal_core::plant::PlantLanes;
@@ -36,10 +36,9 @@ pub(super) struct LaneSet {
     disturbances: [Arc<dyn DisturbanceModel>; 4],
     /// Per lane, the index of its disturbance model among the fleet's distinct ones.
     dist_groups: [usize; 4],
-    /// The four lanes have one model (one group): evaluated by its lanes' form.
+    /// The four lanes have one model (one group): evaluated over the lanes
+    /// (`DisturbanceModel::force_in_lanes`).
     one_model: bool,
-    /// The built-in model all four lanes share, if they do (evaluated over the lanes, inlined).
-    shared_disturbance: Option<Disturbance>,
     /// Per leader j, the four followers' weights w_kj (their rows of W, for η_d).
     w_columns: Box<[F64x4]>,
     /// A failure of the last step (collected in follower order after a parallel step).
@@ -111,12 +110,6 @@ impl LaneSet {
             disturbances: vehicles.map(|v| v.disturbance().clone()),
             dist_groups,
             one_model: dist_groups.iter().all(|&g| g == dist_groups[0]),
-            shared_disturbance: {
-                let first = vehicles[0].disturbance().builtin();
-                let same = vehicles.iter().all(|v| v.disturbance().builtin() == first)
-                    && dist_groups.iter().all(|&g| g == dist_groups[0]);
-                first.filter(|_| same).copied()
-            },
             w_columns: (0..w_rows[0].len())
                 .map(|j| F64x4(w_rows.map(|row| row[j])))
                 .collect(),
@@ -238,16 +231,13 @@ impl LaneSet {
             .step_from_rates_at(state, x, &attitude, &rates, dt, out, on_fault)
             .map_err(Failed::Unchanged)?;
         // the plant: each follower's τ_d at t and its ν, then one Euler step of the four
-        let shared =
-            (self.shared_disturbance.as_ref()).zip(ctx.time_parts[self.dist_groups[0]].as_ref());
-        let tau_d = match shared {
-            Some((d, time_part)) => d.force_with_time_part_in(time_part, &nu),
-            // one model for the four (a formula, a scaled model): its own lanes' evaluation
-            None if self.one_model => {
+        let tau_d = match self.one_model {
+            // one model for the four (built-in, scaled, formulas): its evaluation over the lanes
+            true => {
                 let time_part = ctx.time_parts[self.dist_groups[0]].as_ref();
                 self.disturbances[0].force_in_lanes(time_part, ctx.t, &nu)
             }
-            None => {
+            false => {
                 let tau_d: [Vec5; 4] = std::array::from_fn(|i| {
                     let nu_i = lane5(&nu, i);
                     let d = &self.disturbances[i];
