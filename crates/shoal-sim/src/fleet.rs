@@ -119,9 +119,12 @@ pub struct Fleet {
     parallel: bool,
     /// Where the leaders are computed: chosen at the first step, or forced.
     leader_feed: LeaderFeedChoice,
-    /// Per step, the time parts of the distinct disturbance models (`Follower::dist_group`).
+    /// Per step, the time parts of the distinct disturbance models (`Follower::dist_group`),
+    /// when the feed computes them here (a feed reading a chunk or a table leaves them there:
+    /// [`LeaderFeed::current`]).
     time_parts: Vec<Option<Vec5>>,
     step_index: u64,
+    /// Per step, the leader states, when the feed computes them here (as `time_parts`).
     leader_states: Vec<LeaderState>,
     estimates: Vec<Estimate>,
     samples: Vec<FollowerSample>,
@@ -308,7 +311,8 @@ impl Fleet {
 
     /// The leader states of the last step.
     pub fn leader_states(&self) -> &[LeaderState] {
-        &self.leader_states
+        let own = (&self.leader_states[..], &self.time_parts[..]);
+        self.leaders.current(own).0
     }
 
     /// Steps followers on rayon's pool when there are at least this many (and parallel stepping
@@ -499,6 +503,9 @@ impl Fleet {
                 t,
                 cause,
             })?;
+        let (leader_states, time_parts) = self
+            .leaders
+            .current((&self.leader_states, &self.time_parts));
         let in_lanes = self.followers_in_lanes();
         for (set, out) in self
             .lane_sets
@@ -515,7 +522,7 @@ impl Fleet {
             for (p, f) in net.positions.iter_mut().zip(&self.followers) {
                 *p = f.vehicle.position();
             }
-            net.graph.update(n, &self.leader_states, &net.positions);
+            net.graph.update(n, leader_states, &net.positions);
             net.leader_accel.update(n, t);
         }
         let network = self.network.as_ref().map(|net| NetworkStep {
@@ -523,7 +530,7 @@ impl Fleet {
             dt: self.dt,
             follower_send: &net.follower_send,
             leader_send: &net.leader_send,
-            leaders: &self.leader_states,
+            leaders: leader_states,
             leader_accel: net.leader_accel.get(),
             estimates: &self.estimates,
             positions: &net.positions,
@@ -534,10 +541,10 @@ impl Fleet {
         let failed = std::sync::atomic::AtomicBool::new(false);
         let ctx = StepContext {
             failed: &failed,
-            time_parts: &self.time_parts,
+            time_parts,
             t,
             dt: self.dt,
-            leader_states: &self.leader_states,
+            leader_states,
             estimates: &self.estimates,
             w: self
                 .network

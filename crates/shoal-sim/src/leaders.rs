@@ -183,7 +183,7 @@ impl SharedTimeInputs {
 /// A run's reading position in a [`SharedTimeInputs`], and its own inputs once past its end.
 pub(crate) struct SharedFeed {
     table: Arc<SharedTimeInputs>,
-    /// The next row to hand out.
+    /// Rows handed out (past the table's end: its rows + 1).
     n: usize,
     /// Past the table: the table's inputs after its last row, evaluated here.
     rest: Option<TimeInputs>,
@@ -198,6 +198,8 @@ impl SharedFeed {
         }
     }
 
+    /// Hands out the next row: read in place in the table ([`Self::current`]), or past its end
+    /// evaluated into `states` and `time_parts`.
     fn next(
         &mut self,
         t: f64,
@@ -205,19 +207,27 @@ impl SharedFeed {
         time_parts: &mut [Option<Vec5>],
     ) -> Result<(), (usize, CoreError)> {
         let table = &*self.table;
-        let k = self.n;
-        if k < table.rows {
+        if self.n < table.rows {
             self.n += 1;
-            states.copy_from_slice(&table.states[k * table.m..(k + 1) * table.m]);
-            time_parts.copy_from_slice(&table.time_parts[k * table.g..(k + 1) * table.g]);
             return Ok(());
         }
         if let Some(err) = &table.error {
             return Err(err.clone());
         }
+        self.n = table.rows + 1;
         self.rest
             .get_or_insert_with(|| table.after.clone())
             .eval(t, states, time_parts)
+    }
+
+    /// The row handed out last, if it is one of the table's.
+    fn current(&self) -> Option<(&[LeaderState], &[Option<Vec5>])> {
+        let table = &*self.table;
+        let k = self.n.checked_sub(1).filter(|&k| k < table.rows)?;
+        Some((
+            &table.states[k * table.m..(k + 1) * table.m],
+            &table.time_parts[k * table.g..(k + 1) * table.g],
+        ))
     }
 }
 
@@ -229,7 +239,7 @@ pub(crate) struct Ahead {
     chunks: Drainer<Chunk>,
     /// The chunk being handed out.
     current: Option<Chunk>,
-    /// Next step to hand out within `current`.
+    /// Rows of `current` handed out: the last one is row `pos − 1`.
     pos: usize,
     producer: Option<JoinHandle<()>>,
 }
@@ -292,8 +302,9 @@ impl LeaderFeed {
         }
     }
 
-    /// Writes the inputs of the next step (at t) into `states` and `time_parts`; on failure,
-    /// the failing leader's index.
+    /// Makes the inputs of the next step (at t) [`Self::current`]: a feed computing them on the
+    /// calling thread writes them into `states` and `time_parts`, one reading them from a chunk
+    /// or a table leaves them there (no copy per step). On failure, the failing leader's index.
     pub(crate) fn next(
         &mut self,
         t: f64,
@@ -302,24 +313,33 @@ impl LeaderFeed {
     ) -> Result<(), (usize, CoreError)> {
         match self {
             LeaderFeed::Inline(inputs) => inputs.eval(t, states, time_parts),
-            LeaderFeed::Ahead(a) => a.next(states, time_parts),
+            LeaderFeed::Ahead(a) => a.next(),
             LeaderFeed::Shared(s) => s.next(t, states, time_parts),
         }
+    }
+
+    /// The inputs [`Self::next`] made current: in a chunk or a table where they are, else in
+    /// `own` (the buffers `next` writes into, which hold their defaults before the first step).
+    #[inline]
+    pub(crate) fn current<'a>(
+        &'a self,
+        own: (&'a [LeaderState], &'a [Option<Vec5>]),
+    ) -> (&'a [LeaderState], &'a [Option<Vec5>]) {
+        let found = match self {
+            LeaderFeed::Inline(_) => None,
+            LeaderFeed::Ahead(a) => a.current(),
+            LeaderFeed::Shared(s) => s.current(),
+        };
+        found.unwrap_or(own)
     }
 }
 
 impl Ahead {
-    fn next(
-        &mut self,
-        states: &mut [LeaderState],
-        time_parts: &mut [Option<Vec5>],
-    ) -> Result<(), (usize, CoreError)> {
+    /// Moves to the next row, receiving the next chunk when this one is used up.
+    fn next(&mut self) -> Result<(), (usize, CoreError)> {
         loop {
             if let Some(chunk) = &self.current {
-                let k = self.pos;
-                if k < chunk.steps {
-                    states.copy_from_slice(&chunk.states[k * self.m..(k + 1) * self.m]);
-                    time_parts.copy_from_slice(&chunk.time_parts[k * self.g..(k + 1) * self.g]);
+                if self.pos < chunk.steps {
                     self.pos += 1;
                     return Ok(());
                 }
@@ -343,6 +363,17 @@ impl Ahead {
                 },
             }
         }
+    }
+
+    /// The row handed out last, in the chunk being handed out.
+    #[inline]
+    fn current(&self) -> Option<(&[LeaderState], &[Option<Vec5>])> {
+        let chunk = self.current.as_ref()?;
+        let k = self.pos.checked_sub(1)?;
+        Some((
+            &chunk.states[k * self.m..(k + 1) * self.m],
+            &chunk.time_parts[k * self.g..(k + 1) * self.g],
+        ))
     }
 }
 
