@@ -4,8 +4,10 @@
 //!
 //! Every operation of a lane type is the IEEE-754 operation of `f64` on each lane, in the same
 //! order, without contraction into fused multiply-adds: a lane of a lane-stepped run equals the
-//! one-follower run bit for bit. Functions that are not single instructions (sin, cos, tanh) are
-//! called once per lane, with the same `libm`/`std` function the scalar code calls.
+//! one-follower run bit for bit. sin and cos are `libm::sincos` written out over the lanes (its
+//! argument reduction for |x| ≤ 9π/4 and its kernels, the same operations in the same order;
+//! a lane outside that range, near a multiple of π/2, ∞ or NaN sends the four to `libm::sincos`
+//! one lane at a time); tanh is called once per lane, with the function the scalar code calls.
 //!
 //! A comparison gives a [`LaneMask`] (one truth value per lane), so that a branch of the scalar
 //! code becomes a `select` and a check that fails names the lane (the follower) it failed in.
