@@ -35,6 +35,7 @@ pub fn cmd_export(args: ExportArgs) -> Result<ExitCode> {
     use shoal_core::leader::LeaderState;
     use shoal_core::{Vec3, Vec5};
     use shoal_plot::data::RunData;
+    use shoal_sim::model::weight_row;
     use shoal_sim::recorder::{NullSink, Recorded, Sink};
     use shoal_sim::vehicle::desired_position;
     use shoal_sim::{ActiveGraph, FollowerSample};
@@ -158,7 +159,7 @@ pub fn cmd_export(args: ExportArgs) -> Result<ExitCode> {
             graph.update(n, &states, &positions);
             let w = graph.w();
             for (k, s) in samples.iter_mut().enumerate() {
-                s.eta_desired = desired_position(&w[k * m..(k + 1) * m], &states);
+                s.eta_desired = desired_position(weight_row(&w, m, k), &states);
             }
             let step = Recorded {
                 t,

@@ -20,6 +20,7 @@ use crate::wire::Payload;
 use shoal_core::leader::{Leader, LeaderState};
 use shoal_core::Vec3;
 use shoal_sim::comm::LinkCounts;
+use shoal_sim::model::weight_row;
 use shoal_sim::run::Analysis;
 use shoal_sim::vehicle::desired_position;
 use shoal_sim::{ActiveGraph, FollowerSample, Model, RunMetrics, Sink, StepError, VehicleStep};
@@ -229,7 +230,7 @@ pub fn run_collector_supervised(
             graph.update(next, &leader_states, &positions);
             let w_now = graph.w();
             for (k, sample) in samples.iter_mut().enumerate() {
-                let eta_d = desired_position(&w_now[k * m..(k + 1) * m], &leader_states);
+                let eta_d = desired_position(weight_row(w_now, m, k), &leader_states);
                 *sample = FollowerSample::new(&last[k], eta_d);
             }
             ages.clear();

@@ -12,7 +12,7 @@ use crate::active_graph::ActiveGraph;
 use crate::comm::{LinkCounts, NetworkStep, SendSchedule};
 use crate::leaders::{LeaderFeed, SharedFeed, SharedTimeInputs, TimeInputs};
 use crate::metrics::{LaneFold, LaneMetrics};
-use crate::model::Model;
+use crate::model::{weight_row, Model};
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
 use shoal_core::controller::StepOutputOf;
 use shoal_core::leader::{leader_state, Leader, LeaderState, Path};
@@ -386,7 +386,7 @@ impl Fleet {
                     4 * j,
                     std::array::from_fn(|i| &four[i].vehicle),
                     std::array::from_fn(|i| four[i].dist_group),
-                    std::array::from_fn(|i| &w[(4 * j + i) * m..(4 * j + i + 1) * m]),
+                    std::array::from_fn(|i| weight_row(w, m, 4 * j + i)),
                     &mut shared,
                 )
             })
@@ -666,8 +666,7 @@ impl StepContext<'_> {
     /// Follower k's row of W (what its η_d needs).
     #[inline]
     fn w_row(&self, k: usize) -> &[f64] {
-        let m = self.leader_states.len();
-        &self.w[k * m..(k + 1) * m]
+        weight_row(self.w, self.leader_states.len(), k)
     }
 }
 

@@ -219,13 +219,21 @@ impl Model {
             .collect()
     }
 
-    /// W as N rows of M weights, row-major (row k is what follower k's η_d needs).
+    /// W as N rows of M weights, row-major (row k is what follower k's η_d needs:
+    /// [`weight_row`]).
     pub fn weights_row_major(&self) -> Vec<f64> {
         let w = &self.weights;
         (0..w.nrows())
             .flat_map(|k| (0..w.ncols()).map(move |j| w[(k, j)]))
             .collect()
     }
+}
+
+/// Follower k's row of W held row-major ([`Model::weights_row_major`]) for `m` leaders: its
+/// weight on each leader, what its η_d = Σ_j w_kj φ_j needs.
+#[inline]
+pub fn weight_row(w: &[f64], m: usize, k: usize) -> &[f64] {
+    &w[k * m..(k + 1) * m]
 }
 
 /// The distinct disturbance models among `models`, in order of first use, and the index of each

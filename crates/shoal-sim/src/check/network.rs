@@ -5,7 +5,7 @@
 
 use crate::active_graph::reachable;
 use crate::comm::{CommModel, Compensation, LinkModel, SendSchedule};
-use crate::model::Model;
+use crate::model::{weight_row, Model};
 use crate::vehicle::desired_position;
 use shoal_core::leader::{leader_state, LeaderState};
 use shoal_core::topology::Node;
@@ -206,7 +206,7 @@ pub fn information_age(v: &Model, mu: f64) -> Option<InformationAge> {
         }
         let at = |node: Node| match node {
             Node::Leader(j) => leaders[j].phi.fixed_rows::<3>(0).into_owned(),
-            Node::Follower(k) => desired_position(&w[k * m..(k + 1) * m], &leaders)
+            Node::Follower(k) => desired_position(weight_row(&w, m, k), &leaders)
                 .fixed_rows::<3>(0)
                 .into_owned(),
         };
@@ -228,7 +228,7 @@ pub fn information_age(v: &Model, mu: f64) -> Option<InformationAge> {
     let initial = if leaders0.len() == m {
         (0..v.topology.followers())
             .map(|k| {
-                desired_position(&w[k * m..(k + 1) * m], &leaders0)
+                desired_position(weight_row(&w, m, k), &leaders0)
                     .abs()
                     .max()
             })

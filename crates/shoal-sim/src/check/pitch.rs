@@ -15,7 +15,7 @@
 //! screening rule, not a proof: on the paper fleet's Monte Carlo study (docs/sweeps.md) it flags
 //! every follower that pitched over, and false alarms for some that did not.
 
-use crate::model::Model;
+use crate::model::{weight_row, Model};
 use crate::vehicle::desired;
 use shoal_core::kinematics::Attitude;
 use shoal_core::leader::{leader_state, LeaderState};
@@ -100,7 +100,7 @@ pub fn pitch_authority(v: &Model) -> Vec<PitchAuthority> {
     let c = &v.controller;
     let w = v.weights_row_major();
     let m = v.leaders.len();
-    let desired = |k: usize, states: &[LeaderState]| desired(&w[k * m..(k + 1) * m], states);
+    let desired = |k: usize, states: &[LeaderState]| desired(weight_row(&w, m, k), states);
     let mut out = Vec::with_capacity(v.followers.len());
     for (k, f) in v.followers.iter().enumerate() {
         let m = &f.truth;
