@@ -159,7 +159,7 @@ pub fn cmd_export(args: ExportArgs) -> Result<ExitCode> {
             graph.update(n, &states, &positions);
             let w = graph.w();
             for (k, s) in samples.iter_mut().enumerate() {
-                s.eta_desired = desired_position(weight_row(&w, m, k), &states);
+                s.eta_desired = desired_position(weight_row(w, m, k), &states);
             }
             let step = Recorded {
                 t,
