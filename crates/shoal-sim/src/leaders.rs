@@ -52,11 +52,62 @@ impl TimeInputs {
     }
 }
 
-/// A block of consecutive steps' inputs, row-major: `steps × leaders` states and
-/// `steps × disturbances` time parts.
-struct Chunk {
+/// Consecutive steps' inputs, one row per step: its `m` leader states and `g` disturbance
+/// time parts, row-major.
+struct Rows {
+    /// Leaders per step.
+    m: usize,
+    /// Disturbance groups per step.
+    g: usize,
     states: Vec<LeaderState>,
     time_parts: Vec<Option<Vec5>>,
+}
+
+impl Rows {
+    /// The bytes of one row of `m` leaders and `g` disturbance groups.
+    fn bytes_per_row(m: usize, g: usize) -> usize {
+        m * std::mem::size_of::<LeaderState>() + g * std::mem::size_of::<Option<Vec5>>()
+    }
+
+    /// `rows` rows of defaults.
+    fn new(m: usize, g: usize, rows: usize) -> Self {
+        Rows {
+            m,
+            g,
+            states: vec![LeaderState::default(); rows * m],
+            time_parts: vec![None; rows * g],
+        }
+    }
+
+    /// Row k.
+    #[inline]
+    fn row(&self, k: usize) -> (&[LeaderState], &[Option<Vec5>]) {
+        let (m, g) = (self.m, self.g);
+        (
+            &self.states[k * m..(k + 1) * m],
+            &self.time_parts[k * g..(k + 1) * g],
+        )
+    }
+
+    /// Row k, to be written.
+    fn row_mut(&mut self, k: usize) -> (&mut [LeaderState], &mut [Option<Vec5>]) {
+        let (m, g) = (self.m, self.g);
+        (
+            &mut self.states[k * m..(k + 1) * m],
+            &mut self.time_parts[k * g..(k + 1) * g],
+        )
+    }
+
+    /// Keeps the first `rows` rows.
+    fn truncate(&mut self, rows: usize) {
+        self.states.truncate(rows * self.m);
+        self.time_parts.truncate(rows * self.g);
+    }
+}
+
+/// A block of consecutive steps' inputs.
+struct Chunk {
+    rows: Rows,
     /// Steps that were computed (all, unless a leader failed).
     steps: usize,
     /// The failure that ended the feed: (leader index, cause) at step `steps` of this chunk.
@@ -82,15 +133,10 @@ pub(crate) enum LeaderFeed {
 /// than the table evaluates the steps after it itself, starting from the leaders' state at the
 /// table's end (their heading unwrapping included), so that the result is the same bit for bit.
 pub struct SharedTimeInputs {
-    /// Leaders per step.
-    m: usize,
-    /// Disturbance groups per step.
-    g: usize,
     dt: f64,
     /// Rows computed.
     rows: usize,
-    states: Vec<LeaderState>,
-    time_parts: Vec<Option<Vec5>>,
+    table: Rows,
     /// The failure at row `rows`, if a leader failed there.
     error: Option<(usize, CoreError)>,
     /// The inputs as they stand after the last row: where a longer run goes on from.
@@ -102,36 +148,25 @@ impl SharedTimeInputs {
     /// leader's failure).
     pub(crate) fn new(mut inputs: TimeInputs, dt: f64, steps: u64, max_bytes: usize) -> Self {
         let (m, g) = (inputs.leaders.len(), inputs.disturbances.len());
-        let row_bytes =
-            m * std::mem::size_of::<LeaderState>() + g * std::mem::size_of::<Option<Vec5>>();
         let wanted = usize::try_from(steps).map_or(usize::MAX, |s| s.saturating_add(1));
-        let capacity = wanted.min(max_bytes / row_bytes.max(1));
-        let mut states = vec![LeaderState::default(); capacity * m];
-        let mut time_parts = vec![None; capacity * g];
+        let capacity = wanted.min(max_bytes / Rows::bytes_per_row(m, g).max(1));
+        let mut table = Rows::new(m, g, capacity);
         let mut rows = 0;
         let mut error = None;
         while rows < capacity {
             let t = rows as f64 * dt;
-            let r = inputs.eval(
-                t,
-                &mut states[rows * m..(rows + 1) * m],
-                &mut time_parts[rows * g..(rows + 1) * g],
-            );
-            if let Err(e) = r {
+            let (states, time_parts) = table.row_mut(rows);
+            if let Err(e) = inputs.eval(t, states, time_parts) {
                 error = Some(e);
                 break;
             }
             rows += 1;
         }
-        states.truncate(rows * m);
-        time_parts.truncate(rows * g);
+        table.truncate(rows);
         SharedTimeInputs {
-            m,
-            g,
             dt,
             rows,
-            states,
-            time_parts,
+            table,
             error,
             after: inputs,
         }
@@ -145,15 +180,16 @@ impl SharedTimeInputs {
     /// Whether a fleet with these inputs and step can read this table: the same number of
     /// leaders and disturbance groups, the same dt, and the same first row bit for bit.
     pub(crate) fn fits(&self, inputs: &TimeInputs, dt: f64) -> bool {
-        if inputs.leaders.len() != self.m
-            || inputs.disturbances.len() != self.g
+        let (m, g) = (self.table.m, self.table.g);
+        if inputs.leaders.len() != m
+            || inputs.disturbances.len() != g
             || dt.to_bits() != self.dt.to_bits()
         {
             return false;
         }
         let mut own = inputs.clone();
-        let mut states = vec![LeaderState::default(); self.m];
-        let mut parts = vec![None; self.g];
+        let mut states = vec![LeaderState::default(); m];
+        let mut parts = vec![None; g];
         match own.eval(0.0, &mut states, &mut parts) {
             Err(_) => self.rows == 0 && self.error.is_some(),
             Ok(()) if self.rows == 0 => false,
@@ -167,14 +203,12 @@ impl SharedTimeInputs {
                     (None, None) => true,
                     _ => false,
                 };
+                let (first_states, first_parts) = self.table.row(0);
                 states
                     .iter()
-                    .zip(&self.states[..self.m])
+                    .zip(first_states)
                     .all(|(a, b)| same_state(a, b))
-                    && parts
-                        .iter()
-                        .zip(&self.time_parts[..self.g])
-                        .all(|(a, b)| same_part(a, b))
+                    && parts.iter().zip(first_parts).all(|(a, b)| same_part(a, b))
             }
         }
     }
@@ -224,18 +258,11 @@ impl SharedFeed {
     fn current(&self) -> Option<(&[LeaderState], &[Option<Vec5>])> {
         let table = &*self.table;
         let k = self.n.checked_sub(1).filter(|&k| k < table.rows)?;
-        Some((
-            &table.states[k * table.m..(k + 1) * table.m],
-            &table.time_parts[k * table.g..(k + 1) * table.g],
-        ))
+        Some(table.table.row(k))
     }
 }
 
 pub(crate) struct Ahead {
-    /// Leaders per step.
-    m: usize,
-    /// Disturbance groups (time parts) per step.
-    g: usize,
     chunks: Drainer<Chunk>,
     /// The chunk being handed out.
     current: Option<Chunk>,
@@ -249,15 +276,12 @@ impl LeaderFeed {
     /// If no thread can be started, the feed falls back to [`LeaderFeed::Inline`].
     pub(crate) fn ahead(inputs: TimeInputs, dt: f64) -> Self {
         let (m, g) = (inputs.leaders.len(), inputs.disturbances.len());
-        let row_bytes =
-            m * std::mem::size_of::<LeaderState>() + g * std::mem::size_of::<Option<Vec5>>();
-        let steps = (CHUNK_BYTES / row_bytes.max(1)).clamp(16, CHUNK_STEPS);
+        let steps = (CHUNK_BYTES / Rows::bytes_per_row(m, g).max(1)).clamp(16, CHUNK_STEPS);
         let mut moved = inputs.clone();
         // a fixed set of chunks circulates, made here: none once the feed runs
         let (filler, drainer) = handoff::pool(
             (0..CHUNKS_AHEAD + 1).map(|_| Chunk {
-                states: vec![LeaderState::default(); steps * m],
-                time_parts: vec![None; steps * g],
+                rows: Rows::new(m, g, steps),
                 steps: 0,
                 error: None,
             }),
@@ -274,8 +298,7 @@ impl LeaderFeed {
                     chunk.error = None;
                     for k in 0..steps {
                         let t = n as f64 * dt;
-                        let states = &mut chunk.states[k * m..(k + 1) * m];
-                        let parts = &mut chunk.time_parts[k * g..(k + 1) * g];
+                        let (states, parts) = chunk.rows.row_mut(k);
                         if let Err(e) = moved.eval(t, states, parts) {
                             chunk.error = Some(e);
                             break;
@@ -291,8 +314,6 @@ impl LeaderFeed {
             });
         match producer {
             Ok(handle) => LeaderFeed::Ahead(Box::new(Ahead {
-                m,
-                g,
                 chunks: drainer,
                 current: None,
                 pos: 0,
@@ -369,11 +390,7 @@ impl Ahead {
     #[inline]
     fn current(&self) -> Option<(&[LeaderState], &[Option<Vec5>])> {
         let chunk = self.current.as_ref()?;
-        let k = self.pos.checked_sub(1)?;
-        Some((
-            &chunk.states[k * self.m..(k + 1) * self.m],
-            &chunk.time_parts[k * self.g..(k + 1) * self.g],
-        ))
+        Some(chunk.rows.row(self.pos.checked_sub(1)?))
     }
 }
 
