@@ -99,8 +99,11 @@ pub struct Fleet {
     leaders: LeaderFeed,
     /// Follower names, scenario order.
     names: Vec<String>,
-    /// Followers 0 .. 4·len, four to a set, stepped in lanes ([`Self::set_lanes`]).
+    /// Followers 0 .. `in_lanes`, four to a set (the last of a fleet of 4k + 3 a padded set of
+    /// three), stepped in lanes ([`Self::set_lanes`]).
     lane_sets: Vec<LaneSet>,
+    /// How many followers the lane sets step.
+    in_lanes: usize,
     /// The lane sets' scratch for their blocks' outputs, stepped on the calling thread (every
     /// field is written by each set's step; on the pool each task has its own).
     lane_out: StepOutputOf<shoal_core::lane::F64x4>,
@@ -236,6 +239,7 @@ impl Fleet {
             leader_names: topo.leader_names().to_vec(),
             names: v.followers.iter().map(|f| f.name.clone()).collect(),
             lane_sets: Vec::new(),
+            in_lanes: 0,
             lane_out: StepOutputOf::default(),
             lanes: true,
             time_parts: vec![None; dist_groups.len()],
@@ -306,7 +310,8 @@ impl Fleet {
 
     /// The samples of the last step, per follower.
     pub fn samples(&self) -> &[FollowerSample] {
-        &self.samples
+        // (a padded lane set's fourth lane writes one more, after them)
+        &self.samples[..self.names.len()]
     }
 
     /// The leader states of the last step.
@@ -349,7 +354,8 @@ impl Fleet {
     /// Turns the stepping of followers in lanes on or off (on by default); call it before the
     /// first step, at which the fleet forms its lane sets (later it changes nothing). With it, a fleet on the ideal network, integrated by explicit Euler,
     /// with the distributed reference, steps its followers four at a time in the lanes of one
-    /// set (the rest, fewer than four, one at a time); otherwise, or with it off, every
+    /// set (the rest: three in a padded set, whose fourth lane repeats the first; one or two
+    /// one at a time); otherwise, or with it off, every
     /// follower is stepped alone. The results are bit-identical either way: a lane's
     /// arithmetic is its follower's, operation for operation (shoal-core's `lane` module).
     pub fn set_lanes(&mut self, on: bool) {
@@ -358,11 +364,16 @@ impl Fleet {
 
     /// How many followers are stepped in lanes (known from the first step on).
     pub fn followers_in_lanes(&self) -> usize {
-        4 * self.lane_sets.len()
+        self.in_lanes
     }
 
-    /// At the first step: gathers followers into lane sets of four, in scenario order, when
-    /// lanes are on and every follower can be stepped in them.
+    /// The followers left over after the sets of four that go into a padded set: three (one
+    /// set costs less than three followers stepped alone, not less than one or two).
+    const PADDED: usize = 3;
+
+    /// At the first step: gathers followers into lane sets of four, in scenario order, and
+    /// the last three (of a fleet of 4k + 3) into a padded set, when lanes are on and every
+    /// follower can be stepped in them.
     fn choose_lanes(&mut self) {
         let eligible = self.lanes
             && self.network.is_none()
@@ -374,24 +385,35 @@ impl Fleet {
         if !eligible || !self.lane_sets.is_empty() {
             return;
         }
-        let sets = self.followers.len() / 4;
+        let n = self.followers.len();
+        let in_lanes = match n % 4 {
+            Self::PADDED => n,
+            rest => n - rest,
+        };
         let (w, m) = (&self.w, self.leader_states.len());
         let mut shared = Vec::new();
-        self.lane_sets = self
-            .followers
-            .chunks_exact(4)
+        self.lane_sets = self.followers[..in_lanes]
+            .chunks(4)
             .enumerate()
-            .map(|(j, four)| {
+            .map(|(j, set)| {
+                // a padded set's lane 3 repeats lane 0
+                let real = set.len();
+                let of = |i: usize| if i < real { i } else { 0 };
                 LaneSet::new(
-                    4 * j,
-                    std::array::from_fn(|i| &four[i].vehicle),
-                    std::array::from_fn(|i| four[i].dist_group),
-                    std::array::from_fn(|i| weight_row(w, m, 4 * j + i)),
+                    (4 * j, real),
+                    std::array::from_fn(|i| &set[of(i)].vehicle),
+                    std::array::from_fn(|i| set[of(i)].dist_group),
+                    std::array::from_fn(|i| weight_row(w, m, 4 * j + of(i))),
                     &mut shared,
                 )
             })
             .collect();
-        self.followers.drain(..4 * sets);
+        self.followers.drain(..in_lanes);
+        self.in_lanes = in_lanes;
+        if in_lanes % 4 == Self::PADDED {
+            // the padded set's fourth sample, which nothing reads
+            self.samples.push(FollowerSample::default());
+        }
     }
 
     /// Forces where the leaders' states and the disturbances' time parts are computed, or leaves
@@ -507,11 +529,7 @@ impl Fleet {
             .leaders
             .current((&self.leader_states, &self.time_parts));
         let in_lanes = self.followers_in_lanes();
-        for (set, out) in self
-            .lane_sets
-            .iter()
-            .zip(self.estimates.chunks_exact_mut(4))
-        {
+        for (set, out) in self.lane_sets.iter().zip(self.estimates.chunks_mut(4)) {
             set.publish(out);
         }
         for (f, e) in self.followers.iter().zip(&mut self.estimates[in_lanes..]) {
@@ -557,7 +575,8 @@ impl Fleet {
             names: &self.names,
         };
         let on_the_pool = self.steps_on_the_pool();
-        let (lane_samples, own_samples) = self.samples.split_at_mut(in_lanes);
+        // (the sets' samples: four each, a padded set's fourth after the fleet's)
+        let (lane_samples, own_samples) = self.samples.split_at_mut(4 * self.lane_sets.len());
         let fold = fold.map(|LaneFold { step, sets }| {
             if sets.len() != self.lane_sets.len() {
                 debug_assert_eq!(n, 0, "lane metrics sized after the first step");

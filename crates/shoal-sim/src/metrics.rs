@@ -237,8 +237,8 @@ pub struct MetricsAccumulator {
     any_was_absent: bool,
     /// (saturated, all) channel-samples of the whole run.
     saturated_all: (u64, u64),
-    /// The metrics of followers 0 .. 4·len, folded in by the fleet's lane sets (empty when
-    /// every follower is folded in here).
+    /// The metrics of followers 0 .. 4·len (the last set may be a padded one of three), folded
+    /// in by the fleet's lane sets (empty when every follower is folded in here).
     lanes: Vec<LaneMetrics>,
 }
 
@@ -465,7 +465,8 @@ impl MetricsAccumulator {
         })
     }
 
-    /// [`Self::update`] of a step whose followers `0 .. 4·sets` (the lane sets' of
+    /// [`Self::update`] of a step whose followers `0 .. 4·sets` (or all, when the last lane set
+    /// is a padded one of three; the lane sets' of
     /// [`Self::lane_fold`]) are already folded in, with `lane_saturated` saturated
     /// channel-samples: the others are folded in from `samples` (theirs are the only ones read,
     /// and follower k's for the observer claim when [`Self::observed_follower`] names it).
@@ -476,7 +477,7 @@ impl MetricsAccumulator {
         lane_saturated: u64,
     ) {
         let step = self.flags(t, false);
-        let in_lanes = 4 * self.lanes.len();
+        let in_lanes = (4 * self.lanes.len()).min(self.m.followers.len());
         self.fold_step(&step, samples, &[], in_lanes, lane_saturated);
     }
 

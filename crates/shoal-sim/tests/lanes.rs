@@ -1,4 +1,5 @@
-//! Followers stepped four at a time in lanes equal the same followers stepped one at a time,
+//! Followers stepped four at a time in lanes (three, with a copy of the first, in a padded set)
+//! equal the same followers stepped one at a time,
 //! bit for bit: every sample of every step, with one thread and with two, in the printed form
 //! and in the upright form, on a generated fleet whose followers differ in their true vehicle,
 //! their disturbance, their in-degree and their heading (beyond π/4, where sin and cos go lane
@@ -123,12 +124,25 @@ fn compare_validated(v: &shoal_sim::model::Model, steps: usize, threads: usize) 
 
 #[test]
 fn a_mixed_fleet_in_lanes_equals_its_followers_stepped_alone_with_one_and_two_threads() {
-    // 1 003 followers: 250 lane sets and three followers alone; on the pool from 256 on
+    // 1 003 followers: 250 lane sets and a padded one of three; on the pool from 256 on
     let s = mixed_fleet(1003);
     for threads in [1, 2] {
         let (in_lanes, compared) = compare(&s, 400, threads);
-        assert_eq!(in_lanes, 1000);
+        assert_eq!(in_lanes, 1003);
         assert_eq!(compared, 1003 * 400);
+    }
+}
+
+/// Three followers left over after the sets of four are stepped in a padded set (its fourth
+/// lane a copy of the first, which nothing reads); one or two are stepped alone. Either way
+/// every sample equals the follower's stepped alone.
+#[test]
+fn fleets_of_every_size_up_to_nine_in_lanes_equal_their_followers_alone() {
+    for n in 1..=9 {
+        let (in_lanes, compared) = compare(&mixed_fleet(n), 1500, 1);
+        let expected = [0, 0, 0, 3, 4, 4, 4, 7, 8, 8][n];
+        assert_eq!((n, in_lanes), (n, expected));
+        assert_eq!(compared, n * 1500);
     }
 }
 
@@ -179,61 +193,69 @@ fn the_paper_fleet_steps_four_followers_in_lanes_and_equals_them_alone() {
 }
 
 /// The diagnostics a step is asked for (the true Q and ‖γ‖ of one follower) are that
-/// follower's, in a lane as alone; the others' are NaN.
+/// follower's, in a lane as alone; the others' are NaN: in a set of four, and in lane 0 of a
+/// padded set (which its lane 3 repeats).
 #[test]
 fn diagnostics_of_one_follower_in_a_lane_are_its_own() {
-    let v = mixed_fleet(12).validate().unwrap();
-    let (mut lanes, mut alone) = (Fleet::new(&v), Fleet::new(&v));
-    alone.set_lanes(false);
-    for _ in 0..200 {
-        lanes.step_with(Diagnostics::One(6)).unwrap();
-        alone.step_with(Diagnostics::One(6)).unwrap();
-        assert_same_samples(&lanes, &alone, "Diagnostics::One(6)");
+    for (n, k) in [(12, 6), (7, 4)] {
+        let v = mixed_fleet(n).validate().unwrap();
+        let (mut lanes, mut alone) = (Fleet::new(&v), Fleet::new(&v));
+        alone.set_lanes(false);
+        for _ in 0..200 {
+            lanes.step_with(Diagnostics::One(k)).unwrap();
+            alone.step_with(Diagnostics::One(k)).unwrap();
+            assert_same_samples(&lanes, &alone, &format!("Diagnostics::One({k})"));
+        }
+        assert_eq!(lanes.followers_in_lanes(), n);
+        let s = lanes.samples();
+        assert!(s[k].vehicle.q_true.iter().all(|q| q.is_finite()));
+        assert!(s[k].vehicle.gamma_norm.is_finite());
+        let (before, after) = (&s[k - 1].vehicle, &s[k + 1].vehicle);
+        assert!(before.q_true.iter().all(|q| q.is_nan()) && after.gamma_norm.is_nan());
     }
-    assert_eq!(lanes.followers_in_lanes(), 12);
-    let s = lanes.samples();
-    assert!(s[6].vehicle.q_true.iter().all(|q| q.is_finite()));
-    assert!(s[6].vehicle.gamma_norm.is_finite());
-    assert!(s[5].vehicle.q_true.iter().all(|q| q.is_nan()) && s[7].vehicle.gamma_norm.is_nan());
 }
 
 /// The mismatch example's vehicle with a flipped restoring moment, its Munk moment flipped too,
-/// pitches over at t ≈ 2.41 s; put third in a fleet of eight (lane 2 of the first set), its run
-/// stops at the same step with the same error in lanes as alone, and it is the one named.
+/// pitches over at t ≈ 2.41 s; put in a fleet of eight (lane 2 of the first set) or of seven
+/// (lane 0 of the padded set, which its lane 3 repeats, or its lane 2), its run stops at the
+/// same step with the same error in lanes as alone, and it is the one named.
 #[test]
 fn a_follower_failing_in_a_lane_is_named_at_the_same_step_as_alone() {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/mismatch.toml");
     let text = std::fs::read_to_string(p).unwrap();
     let flipped_munk = "munk_sign = 1.0     # -1 too";
     assert_eq!(text.matches(flipped_munk).count(), 1);
-    let mut s = Scenario::from_toml(&text.replace(flipped_munk, "munk_sign = -1.0    #")).unwrap();
-    assert_eq!(s.simulation.integrator, Integrator::Euler);
-    let flipped = s.followers.remove(4);
-    s.followers.insert(2, flipped.clone());
-    // three more followers so that eight fill two lane sets
-    for (i, extra) in ["F6", "F7", "F8"].iter().enumerate() {
-        let mut f = s.followers[0].clone();
-        f.name = extra.to_string();
-        f.eta0[0] += 5.0 * (i + 1) as f64;
-        s.followers.push(f);
-        s.graph.edges.push(format!("{extra} <- L6, F1"));
-    }
-    let v = s.validate().unwrap();
-    let run = |lanes: bool| {
-        let mut fleet = Fleet::new(&v);
-        fleet.set_lanes(lanes);
-        for n in 0..10_000 {
-            if let Err(e) = fleet.step() {
-                return (n, e, fleet.followers_in_lanes());
-            }
+    let base = Scenario::from_toml(&text.replace(flipped_munk, "munk_sign = -1.0    #")).unwrap();
+    assert_eq!(base.simulation.integrator, Integrator::Euler);
+    for (fleet_size, position) in [(8, 2), (7, 4), (7, 6)] {
+        let mut s = base.clone();
+        let flipped = s.followers.remove(4);
+        // more followers, then the flipped one at its position
+        for i in 0..fleet_size - 5 {
+            let mut f = s.followers[0].clone();
+            f.name = format!("F{}", 6 + i);
+            f.eta0[0] += 5.0 * (i + 1) as f64;
+            s.graph.edges.push(format!("{} <- L6, F1", f.name));
+            s.followers.push(f);
         }
-        panic!("no follower failed in 10 s: not evaluated");
-    };
-    let (n_lanes, e_lanes, in_lanes) = run(true);
-    let (n_alone, e_alone, _) = run(false);
-    assert_eq!(in_lanes, 8);
-    assert_eq!(e_lanes.vehicle, flipped.name);
-    assert_eq!((n_lanes, &e_lanes), (n_alone, &e_alone));
+        s.followers.insert(position, flipped.clone());
+        let v = s.validate().unwrap();
+        let run = |lanes: bool| {
+            let mut fleet = Fleet::new(&v);
+            fleet.set_lanes(lanes);
+            for n in 0..10_000 {
+                if let Err(e) = fleet.step() {
+                    return (n, e, fleet.followers_in_lanes());
+                }
+            }
+            panic!("no follower failed in 10 s: not evaluated");
+        };
+        let (n_lanes, e_lanes, in_lanes) = run(true);
+        let (n_alone, e_alone, _) = run(false);
+        assert_eq!(in_lanes, fleet_size);
+        assert_eq!(e_lanes.vehicle, flipped.name, "at {position}");
+        assert_eq!((n_lanes, &e_lanes), (n_alone, &e_alone), "at {position}");
+    }
 }
 
 /// Two followers of one lane set failing in the same step at different checks: the flipped
@@ -361,7 +383,8 @@ fn metrics_folded_in_lanes_equal_the_per_follower_fold_in_a_run() {
     c.saturation_windows = vec![0.0, 0.25, 0.6];
     c.settle_tolerance = 5.0;
     c.observer = Some(shoal_sim::scenario::ObserverClaimSpec {
-        follower: s.followers[6].name.clone(),
+        // lane 0 of the padded set, which its lane 3 repeats
+        follower: s.followers[256].name.clone(),
         channel: "y".into(),
         after: 0.4,
         bound: 1e9,
@@ -370,7 +393,7 @@ fn metrics_folded_in_lanes_equal_the_per_follower_fold_in_a_run() {
     for threads in [(1, false), (1, true), (2, true)] {
         let (csv_alone, json_alone, none) = analysed(&v, false, threads);
         let (csv_lanes, json_lanes, in_lanes) = analysed(&v, true, threads);
-        assert_eq!((none, in_lanes), (0, 256));
+        assert_eq!((none, in_lanes), (0, 259), "64 sets and a padded one");
         assert_eq!(
             csv_lanes.lines().count(),
             12,

@@ -20,9 +20,15 @@ use shoal_core::vehicle::composite_disturbance_from_rates;
 use shoal_core::{Estimate, Vec5};
 use std::sync::Arc;
 
-/// Followers `first .. first + 4` (scenario order), stepped in the lanes of one set.
+/// Followers `first .. first + 4` (scenario order), stepped in the lanes of one set; or, in a
+/// padded set, the three followers `first .. first + 3` and in lane 3 a copy of lane 0 (its
+/// follower's gains, models, in-neighbours and state), whose results nothing reads: three
+/// followers cost a quarter less in one set than each alone.
 pub(super) struct LaneSet {
-    first: usize,
+    /// Per lane, the follower it steps (a padded set's lane 3: lane 0's).
+    own: [usize; 4],
+    /// How many of its lanes are followers of their own: 4, or 3 in a padded set.
+    real: usize,
     /// The blocks' gains and the plants' models, shared by the sets that have the same.
     gains: Arc<SetGains>,
     /// What the blocks change as they step.
@@ -64,13 +70,15 @@ pub(super) const SHARED_GAINS: usize = 16;
 
 impl LaneSet {
     /// The set of the four vehicles `vehicles` (followers `first ..`), at their current state;
-    /// `dist_groups[i]` is lane i's disturbance group. Every vehicle must be one a lane set can
+    /// `dist_groups[i]` is lane i's disturbance group. With `real` = 3 it is a padded set: the
+    /// three followers `first ..` and in lane 3 a copy of lane 0, whose vehicle, group and row
+    /// of W the caller passes again there. Every vehicle must be one a lane set can
     /// step (on the ideal network, no step of its own:
     /// [`shoal_core::Controller::needs_its_own_step`]); `w_rows` are their rows of W. Its
     /// gains are one of `shared` if that holds the same, and added to it if not (while it
     /// holds fewer than [`SHARED_GAINS`]).
     pub(super) fn new(
-        first: usize,
+        (first, real): (usize, usize),
         vehicles: [&VehicleSim; 4],
         dist_groups: [usize; 4],
         w_rows: [&[f64]; 4],
@@ -99,8 +107,10 @@ impl LaneSet {
         let edges = |from: &[usize], weights: &[f64]| -> Box<[(usize, f64)]> {
             from.iter().copied().zip(weights.iter().copied()).collect()
         };
+        debug_assert!(real == 3 || real == 4, "{real} followers in a lane set");
         LaneSet {
-            first,
+            own: std::array::from_fn(|i| first + if i < real { i } else { 0 }),
+            real,
             gains,
             state,
             eta_earth,
@@ -117,8 +127,8 @@ impl LaneSet {
         }
     }
 
-    /// Writes the estimates its four followers broadcast at the start of the next step into
-    /// `out` (their four slots of the fleet's array).
+    /// Writes the estimates its followers broadcast at the start of the next step into `out`
+    /// (their slots of the fleet's array: four, or a padded set's three).
     #[inline]
     pub(super) fn publish(&self, out: &mut [Estimate]) {
         let est = &self.state.estimate;
@@ -183,7 +193,7 @@ impl LaneSet {
         };
         ctx.failed.store(true, std::sync::atomic::Ordering::Relaxed);
         self.error = Some(StepError {
-            vehicle: ctx.names[self.first + fault.lane].clone(),
+            vehicle: ctx.names[self.own[fault.lane]].clone(),
             t: ctx.t,
             cause: fault.error,
         });
@@ -213,7 +223,7 @@ impl LaneSet {
         let mut sums = [InNeighbourSums::default(); 4];
         for (i, sum) in sums.iter_mut().enumerate() {
             *sum = InNeighbourSums::at(
-                &ctx.estimates[self.first + i],
+                &ctx.estimates[self.own[i]],
                 self.leader_in[i]
                     .iter()
                     .map(|&(j, a)| (a, &ctx.leader_states[j])),
@@ -270,8 +280,7 @@ impl LaneSet {
                     .map_err(Failed::Advanced);
             }
         };
-        let diagnostics: [bool; 4] =
-            std::array::from_fn(|i| ctx.diagnostics.includes(self.first + i));
+        let diagnostics: [bool; 4] = std::array::from_fn(|i| ctx.diagnostics.includes(self.own[i]));
         let q_true = diagnostics.iter().any(|&d| d).then(|| {
             composite_disturbance_from_rates(
                 &plant_rates.attitude,
@@ -291,7 +300,7 @@ impl LaneSet {
         let (saturated, written) = match metrics {
             Some((step, metrics)) => {
                 let tau = &out.tau_applied;
-                let saturated = metrics.fold(step, &ec, &ee, tau, &out.saturated);
+                let saturated = metrics.fold(step, (&ec, &ee, tau), &out.saturated, self.real);
                 (saturated, diagnostics)
             }
             None => (0, [true; 4]),

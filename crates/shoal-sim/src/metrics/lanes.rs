@@ -58,15 +58,15 @@ fn norm(v: &Vec5Of<F64x4>) -> F64x4 {
 
 impl LaneMetrics {
     /// Folds one step of the set's four followers in: their E_c, E_e, applied τ and saturated
-    /// channels. Returns their saturated channel-samples (the fleet-wide counts add them).
+    /// channels. Returns the saturated channel-samples of its first `real` lanes (the
+    /// fleet-wide counts add them; a padded set's lane 3 copies lane 0 and is not counted).
     #[inline(always)]
     pub(crate) fn fold(
         &mut self,
         step: &StepFlags,
-        ec: &Vec5Of<F64x4>,
-        ee: &Vec5Of<F64x4>,
-        tau: &Vec5Of<F64x4>,
+        (ec, ee, tau): (&Vec5Of<F64x4>, &Vec5Of<F64x4>, &Vec5Of<F64x4>),
         saturated: &[Mask4; 5],
+        real: usize,
     ) -> u64 {
         let ec_norm = norm(ec);
         if step.first {
@@ -101,7 +101,7 @@ impl LaneMetrics {
                 *after += n;
             }
         }
-        n_sat.iter().sum()
+        n_sat.iter().take(real).sum()
     }
 
     /// Writes the four followers' metrics (of `followers` and `last_above`, at most four)

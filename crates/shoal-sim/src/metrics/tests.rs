@@ -293,7 +293,7 @@ fn metrics_folded_in_lanes_are_those_of_the_per_follower_fold() {
             std::array::from_fn(|c| Mask4::from_bools(four.map(|s| s.vehicle.saturated[c])));
         let fold = acc.lane_fold(t).expect("no data is missing");
         fold.sets.resize_with(1, LaneMetrics::default);
-        let lane_saturated = fold.sets[0].fold(&fold.step, &ec, &ee, &tau, &saturated);
+        let lane_saturated = fold.sets[0].fold(&fold.step, (&ec, &ee, &tau), &saturated, 4);
         acc.update_after_lanes(t, &samples, lane_saturated);
     }
     let hull = hull(&acc);
