@@ -25,6 +25,18 @@ pub struct PathSample {
 pub trait Path: Send + Sync + std::fmt::Debug {
     /// p(t), ṗ(t), p̈(t).
     fn sample(&self, t: f64) -> PathSample;
+
+    /// p(t) alone, `sample(t).p` bit for bit (a path may compute it without its derivatives).
+    fn position(&self, t: f64) -> Vec3 {
+        self.sample(t).p
+    }
+
+    /// A key that two paths share only if their ṗ(t) and p̈(t) are the same bit for bit at
+    /// every t: leaders moving as one formation, offset from each other. `None` (the default):
+    /// the path shares its motion with none.
+    fn motion_key(&self) -> Option<String> {
+        None
+    }
 }
 
 /// One axis of the form c + v·t + A·sin(ω t + φ0): the shape of every Table 2 trajectory.
@@ -64,6 +76,24 @@ impl SineAxis {
             self.rate + a * w * c,
             -a * w * w * s,
         )
+    }
+
+    /// The value at t alone: `eval(t).0` bit for bit.
+    #[inline]
+    pub fn position(&self, t: f64) -> f64 {
+        if self.amplitude == 0.0 {
+            return self.offset + self.rate * t;
+        }
+        // (`sin_cos` is `sin` and `cos`: the same sine)
+        let s = (self.omega * t + self.phase).sin();
+        self.offset + self.rate * t + self.amplitude * s
+    }
+
+    /// What its derivatives depend on (all but the offset), as bits: a [`Path::motion_key`]
+    /// part.
+    pub fn motion_key(&self) -> String {
+        let bits = [self.rate, self.amplitude, self.omega, self.phase].map(f64::to_bits);
+        format!("S{bits:x?}")
     }
 }
 
@@ -192,6 +222,19 @@ impl Leader {
         Ok(st)
     }
 
+    /// [`Self::state`] at t of a leader whose path moves as `other`'s (the same
+    /// [`Path::motion_key`]) and whose every earlier state was taken at the same times as
+    /// `other`'s, from `other`'s state at t: its own position, `other`'s attitude and rates
+    /// (which depend on ṗ, p̈ and the previous ψ only, all the same bit for bit), without
+    /// evaluating the derivatives and the attitude again.
+    pub fn state_moving_as(&mut self, t: f64, other: &LeaderState) -> LeaderState {
+        let p = self.path.position(t);
+        let mut st = *other;
+        (st.phi[0], st.phi[1], st.phi[2]) = (p.x, p.y, p.z);
+        self.psi_prev = Some(st.phi[4]);
+        st
+    }
+
     /// The underlying path.
     pub fn path(&self) -> &dyn Path {
         self.path.as_ref()
@@ -201,6 +244,83 @@ impl Leader {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sine axis's value alone is its `eval`'s, bit for bit: lines and sines, at times and
+    /// phases where the sine is small, large and negative.
+    #[test]
+    fn a_sine_axis_position_is_the_value_of_its_eval_bit_for_bit() {
+        let mut compared = 0;
+        for amplitude in [0.0, 280.0, -3.5, 1e-3] {
+            for (omega, phase) in [
+                (std::f64::consts::PI / 560.0, 0.0),
+                (0.37, 2.0),
+                (5.0, -1.0),
+            ] {
+                let axis = SineAxis {
+                    offset: 14.0 * 3f64.sqrt(),
+                    rate: -0.25,
+                    amplitude,
+                    omega,
+                    phase,
+                };
+                for i in 0..2000 {
+                    let t = i as f64 * 0.2773;
+                    assert_eq!(axis.position(t).to_bits(), axis.eval(t).0.to_bits(), "{t}");
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 4 * 3 * 2000);
+    }
+
+    /// A formation on a circle (every leader at its own offset, the same motion) turns through
+    /// ψ = ±π twice: a leader stepped from another's state has its own state bit for bit, and
+    /// its own [`Leader::state`] goes on from there as if it had always taken it (its ψ
+    /// unwrapped as far).
+    #[test]
+    fn a_leader_moving_as_another_has_its_own_state_bit_for_bit() {
+        let circle = |dx: f64, dy: f64| SinePath {
+            x: SineAxis {
+                offset: dx,
+                amplitude: 40.0,
+                omega: 0.05,
+                phase: std::f64::consts::FRAC_PI_2,
+                ..Default::default()
+            },
+            y: SineAxis {
+                offset: dy,
+                amplitude: 40.0,
+                omega: 0.05,
+                ..Default::default()
+            },
+            z: SineAxis {
+                offset: 3.0,
+                rate: 0.1,
+                ..Default::default()
+            },
+        };
+        let mut first = Leader::new(std::sync::Arc::new(circle(0.0, 0.0)));
+        let mut moving_as = Leader::new(std::sync::Arc::new(circle(7.0, -2.5)));
+        let mut alone = Leader::new(std::sync::Arc::new(circle(7.0, -2.5)));
+        let bits = |s: &LeaderState| (s.phi.map(f64::to_bits), s.phi_dot.map(f64::to_bits));
+        let (mut psi_min, mut psi_max) = (f64::INFINITY, f64::NEG_INFINITY);
+        for n in 0..6000 {
+            let t = n as f64 * 0.1;
+            let lead = first.state(t).unwrap();
+            let own = match n < 3000 {
+                true => moving_as.state_moving_as(t, &lead),
+                false => moving_as.state(t).unwrap(),
+            };
+            let expected = alone.state(t).unwrap();
+            assert_eq!(bits(&own), bits(&expected), "t = {t}");
+            (psi_min, psi_max) = (psi_min.min(own.phi[4]), psi_max.max(own.phi[4]));
+        }
+        // (ω t runs to 30 rad: ψ unwrapped through ±π in both halves)
+        assert!(
+            psi_max - psi_min > 4.0 * std::f64::consts::TAU,
+            "{psi_min} … {psi_max}"
+        );
+    }
 
     #[test]
     fn sine_path_derivatives_match_finite_differences() {

@@ -183,6 +183,12 @@ impl FormulaAxis {
         (self.p.eval(&tv), self.v.eval(&tv), self.a.eval(&tv))
     }
 
+    /// The value at t alone: `eval(t).0`.
+    #[inline]
+    pub fn position(&self, t: f64) -> f64 {
+        self.p.eval(&[t])
+    }
+
     /// The derivative formulas as text (for `shoal check`).
     pub fn derivative_texts(&self) -> (&str, &str) {
         (self.v.text(), self.a.text())

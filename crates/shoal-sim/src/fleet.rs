@@ -243,14 +243,13 @@ impl Fleet {
             lane_out: StepOutputOf::default(),
             lanes: true,
             time_parts: vec![None; dist_groups.len()],
-            leaders: LeaderFeed::Inline(TimeInputs {
-                leaders: v
-                    .leaders
+            leaders: LeaderFeed::Inline(TimeInputs::new(
+                v.leaders
                     .iter()
                     .map(|l| Leader::new(l.path.clone()))
                     .collect(),
-                disturbances: dist_groups,
-            }),
+                dist_groups,
+            )),
             followers,
             w,
             integrator: v.simulation.integrator,

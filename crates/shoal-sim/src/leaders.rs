@@ -29,11 +29,32 @@ const CHUNKS_AHEAD: usize = 2;
 #[derive(Clone, Default)]
 pub(crate) struct TimeInputs {
     pub(crate) leaders: Vec<Leader>,
+    /// Per leader, the first leader before it whose path moves as its own (the same
+    /// `Path::motion_key`): its state is that one's attitude and rates at its own position.
+    moving_as: Vec<Option<usize>>,
     /// The distinct disturbance models, in the fleet's group order.
     pub(crate) disturbances: Vec<Arc<dyn DisturbanceModel>>,
 }
 
 impl TimeInputs {
+    /// The inputs of `leaders` and of the distinct disturbance models `disturbances`.
+    pub(crate) fn new(leaders: Vec<Leader>, disturbances: Vec<Arc<dyn DisturbanceModel>>) -> Self {
+        let keys: Vec<Option<String>> = leaders.iter().map(|l| l.path().motion_key()).collect();
+        let moving_as = keys
+            .iter()
+            .enumerate()
+            .map(|(j, key)| {
+                let key = key.as_ref()?;
+                keys[..j].iter().position(|k| k.as_ref() == Some(key))
+            })
+            .collect();
+        TimeInputs {
+            leaders,
+            moving_as,
+            disturbances,
+        }
+    }
+
     /// The leader states and the disturbances' time parts at t; on failure, the failing
     /// leader's index.
     fn eval(
@@ -42,8 +63,12 @@ impl TimeInputs {
         states: &mut [LeaderState],
         time_parts: &mut [Option<Vec5>],
     ) -> Result<(), (usize, CoreError)> {
-        for (j, (slot, leader)) in states.iter_mut().zip(&mut self.leaders).enumerate() {
-            *slot = leader.state(t).map_err(|cause| (j, cause))?;
+        for (j, leader) in self.leaders.iter_mut().enumerate() {
+            states[j] = match self.moving_as[j] {
+                // (an earlier leader: its state is this step's)
+                Some(first) => leader.state_moving_as(t, &states[first]),
+                None => leader.state(t).map_err(|cause| (j, cause))?,
+            };
         }
         for (slot, d) in time_parts.iter_mut().zip(&self.disturbances) {
             *slot = d.time_part(t);
@@ -401,5 +426,112 @@ impl Drop for Ahead {
         if let Some(h) = self.producer.take() {
             let _ = h.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::LeaderSpec;
+
+    /// A leader of `[[leaders]]` TOML.
+    fn leader(toml_text: &str) -> Leader {
+        let spec: LeaderSpec = toml::from_str(toml_text).unwrap();
+        Leader::new(Arc::new(spec.path().unwrap()))
+    }
+
+    /// A formation of formula leaders (the paths `shoal gen fleet` writes: the same motion at
+    /// offsets), two of sine axes moving alike, one of its own and one preset of the paper's.
+    /// Formula paths move alike when their derivatives' texts are the same: an offset
+    /// subtracted differentiates to other text than one added (… − 0 against … + 0), so the
+    /// last two make a group of their own.
+    fn formation() -> Vec<Leader> {
+        let formula = |dx: &str, dy: &str| {
+            leader(&format!(
+                "name = 'F'\nx = '0.5*t {dx}'\ny = '50*sin(2*pi*t/600) {dy}'\nz = '0.05*t + 1'"
+            ))
+        };
+        let sine = |c: f64| {
+            leader(&format!(
+                "name = 'S'\nx = {{ rate = 0.6, offset = {c} }}\n\
+                 y = {{ amplitude = 280.0, period = 1120.0, offset = 3.5 }}\nz = -1.0"
+            ))
+        };
+        vec![
+            formula("+ 5.528", "+ 0"),
+            sine(0.0),
+            formula("- 6.386", "+ 5.85"),
+            leader("name = 'O'\nx = '0.5*t'\ny = '40*sin(2*pi*t/600)'\nz = '0.05*t'"),
+            sine(-21.0),
+            leader("name = 'P'\npreset = 'paper_l7'"),
+            formula("+ 0.862", "- 9.822"),
+            formula("+ 1", "- 1.5"),
+        ]
+    }
+
+    #[test]
+    fn leaders_moving_as_one_formation_are_found_by_their_motion_and_no_others() {
+        let inputs = TimeInputs::new(formation(), Vec::new());
+        assert_eq!(
+            inputs.moving_as,
+            [None, None, Some(0), None, Some(1), None, None, Some(6)]
+        );
+        // a path's position alone is its sample's, bit for bit
+        for l in &inputs.leaders {
+            for i in 0..500 {
+                let t = i as f64 * 1.37;
+                let p = |v: shoal_core::Vec3| v.map(f64::to_bits);
+                assert_eq!(p(l.path().position(t)), p(l.path().sample(t).p), "{t}");
+            }
+        }
+    }
+
+    /// The states of leaders taken from an earlier one moving alike are their own, bit for bit,
+    /// at every step.
+    #[test]
+    fn a_formation_read_from_its_first_leader_has_every_leader_own_state() {
+        let mut shared = TimeInputs::new(formation(), Vec::new());
+        let mut alone = shared.clone();
+        alone.moving_as = vec![None; alone.leaders.len()];
+        assert!(
+            shared.moving_as.iter().any(Option::is_some),
+            "nothing shared"
+        );
+        let m = shared.leaders.len();
+        let (mut a, mut b) = (
+            vec![LeaderState::default(); m],
+            vec![LeaderState::default(); m],
+        );
+        for n in 0..5000 {
+            let t = n as f64 * 0.11;
+            shared.eval(t, &mut a, &mut []).unwrap();
+            alone.eval(t, &mut b, &mut []).unwrap();
+            for (j, (x, y)) in a.iter().zip(&b).enumerate() {
+                let bits = |s: &LeaderState| (s.phi.map(f64::to_bits), s.phi_dot.map(f64::to_bits));
+                assert_eq!(bits(x), bits(y), "leader {j} at t = {t}");
+            }
+        }
+    }
+
+    /// A formation that climbs vertically has no heading: the first of its leaders is named,
+    /// as when each is evaluated alone.
+    #[test]
+    fn a_vertical_formation_names_its_first_leader() {
+        let vertical = |dx: f64| leader(&format!("name = 'V'\nx = {dx}\ny = 0.0\nz = 't'"));
+        let mut inputs = TimeInputs::new(
+            vec![
+                leader("name = 'P'\npreset = 'paper_l6'"),
+                vertical(1.0),
+                vertical(2.0),
+            ],
+            Vec::new(),
+        );
+        assert_eq!(inputs.moving_as, [None, None, Some(1)]);
+        let mut states = vec![LeaderState::default(); 3];
+        let err = inputs.eval(0.0, &mut states, &mut []).unwrap_err();
+        assert!(
+            matches!(err, (1, CoreError::VerticalLeader { .. })),
+            "{err:?}"
+        );
     }
 }

@@ -165,6 +165,27 @@ impl shoal_core::leader::Path for LeaderPath {
             a: shoal_core::Vec3::new(out[0].2, out[1].2, out[2].2),
         }
     }
+
+    fn position(&self, t: f64) -> shoal_core::Vec3 {
+        let p = self.axes.each_ref().map(|a| match a {
+            AxisFn::Sine(s) => s.position(t),
+            AxisFn::Formula(f) => f.position(t),
+        });
+        shoal_core::Vec3::new(p[0], p[1], p[2])
+    }
+
+    /// Each axis's derivatives: a sine axis's rate, amplitude, ω and phase, a formula axis's
+    /// derivative formulas (each parsed from its text, so equal texts evaluate alike).
+    fn motion_key(&self) -> Option<String> {
+        let keys = self.axes.each_ref().map(|a| match a {
+            AxisFn::Sine(s) => s.motion_key(),
+            AxisFn::Formula(f) => {
+                let (v, a) = f.derivative_texts();
+                format!("F{}:{v}{}:{a}", v.len(), a.len())
+            }
+        });
+        Some(keys.join(";"))
+    }
 }
 
 impl LeaderSpec {
