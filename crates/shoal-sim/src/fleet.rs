@@ -394,18 +394,7 @@ impl Fleet {
         self.lane_sets = self.followers[..in_lanes]
             .chunks(4)
             .enumerate()
-            .map(|(j, set)| {
-                // a padded set's lane 3 repeats lane 0
-                let real = set.len();
-                let of = |i: usize| if i < real { i } else { 0 };
-                LaneSet::new(
-                    (4 * j, real),
-                    std::array::from_fn(|i| &set[of(i)].vehicle),
-                    std::array::from_fn(|i| set[of(i)].dist_group),
-                    std::array::from_fn(|i| weight_row(w, m, 4 * j + of(i))),
-                    &mut shared,
-                )
-            })
+            .map(|(j, set)| LaneSet::new(4 * j, set, (w, m), &mut shared))
             .collect();
         self.followers.drain(..in_lanes);
         self.in_lanes = in_lanes;

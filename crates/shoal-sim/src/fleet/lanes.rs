@@ -6,9 +6,10 @@
 //! (9) over its in-neighbours' messages, a disturbance model its set does not share (evaluated
 //! at its own ν), the diagnostics it records.
 
-use super::{FollowerSample, StepContext, StepError};
+use super::{Follower, FollowerSample, StepContext, StepError};
 use crate::metrics::{LaneMetrics, StepFlags};
-use crate::vehicle::{desired_position_in, VehicleSim};
+use crate::model::weight_row;
+use crate::vehicle::desired_position_in;
 use shoal_core::blocks::estimator::{sums_in_lanes, InNeighbourSums};
 use shoal_core::controller::{blocks_in_lanes, earth_velocity_in_lanes, ControlBlocksOf};
 use shoal_core::controller::{ControlBlocks, ControlStateOf, StepOutputOf};
@@ -69,21 +70,25 @@ pub(super) struct SetGains {
 pub(super) const SHARED_GAINS: usize = 16;
 
 impl LaneSet {
-    /// The set of the four vehicles `vehicles` (followers `first ..`), at their current state;
-    /// `dist_groups[i]` is lane i's disturbance group. With `real` = 3 it is a padded set: the
-    /// three followers `first ..` and in lane 3 a copy of lane 0, whose vehicle, group and row
-    /// of W the caller passes again there. Every vehicle must be one a lane set can
-    /// step (on the ideal network, no step of its own:
-    /// [`shoal_core::Controller::needs_its_own_step`]); `w_rows` are their rows of W. Its
-    /// gains are one of `shared` if that holds the same, and added to it if not (while it
-    /// holds fewer than [`SHARED_GAINS`]).
+    /// The set of the four followers `set` (followers `first ..` of the fleet), at their
+    /// current state, or of three in a padded set, whose lane 3 is a copy of lane 0. Every
+    /// vehicle must be one a lane set can step (on the ideal network, no step of its own:
+    /// [`shoal_core::Controller::needs_its_own_step`]); `w` is the fleet's W (row-major, `m`
+    /// leaders). Its gains are one of `shared` if that holds the same, and added to it if not
+    /// (while it holds fewer than [`SHARED_GAINS`]).
     pub(super) fn new(
-        (first, real): (usize, usize),
-        vehicles: [&VehicleSim; 4],
-        dist_groups: [usize; 4],
-        w_rows: [&[f64]; 4],
+        first: usize,
+        set: &[Follower],
+        (w, m): (&[f64], usize),
         shared: &mut Vec<Arc<SetGains>>,
     ) -> Self {
+        let real = set.len();
+        debug_assert!(real == 3 || real == 4, "{real} followers in a lane set");
+        // per lane, its follower in `set` (a padded set's lane 3 repeats lane 0)
+        let of: [usize; 4] = std::array::from_fn(|i| if i < real { i } else { 0 });
+        let vehicles = of.map(|i| &set[i].vehicle);
+        let dist_groups = of.map(|i| set[i].dist_group);
+        let w_rows = of.map(|i| weight_row(w, m, first + i));
         let blocks: [&ControlBlocks; 4] = vehicles.map(|v| v.controller().blocks());
         let mut gains = SetGains {
             blocks: blocks_in_lanes(blocks),
@@ -107,9 +112,8 @@ impl LaneSet {
         let edges = |from: &[usize], weights: &[f64]| -> Box<[(usize, f64)]> {
             from.iter().copied().zip(weights.iter().copied()).collect()
         };
-        debug_assert!(real == 3 || real == 4, "{real} followers in a lane set");
         LaneSet {
-            own: std::array::from_fn(|i| first + if i < real { i } else { 0 }),
+            own: of.map(|i| first + i),
             real,
             gains,
             state,
