@@ -149,12 +149,54 @@ impl Formula {
             Some(idx) => {
                 let d = self.expr.clone().partial(idx).map_err(failed)?;
                 let text = d.unparse().to_string();
+                let text = without_subtracted_zeros(&text).to_string();
                 // re-parse so that the variable list is the derivative's own
                 let d = Ex::parse(&text).map_err(failed)?;
                 Formula::from_expr(text, d, allowed)
             }
         }
     }
+}
+
+/// `text` less the `- 0.0` that exmex's derivative of `E - c` leaves at its end (as `(E')-0.0`,
+/// where that of `E + c` is `E'`), repeatedly: x − 0 is x bit for bit for every x (−0 − 0 is
+/// −0, unlike −0 + 0), so the shorter formula evaluates the same. Leaders offset from one
+/// another by constants of either sign then have the same derivative formulas, which is what
+/// makes them one formation (their `motion_key`). Only a subtraction at the top level goes:
+/// one after an operator (`a*-0.0`) is a negation and stays.
+fn without_subtracted_zeros(mut text: &str) -> &str {
+    loop {
+        let Some(rest) = text.strip_suffix("-0.0") else {
+            return text;
+        };
+        // binary only when what comes before ends an operand
+        let operand_end = |c: char| c.is_ascii_alphanumeric() || matches!(c, ')' | '}' | '.');
+        if !rest.ends_with(operand_end) {
+            return text;
+        }
+        text = unwrapped(rest);
+    }
+}
+
+/// `text` without parentheses around the whole of it (`(a)*(b)` has none around the whole).
+fn unwrapped(mut text: &str) -> &str {
+    while let Some(inner) = text.strip_prefix('(').and_then(|t| t.strip_suffix(')')) {
+        // the first `(` must close at the very end
+        let mut depth = 0usize;
+        let closes_at_end = text.char_indices().all(|(i, c)| {
+            match c {
+                '(' => depth += 1,
+                ')' => depth = depth.saturating_sub(1),
+                _ => {}
+            }
+            depth > 0 || i == text.len() - 1
+        });
+        if !closes_at_end {
+            break;
+        }
+        text = inner;
+    }
+    text
 }
 
 /// One axis of a leader path as a formula of `t`, with its first and second derivatives
@@ -493,6 +535,58 @@ mod tests {
         assert!((x.eval(t).1 - (-30.0 / 50.0 * (t / 50.0).sin())).abs() < 1e-15);
         assert!((y.eval(t).2 - (-30.0 / 2500.0 * (t / 50.0).sin())).abs() < 1e-15);
         assert_eq!(z.eval(t), (5.0 - 1.7, -0.1, 0.0));
+    }
+
+    #[test]
+    fn a_subtracted_zero_at_the_top_level_is_dropped_and_nothing_else() {
+        for (text, want) in [
+            ("(cos({t})-0.0)-0.0", "cos({t})"),
+            ("-(sin({t}))-0.0", "-(sin({t}))"),
+            ("(a)*(b)-0.0", "(a)*(b)"),
+            ("((a)*(b))-0.0", "(a)*(b)"),
+            ("2.0-0.0", "2.0"),
+            ("a*-0.0", "a*-0.0"),
+            ("0.0--(sin({t}))", "0.0--(sin({t}))"),
+            ("a-10.0", "a-10.0"),
+            ("-0.0", "-0.0"),
+            ("(a)", "(a)"),
+        ] {
+            assert_eq!(without_subtracted_zeros(text), want, "{text}");
+        }
+    }
+
+    /// The derivatives of a path offset by a constant of either sign are one formula, and it
+    /// evaluates as exmex's own derivative (with its `- 0.0`) bit for bit.
+    #[test]
+    fn offsets_of_either_sign_differentiate_alike_and_as_exmex_does() {
+        let allowed = ["t"];
+        for base in [
+            "50*sin(2*pi*t/600)",
+            "sin(t)*2",
+            "cos(t)*sin(t)",
+            "t^2",
+            "0.5*t",
+        ] {
+            let plus = FormulaAxis::new(&format!("{base} + 3.25")).unwrap();
+            let minus = FormulaAxis::new(&format!("{base} - 3.25")).unwrap();
+            assert_eq!(plus.derivative_texts(), minus.derivative_texts(), "{base}");
+            // exmex's derivatives of the subtracted offset, as it writes them
+            let raw = |f: &Formula| {
+                let d = match f.expr.var_names().is_empty() {
+                    true => "0".to_string(),
+                    false => f.expr.clone().partial(0).unwrap().unparse().to_string(),
+                };
+                Formula::parse(&d, &allowed).unwrap()
+            };
+            let p = Formula::parse(&format!("{base} - 3.25"), &allowed).unwrap();
+            let (v, a) = (raw(&p), raw(&raw(&p)));
+            for i in 0..2000 {
+                let t = i as f64 * 0.731;
+                let (_, dv, da) = minus.eval(t);
+                assert_eq!(dv.to_bits(), v.eval(&[t]).to_bits(), "{base}: v at {t}");
+                assert_eq!(da.to_bits(), a.eval(&[t]).to_bits(), "{base}: a at {t}");
+            }
+        }
     }
 
     #[test]

@@ -442,9 +442,8 @@ mod tests {
 
     /// A formation of formula leaders (the paths `shoal gen fleet` writes: the same motion at
     /// offsets), two of sine axes moving alike, one of its own and one preset of the paper's.
-    /// Formula paths move alike when their derivatives' texts are the same: an offset
-    /// subtracted differentiates to other text than one added (… − 0 against … + 0), so the
-    /// last two make a group of their own.
+    /// Formula paths move alike when their derivatives' texts are the same, whatever the signs
+    /// of their offsets (a subtracted constant's `- 0.0` is dropped from the derivative).
     fn formation() -> Vec<Leader> {
         let formula = |dx: &str, dy: &str| {
             leader(&format!(
@@ -474,7 +473,7 @@ mod tests {
         let inputs = TimeInputs::new(formation(), Vec::new());
         assert_eq!(
             inputs.moving_as,
-            [None, None, Some(0), None, Some(1), None, None, Some(6)]
+            [None, None, Some(0), None, Some(1), None, Some(0), Some(0)]
         );
         // a path's position alone is its sample's, bit for bit
         for l in &inputs.leaders {
