@@ -476,6 +476,36 @@ impl Controller {
             .and_then(|()| self.blocks.check_gamma())
             .map_err(|f| f.error)
     }
+
+    /// [`Self::step_into`] with the estimator's rates (9) given instead of the messages they
+    /// are computed from: a simulator that steps every follower's estimator on its own (the
+    /// estimators hear only one another and the leaders, never a vehicle) computes them
+    /// elsewhere, with [`Estimator::rates`] at this controller's estimate, and the step is
+    /// then the same bit for bit. The distributed reference only: the centralised variant
+    /// returns [`CoreError::MissingReference`]. An own-state start not made yet is made first,
+    /// as by `step_into`; the rates must be those at the started estimate. On an error `out`
+    /// is left as it was.
+    #[inline]
+    pub fn step_with_estimator_rates(
+        &mut self,
+        meas: &Measurement,
+        rates: &EstimatorRates,
+        dt: f64,
+        out: &mut StepOutput,
+    ) -> Result<(), CoreError> {
+        if self.reference == Reference::Centralised {
+            return Err(CoreError::MissingReference);
+        }
+        let (att, x2) = earth_velocity(meas)?;
+        let x1 = meas.eta_earth;
+        if self.start_at_own_state {
+            self.start_at_own_state_with(&x1, &x2);
+        }
+        self.blocks
+            .step_from_rates((&x1, &x2), &att, rates, dt, out, &mut StopAtFault)
+            .and_then(|()| self.blocks.check_gamma())
+            .map_err(|f| f.error)
+    }
 }
 
 /// A measurement checked (finite, away from θ = ±90°), with its J(η) and x2 = η̇ = J(η)ν.
@@ -683,6 +713,75 @@ mod tests {
         assert!(singular.start_from(&upright).is_err());
         singular.start_from(&meas).unwrap();
         assert_eq!(singular.estimate(), started);
+    }
+
+    /// A step on the estimator's rates computed elsewhere, from the same messages at the
+    /// controller's estimate, is the step on the messages bit for bit, over 3 000 steps of a
+    /// follower chasing a moving leader next to another follower; the centralised variant,
+    /// which has no estimator to give rates to, refuses it.
+    #[test]
+    fn a_step_on_given_estimator_rates_is_the_step_on_the_messages() {
+        let mut on_messages = Controller::new(config(1, 1));
+        let mut on_rates = on_messages.clone();
+        let mut meas = Measurement {
+            eta_earth: Vec5::new(3.0, -2.0, 10.0, 0.1, 0.4),
+            nu_body: Vec5::new(0.5, 0.25, -0.1, 0.0, 0.02),
+        };
+        let dt = 1e-3;
+        for n in 0..3000 {
+            let t = n as f64 * dt;
+            let leader = LeaderState {
+                phi: Vec5::new(t, (t / 3.0).sin(), 2.0, 0.0, 0.3),
+                phi_dot: Vec5::new(1.0, (t / 3.0).cos() / 3.0, 0.0, 0.0, 0.0),
+            };
+            let neighbour = Estimate {
+                xhat1: Vec5::new(1.0 + t, 0.5, 2.5, 0.0, 0.2),
+                xhat2: Vec5::new(0.9, 0.0, 0.1, 0.0, 0.0),
+            };
+            let mut a = StepOutput::default();
+            on_messages
+                .step_into(
+                    &meas,
+                    [&leader].into_iter(),
+                    [&neighbour].into_iter(),
+                    None,
+                    dt,
+                    &mut a,
+                )
+                .unwrap();
+            let rates = on_rates.blocks().estimator.rates(
+                [(1.0, &leader)].into_iter(),
+                [(1.0, &neighbour)].into_iter(),
+                dt,
+            );
+            let mut b = StepOutput::default();
+            on_rates
+                .step_with_estimator_rates(&meas, &rates, dt, &mut b)
+                .unwrap();
+            let bits = |o: &StepOutput| {
+                [
+                    o.tau_applied,
+                    o.tau_cmd,
+                    o.qhat,
+                    o.gamma,
+                    o.estimate.xhat1,
+                    o.alpha,
+                ]
+                .map(|v| v.map(f64::to_bits))
+            };
+            assert_eq!(bits(&a), bits(&b), "step {n}");
+            // a vehicle of unit mass and no drag, enough to move the measurement along
+            meas.nu_body += a.tau_applied * (dt / 100.0);
+            meas.eta_earth += meas.nu_body * dt;
+        }
+        assert_eq!(on_messages.estimate(), on_rates.estimate());
+        let mut centralised = config(1, 0);
+        centralised.params.reference = Reference::Centralised;
+        let mut c = Controller::new(centralised);
+        let rates = EstimatorRates::default();
+        let mut out = StepOutput::default();
+        let refused = c.step_with_estimator_rates(&meas, &rates, dt, &mut out);
+        assert_eq!(refused, Err(CoreError::MissingReference));
     }
 
     /// Without `start_from`, the first step starts the estimate at the follower's state: with

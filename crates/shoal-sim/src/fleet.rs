@@ -10,11 +10,14 @@
 
 use crate::active_graph::ActiveGraph;
 use crate::comm::{LinkCounts, NetworkStep, SendSchedule};
+use crate::estimators::{EstimatorNetwork, EstimatorNode};
 use crate::leaders::{LeaderFeed, SharedFeed, SharedTimeInputs, TimeInputs};
 use crate::metrics::{LaneFold, LaneMetrics};
 use crate::model::{weight_row, Model};
 use crate::vehicle::{desired, desired_position, VehicleSim, VehicleStep};
+use shoal_core::blocks::estimator::{EstimatorRates, EstimatorRatesOf};
 use shoal_core::controller::StepOutputOf;
+use shoal_core::lane::F64x4;
 use shoal_core::leader::{leader_state, Leader, LeaderState, Path};
 use shoal_core::plant::Integrator;
 use shoal_core::Estimate;
@@ -122,6 +125,8 @@ pub struct Fleet {
     parallel: bool,
     /// Where the leaders are computed: chosen at the first step, or forced.
     leader_feed: LeaderFeedChoice,
+    /// The followers' estimators are stepped with the leaders, ahead (from the first step).
+    estimators_ahead: bool,
     /// Per step, the time parts of the distinct disturbance models (`Follower::dist_group`),
     /// when the feed computes them here (a feed reading a chunk or a table leaves them there:
     /// [`LeaderFeed::current`]).
@@ -257,6 +262,7 @@ impl Fleet {
             centralised: v.controller.reference == shoal_core::params::Reference::Centralised,
             parallel: true,
             leader_feed: LeaderFeedChoice::Auto,
+            estimators_ahead: false,
             step_index: 0,
             leader_states: vec![LeaderState::default(); m],
             estimates: vec![Estimate::default(); n],
@@ -316,7 +322,7 @@ impl Fleet {
     /// The leader states of the last step.
     pub fn leader_states(&self) -> &[LeaderState] {
         let own = (&self.leader_states[..], &self.time_parts[..]);
-        self.leaders.current(own).0
+        self.leaders.current(own).states
     }
 
     /// Steps followers on rayon's pool when there are at least this many (and parallel stepping
@@ -417,6 +423,16 @@ impl Fleet {
         matches!(self.leaders, LeaderFeed::Ahead(_))
     }
 
+    /// True when the followers' estimators (9) are stepped with the leaders, ahead on their
+    /// thread, and each follower's controller steps on its estimator's rates (known from the
+    /// first step on): with the leaders computed ahead, on the ideal network, with the
+    /// distributed reference and every follower's estimate started. An estimator hears only
+    /// its in-neighbours' estimates and the leaders, never a vehicle, so the network of them
+    /// can run ahead of the vehicles; the results are the same bit for bit.
+    pub fn estimators_stepped_ahead(&self) -> bool {
+        self.estimators_ahead
+    }
+
     /// The leaders' states and the disturbances' time parts of steps 0 ..= `steps` of this
     /// fleet, computed now (at most `max_bytes` of them), for other fleets of the same leaders,
     /// dt and disturbance groups to read instead of computing them ([`Self::share_time_inputs`]).
@@ -453,21 +469,53 @@ impl Fleet {
         matches!(self.leaders, LeaderFeed::Shared(_))
     }
 
-    /// Before the first step: a fleet too small for parallel follower stepping, with parallelism
-    /// on, a second core and not itself running inside a parallel job, computes its leaders
-    /// ahead on that core (unless [`Self::set_leader_feed`] forced the choice).
-    fn choose_leader_feed(&mut self) {
-        let ahead = match self.leader_feed {
+    /// Before the first step: whether a fleet too small for parallel follower stepping, with
+    /// parallelism on, a second core and not itself running inside a parallel job, is to
+    /// compute its leaders ahead on that core (unless [`Self::set_leader_feed`] forced the
+    /// choice).
+    fn leaders_ahead(&self) -> bool {
+        match self.leader_feed {
             LeaderFeedChoice::Auto => self.has_idle_core(),
             LeaderFeedChoice::Inline => false,
             LeaderFeedChoice::Ahead => true,
-        };
+        }
+    }
+
+    /// Before the first step and the lane sets: the followers' estimators as one network
+    /// ([`Self::estimators_stepped_ahead`]), when they can be stepped on their own.
+    fn estimator_network(&self) -> Option<EstimatorNetwork> {
+        let on_their_own = self.network.is_none()
+            && !self.centralised
+            && self
+                .followers
+                .iter()
+                .all(|f| !f.vehicle.controller().needs_its_own_step());
+        on_their_own.then(|| {
+            let nodes = self.followers.iter().map(|f| {
+                let (v, c) = (&f.vehicle, f.vehicle.controller());
+                let (leader_weights, follower_weights) = c.in_weights();
+                EstimatorNode {
+                    estimator: &c.blocks().estimator,
+                    leader_in: (v.leader_in(), leader_weights),
+                    follower_in: (v.follower_in(), follower_weights),
+                }
+            });
+            EstimatorNetwork::new(nodes, self.dt)
+        })
+    }
+
+    /// At the first step, after the lane sets are made: the leaders (and with `estimators`,
+    /// the followers' estimators, their rows laid out for the lane sets) computed ahead on a
+    /// producer thread, if `ahead`.
+    fn choose_leader_feed(&mut self, ahead: bool, estimators: Option<EstimatorNetwork>) {
         if ahead {
             let none = LeaderFeed::Inline(TimeInputs::default());
             let feed = std::mem::replace(&mut self.leaders, none);
-            self.leaders = match feed {
-                LeaderFeed::Inline(inputs) => LeaderFeed::ahead(inputs, self.dt),
-                ahead => ahead,
+            let sets = self.lane_sets.iter().map(LaneSet::lanes).collect();
+            let estimators = estimators.map(|net| net.laid_out(sets, self.in_lanes));
+            (self.leaders, self.estimators_ahead) = match feed {
+                LeaderFeed::Inline(inputs) => LeaderFeed::ahead(inputs, self.dt, estimators),
+                ahead => (ahead, false),
             };
         }
     }
@@ -503,8 +551,10 @@ impl Fleet {
     ) -> Result<u64, StepError> {
         let t = self.time();
         if self.step_index == 0 {
-            self.choose_leader_feed();
+            let ahead = self.leaders_ahead();
+            let estimators = ahead.then(|| self.estimator_network()).flatten();
             self.choose_lanes();
+            self.choose_leader_feed(ahead, estimators);
         }
         self.leaders
             .next(t, &mut self.leader_states, &mut self.time_parts)
@@ -513,15 +563,19 @@ impl Fleet {
                 t,
                 cause,
             })?;
-        let (leader_states, time_parts) = self
+        let row = self
             .leaders
             .current((&self.leader_states, &self.time_parts));
+        let (leader_states, time_parts) = (row.states, row.time_parts);
         let in_lanes = self.followers_in_lanes();
-        for (set, out) in self.lane_sets.iter().zip(self.estimates.chunks_mut(4)) {
-            set.publish(out);
-        }
-        for (f, e) in self.followers.iter().zip(&mut self.estimates[in_lanes..]) {
-            *e = f.vehicle.estimate();
+        // (stepped ahead, the estimators hand every follower its rates: nobody reads these)
+        if row.rates.is_none() {
+            for (set, out) in self.lane_sets.iter().zip(self.estimates.chunks_mut(4)) {
+                set.publish(out);
+            }
+            for (f, e) in self.followers.iter().zip(&mut self.estimates[in_lanes..]) {
+                *e = f.vehicle.estimate();
+            }
         }
         let n = self.step_index;
         if let Some(net) = &mut self.network {
@@ -552,6 +606,8 @@ impl Fleet {
             dt: self.dt,
             leader_states,
             estimates: &self.estimates,
+            rates: row.rates,
+            in_lanes,
             w: self
                 .network
                 .as_ref()
@@ -659,6 +715,11 @@ struct StepContext<'a> {
     dt: f64,
     leader_states: &'a [LeaderState],
     estimates: &'a [Estimate],
+    /// The followers' estimator rates, when their estimators are stepped ahead (per lane set,
+    /// then per follower alone); `estimates` are then not read.
+    rates: Option<(&'a [EstimatorRatesOf<F64x4>], &'a [EstimatorRates])>,
+    /// Followers in lane sets (the first follower stepped alone).
+    in_lanes: usize,
     time_parts: &'a [Option<Vec5>],
     w: &'a [f64],
     centralised: bool,
@@ -722,19 +783,33 @@ impl Follower {
     ) -> Result<(), CoreError> {
         let w_row = ctx.w_row(k);
         let reference = ctx.centralised.then(|| desired(w_row, ctx.leader_states));
-        // the in-neighbours' messages are read in place from this step's shared arrays
-        self.vehicle.step_into(
-            ctx.t,
-            ctx.dt,
-            ctx.integrator,
-            ctx.leader_states,
-            ctx.estimates,
-            ctx.time_parts[self.dist_group].as_ref(),
-            reference,
-            ctx.diagnostics.includes(k),
-            ctx.network,
-            &mut sample.vehicle,
-        )?;
+        let time_part = ctx.time_parts[self.dist_group].as_ref();
+        let diagnostics = ctx.diagnostics.includes(k);
+        match ctx.rates {
+            // its estimator stepped ahead: its rates (on the ideal network, distributed)
+            Some((_, alone)) => self.vehicle.step_with_estimator_rates_into(
+                ctx.t,
+                ctx.dt,
+                ctx.integrator,
+                &alone[k - ctx.in_lanes],
+                time_part,
+                diagnostics,
+                &mut sample.vehicle,
+            )?,
+            // the in-neighbours' messages are read in place from this step's shared arrays
+            None => self.vehicle.step_into(
+                ctx.t,
+                ctx.dt,
+                ctx.integrator,
+                ctx.leader_states,
+                ctx.estimates,
+                time_part,
+                reference,
+                diagnostics,
+                ctx.network,
+                &mut sample.vehicle,
+            )?,
+        }
         sample.set_desired(match reference {
             Some((eta_desired, _)) => eta_desired,
             None => desired_position(w_row, ctx.leader_states),

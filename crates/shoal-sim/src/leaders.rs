@@ -11,8 +11,11 @@
 //! allocates while it runs. They are long (up to [`CHUNK_STEPS`] steps) because every hand-over
 //! wakes the producer thread, which on a VM costs several µs.
 
+use crate::estimators::EstimatorNetwork;
 use crate::handoff::{self, Drainer};
+use shoal_core::blocks::estimator::{EstimatorRates, EstimatorRatesOf};
 use shoal_core::disturbance::DisturbanceModel;
+use shoal_core::lane::F64x4;
 use shoal_core::leader::{Leader, LeaderState};
 use shoal_core::{CoreError, Vec5};
 use std::sync::Arc;
@@ -77,56 +80,112 @@ impl TimeInputs {
     }
 }
 
-/// Consecutive steps' inputs, one row per step: its `m` leader states and `g` disturbance
-/// time parts, row-major.
-struct Rows {
-    /// Leaders per step.
+/// What a row holds: `m` leader states, `g` disturbance time parts and, when the followers'
+/// estimators are stepped with the leaders ([`EstimatorNetwork`]), the rates of (9) of
+/// `sets` lane sets (in their lanes) and of `alone` followers stepped alone.
+#[derive(Clone, Copy, PartialEq, Eq)]
+struct RowShape {
     m: usize,
-    /// Disturbance groups per step.
     g: usize,
+    sets: usize,
+    alone: usize,
+}
+
+impl RowShape {
+    /// Leaders and time parts alone.
+    fn of_leaders(m: usize, g: usize) -> Self {
+        RowShape {
+            m,
+            g,
+            sets: 0,
+            alone: 0,
+        }
+    }
+
+    /// The bytes of one row.
+    fn bytes(&self) -> usize {
+        self.m * std::mem::size_of::<LeaderState>()
+            + self.g * std::mem::size_of::<Option<Vec5>>()
+            + self.sets * std::mem::size_of::<EstimatorRatesOf<F64x4>>()
+            + self.alone * std::mem::size_of::<EstimatorRates>()
+    }
+}
+
+/// One step's inputs, as a [`LeaderFeed`] hands them out.
+#[derive(Clone, Copy)]
+pub(crate) struct Row<'a> {
+    /// The leaders' states.
+    pub(crate) states: &'a [LeaderState],
+    /// The distinct disturbance models' time parts.
+    pub(crate) time_parts: &'a [Option<Vec5>],
+    /// The followers' estimator rates, when the feed steps their estimators: per lane set,
+    /// then per follower stepped alone ([`EstimatorNetwork::step`]).
+    pub(crate) rates: Option<(&'a [EstimatorRatesOf<F64x4>], &'a [EstimatorRates])>,
+}
+
+/// One step's inputs, to be written.
+struct RowMut<'a> {
+    states: &'a mut [LeaderState],
+    time_parts: &'a mut [Option<Vec5>],
+    lane_rates: &'a mut [EstimatorRatesOf<F64x4>],
+    rates: &'a mut [EstimatorRates],
+}
+
+/// Consecutive steps' inputs, one row per step ([`RowShape`]), row-major.
+struct Rows {
+    shape: RowShape,
     states: Vec<LeaderState>,
     time_parts: Vec<Option<Vec5>>,
+    lane_rates: Vec<EstimatorRatesOf<F64x4>>,
+    rates: Vec<EstimatorRates>,
 }
 
 impl Rows {
-    /// The bytes of one row of `m` leaders and `g` disturbance groups.
-    fn bytes_per_row(m: usize, g: usize) -> usize {
-        m * std::mem::size_of::<LeaderState>() + g * std::mem::size_of::<Option<Vec5>>()
-    }
-
     /// `rows` rows of defaults.
-    fn new(m: usize, g: usize, rows: usize) -> Self {
+    fn new(shape: RowShape, rows: usize) -> Self {
         Rows {
-            m,
-            g,
-            states: vec![LeaderState::default(); rows * m],
-            time_parts: vec![None; rows * g],
+            shape,
+            states: vec![LeaderState::default(); rows * shape.m],
+            time_parts: vec![None; rows * shape.g],
+            lane_rates: vec![EstimatorRatesOf::default(); rows * shape.sets],
+            rates: vec![EstimatorRates::default(); rows * shape.alone],
         }
     }
 
     /// Row k.
     #[inline]
-    fn row(&self, k: usize) -> (&[LeaderState], &[Option<Vec5>]) {
-        let (m, g) = (self.m, self.g);
-        (
-            &self.states[k * m..(k + 1) * m],
-            &self.time_parts[k * g..(k + 1) * g],
-        )
+    fn row(&self, k: usize) -> Row<'_> {
+        let RowShape { m, g, sets, alone } = self.shape;
+        Row {
+            states: &self.states[k * m..(k + 1) * m],
+            time_parts: &self.time_parts[k * g..(k + 1) * g],
+            rates: (sets + alone > 0).then(|| {
+                (
+                    &self.lane_rates[k * sets..(k + 1) * sets],
+                    &self.rates[k * alone..(k + 1) * alone],
+                )
+            }),
+        }
     }
 
     /// Row k, to be written.
-    fn row_mut(&mut self, k: usize) -> (&mut [LeaderState], &mut [Option<Vec5>]) {
-        let (m, g) = (self.m, self.g);
-        (
-            &mut self.states[k * m..(k + 1) * m],
-            &mut self.time_parts[k * g..(k + 1) * g],
-        )
+    fn row_mut(&mut self, k: usize) -> RowMut<'_> {
+        let RowShape { m, g, sets, alone } = self.shape;
+        RowMut {
+            states: &mut self.states[k * m..(k + 1) * m],
+            time_parts: &mut self.time_parts[k * g..(k + 1) * g],
+            lane_rates: &mut self.lane_rates[k * sets..(k + 1) * sets],
+            rates: &mut self.rates[k * alone..(k + 1) * alone],
+        }
     }
 
     /// Keeps the first `rows` rows.
     fn truncate(&mut self, rows: usize) {
-        self.states.truncate(rows * self.m);
-        self.time_parts.truncate(rows * self.g);
+        let shape = self.shape;
+        self.states.truncate(rows * shape.m);
+        self.time_parts.truncate(rows * shape.g);
+        self.lane_rates.truncate(rows * shape.sets);
+        self.rates.truncate(rows * shape.alone);
     }
 }
 
@@ -174,14 +233,15 @@ impl SharedTimeInputs {
     pub(crate) fn new(mut inputs: TimeInputs, dt: f64, steps: u64, max_bytes: usize) -> Self {
         let (m, g) = (inputs.leaders.len(), inputs.disturbances.len());
         let wanted = usize::try_from(steps).map_or(usize::MAX, |s| s.saturating_add(1));
-        let capacity = wanted.min(max_bytes / Rows::bytes_per_row(m, g).max(1));
-        let mut table = Rows::new(m, g, capacity);
+        let shape = RowShape::of_leaders(m, g);
+        let capacity = wanted.min(max_bytes / shape.bytes().max(1));
+        let mut table = Rows::new(shape, capacity);
         let mut rows = 0;
         let mut error = None;
         while rows < capacity {
             let t = rows as f64 * dt;
-            let (states, time_parts) = table.row_mut(rows);
-            if let Err(e) = inputs.eval(t, states, time_parts) {
+            let row = table.row_mut(rows);
+            if let Err(e) = inputs.eval(t, row.states, row.time_parts) {
                 error = Some(e);
                 break;
             }
@@ -205,7 +265,7 @@ impl SharedTimeInputs {
     /// Whether a fleet with these inputs and step can read this table: the same number of
     /// leaders and disturbance groups, the same dt, and the same first row bit for bit.
     pub(crate) fn fits(&self, inputs: &TimeInputs, dt: f64) -> bool {
-        let (m, g) = (self.table.m, self.table.g);
+        let RowShape { m, g, .. } = self.table.shape;
         if inputs.leaders.len() != m
             || inputs.disturbances.len() != g
             || dt.to_bits() != self.dt.to_bits()
@@ -228,12 +288,15 @@ impl SharedTimeInputs {
                     (None, None) => true,
                     _ => false,
                 };
-                let (first_states, first_parts) = self.table.row(0);
+                let first = self.table.row(0);
                 states
                     .iter()
-                    .zip(first_states)
+                    .zip(first.states)
                     .all(|(a, b)| same_state(a, b))
-                    && parts.iter().zip(first_parts).all(|(a, b)| same_part(a, b))
+                    && parts
+                        .iter()
+                        .zip(first.time_parts)
+                        .all(|(a, b)| same_part(a, b))
             }
         }
     }
@@ -280,7 +343,7 @@ impl SharedFeed {
     }
 
     /// The row handed out last, if it is one of the table's.
-    fn current(&self) -> Option<(&[LeaderState], &[Option<Vec5>])> {
+    fn current(&self) -> Option<Row<'_>> {
         let table = &*self.table;
         let k = self.n.checked_sub(1).filter(|&k| k < table.rows)?;
         Some(table.table.row(k))
@@ -297,16 +360,32 @@ pub(crate) struct Ahead {
 }
 
 impl LeaderFeed {
-    /// A feed computing on a producer thread the inputs at t = n·dt, n = 0, 1, …
-    /// If no thread can be started, the feed falls back to [`LeaderFeed::Inline`].
-    pub(crate) fn ahead(inputs: TimeInputs, dt: f64) -> Self {
+    /// A feed computing on a producer thread the inputs at t = n·dt, n = 0, 1, …, and with
+    /// `estimators` the followers' estimator rates of each step (the network stepped there).
+    /// If no thread can be started, the feed falls back to [`LeaderFeed::Inline`] (and the
+    /// estimators are the followers' own again: `false`).
+    pub(crate) fn ahead(
+        inputs: TimeInputs,
+        dt: f64,
+        estimators: Option<EstimatorNetwork>,
+    ) -> (Self, bool) {
         let (m, g) = (inputs.leaders.len(), inputs.disturbances.len());
-        let steps = (CHUNK_BYTES / Rows::bytes_per_row(m, g).max(1)).clamp(16, CHUNK_STEPS);
+        let shape = match &estimators {
+            Some(net) => RowShape {
+                sets: net.lane_sets(),
+                alone: net.alone(),
+                ..RowShape::of_leaders(m, g)
+            },
+            None => RowShape::of_leaders(m, g),
+        };
+        let with_estimators = estimators.is_some();
+        let steps = (CHUNK_BYTES / shape.bytes().max(1)).clamp(16, CHUNK_STEPS);
         let mut moved = inputs.clone();
+        let mut estimators = estimators;
         // a fixed set of chunks circulates, made here: none once the feed runs
         let (filler, drainer) = handoff::pool(
             (0..CHUNKS_AHEAD + 1).map(|_| Chunk {
-                rows: Rows::new(m, g, steps),
+                rows: Rows::new(shape, steps),
                 steps: 0,
                 error: None,
             }),
@@ -323,10 +402,13 @@ impl LeaderFeed {
                     chunk.error = None;
                     for k in 0..steps {
                         let t = n as f64 * dt;
-                        let (states, parts) = chunk.rows.row_mut(k);
-                        if let Err(e) = moved.eval(t, states, parts) {
+                        let row = chunk.rows.row_mut(k);
+                        if let Err(e) = moved.eval(t, row.states, row.time_parts) {
                             chunk.error = Some(e);
                             break;
+                        }
+                        if let Some(net) = &mut estimators {
+                            net.step(row.states, row.lane_rates, row.rates);
                         }
                         chunk.steps += 1;
                         n += 1;
@@ -338,13 +420,16 @@ impl LeaderFeed {
                 }
             });
         match producer {
-            Ok(handle) => LeaderFeed::Ahead(Box::new(Ahead {
-                chunks: drainer,
-                current: None,
-                pos: 0,
-                producer: Some(handle),
-            })),
-            Err(_) => LeaderFeed::Inline(inputs),
+            Ok(handle) => (
+                LeaderFeed::Ahead(Box::new(Ahead {
+                    chunks: drainer,
+                    current: None,
+                    pos: 0,
+                    producer: Some(handle),
+                })),
+                with_estimators,
+            ),
+            Err(_) => (LeaderFeed::Inline(inputs), false),
         }
     }
 
@@ -365,18 +450,20 @@ impl LeaderFeed {
     }
 
     /// The inputs [`Self::next`] made current: in a chunk or a table where they are, else in
-    /// `own` (the buffers `next` writes into, which hold their defaults before the first step).
+    /// `own` (the buffers `next` writes into, which hold their defaults before the first step;
+    /// no estimator rates there).
     #[inline]
-    pub(crate) fn current<'a>(
-        &'a self,
-        own: (&'a [LeaderState], &'a [Option<Vec5>]),
-    ) -> (&'a [LeaderState], &'a [Option<Vec5>]) {
+    pub(crate) fn current<'a>(&'a self, own: (&'a [LeaderState], &'a [Option<Vec5>])) -> Row<'a> {
         let found = match self {
             LeaderFeed::Inline(_) => None,
             LeaderFeed::Ahead(a) => a.current(),
             LeaderFeed::Shared(s) => s.current(),
         };
-        found.unwrap_or(own)
+        found.unwrap_or(Row {
+            states: own.0,
+            time_parts: own.1,
+            rates: None,
+        })
     }
 }
 
@@ -413,7 +500,7 @@ impl Ahead {
 
     /// The row handed out last, in the chunk being handed out.
     #[inline]
-    fn current(&self) -> Option<(&[LeaderState], &[Option<Vec5>])> {
+    fn current(&self) -> Option<Row<'_>> {
         let chunk = self.current.as_ref()?;
         Some(chunk.rows.row(self.pos.checked_sub(1)?))
     }

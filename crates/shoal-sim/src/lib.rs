@@ -24,6 +24,7 @@ pub mod active_graph;
 pub mod check;
 pub mod comm;
 pub mod compare;
+mod estimators;
 pub mod expr;
 pub mod fleet;
 pub mod gen;

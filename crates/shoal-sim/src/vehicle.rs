@@ -7,6 +7,7 @@
 
 use crate::comm::{Inbox, NetworkStep};
 use crate::model::Model;
+use shoal_core::blocks::estimator::EstimatorRates;
 use shoal_core::controller::{Controller, ControllerConfig, Measurement, StepOutput};
 use shoal_core::disturbance::DisturbanceModel;
 use shoal_core::lane::{Lane, Vec5Of};
@@ -309,7 +310,45 @@ impl VehicleSim {
             network,
             &mut output,
         )?;
-        let ctl = &output;
+        let when = (t, dt, integrator);
+        self.step_plant(when, (&meas, &output), time_part, diagnostics, out)
+    }
+
+    /// [`Self::step_into`] on the ideal network with the rates of the controller's estimator
+    /// (9) given instead of the messages they come from
+    /// ([`shoal_core::Controller::step_with_estimator_rates`]): a fleet that steps its
+    /// followers' estimators on their own hands each vehicle its own. The same step bit for
+    /// bit; the distributed reference only.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn step_with_estimator_rates_into(
+        &mut self,
+        t: f64,
+        dt: f64,
+        integrator: Integrator,
+        rates: &EstimatorRates,
+        time_part: Option<&Vec5>,
+        diagnostics: bool,
+        out: &mut VehicleStep,
+    ) -> Result<(), CoreError> {
+        let meas = self.plant.measurement();
+        let mut output = StepOutput::default();
+        (self.controller).step_with_estimator_rates(&meas, rates, dt, &mut output)?;
+        let when = (t, dt, integrator);
+        self.step_plant(when, (&meas, &output), time_part, diagnostics, out)
+    }
+
+    /// The plant's step at t over dt on the controller's output `ctl` of the measurement
+    /// `meas`, then what the vehicle knows of the step into `out`.
+    #[inline]
+    fn step_plant(
+        &mut self,
+        (t, dt, integrator): (f64, f64, Integrator),
+        (meas, ctl): (&Measurement, &StepOutput),
+        time_part: Option<&Vec5>,
+        diagnostics: bool,
+        out: &mut VehicleStep,
+    ) -> Result<(), CoreError> {
         let q_true = self.plant.step(
             t,
             dt,
@@ -319,7 +358,7 @@ impl VehicleSim {
             time_part,
             diagnostics,
         )?;
-        Self::write_step(&meas, ctl, diagnostics, out);
+        Self::write_step(meas, ctl, diagnostics, out);
         out.q_true = q_true;
         Ok(())
     }

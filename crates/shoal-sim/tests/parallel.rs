@@ -51,38 +51,107 @@ fn parallel_fleet_step_is_bit_identical_to_serial() {
     }
 }
 
-/// A small fleet computes its time-only inputs (leader states, disturbance time parts) ahead on a
-/// second core (`Fleet::has_idle_core`), otherwise inline; both feeds, forced here so that the
-/// test compares the two on any machine,
-/// must give the same states and samples (whose q_true holds the time parts), bit for bit,
-/// across the producer's chunk boundaries (every 2048 steps for the paper's four leaders).
+/// The leaders' states and the disturbances' time parts are computed ahead on a producer
+/// thread when the machine has a second core (`Fleet::has_idle_core`), otherwise inline, and
+/// with them, ahead, the followers' estimators (9) where these can be stepped on their own.
+/// Both feeds, forced here so that the test compares the two on any machine, must give the
+/// same states and samples (whose q_true holds the time parts), bit for bit, across the
+/// producer's chunk boundaries (every 1 000 to 2 048 steps here): for a lane set and a
+/// follower alone (the paper), a padded set (7), a set and two alone (6), every follower alone
+/// (lanes off), and the estimator's variants (the implicit step, the own-state start).
 #[test]
-fn time_inputs_computed_ahead_equal_inline_bit_for_bit() {
-    let v = shoal_sim::Scenario::paper().validate().unwrap();
-    let mut inline = Fleet::new(&v);
-    inline.set_leader_feed(LeaderFeedChoice::Inline);
-    let mut ahead = Fleet::new(&v);
-    // forced: on a one-core machine the fleet would choose inline and compare inline with inline
-    ahead.set_leader_feed(LeaderFeedChoice::Ahead);
-    for n in 0..7000 {
-        inline.step().unwrap();
-        ahead.step().unwrap();
-        if n == 0 {
-            assert!(ahead.leaders_computed_ahead() && !inline.leaders_computed_ahead());
-        }
-        for (a, b) in inline.leader_states().iter().zip(ahead.leader_states()) {
-            for (x, y) in a
-                .phi
-                .iter()
-                .chain(a.phi_dot.iter())
-                .zip(b.phi.iter().chain(b.phi_dot.iter()))
-            {
-                assert_eq!(x.to_bits(), y.to_bits(), "leader state at step {n}");
+fn time_inputs_and_estimators_computed_ahead_equal_inline_bit_for_bit() {
+    use shoal_core::params::{EstimatorStart, EstimatorStep};
+    let generated = |followers| {
+        random_fleet(&FleetSpec {
+            followers,
+            leaders: 6,
+            seed: 3,
+            horizon: 10.0,
+            mean_in_degree: 2.0,
+        })
+    };
+    let mut variants = shoal_sim::Scenario::paper();
+    variants.controller.estimator_step = EstimatorStep::Implicit;
+    variants.controller.estimator_start = EstimatorStart::OwnState;
+    let fleets = [
+        ("paper", shoal_sim::Scenario::paper(), true),
+        ("paper, lanes off", shoal_sim::Scenario::paper(), false),
+        ("paper, implicit, own-state start", variants, true),
+        ("7 generated", generated(7), true),
+        ("6 generated", generated(6), true),
+    ];
+    for (name, s, lanes) in fleets {
+        let v = s.validate().unwrap();
+        let mut inline = Fleet::new(&v);
+        inline.set_leader_feed(LeaderFeedChoice::Inline);
+        let mut ahead = Fleet::new(&v);
+        // forced: on a one-core machine the fleet would choose inline and compare inline with
+        // inline
+        ahead.set_leader_feed(LeaderFeedChoice::Ahead);
+        inline.set_lanes(lanes);
+        ahead.set_lanes(lanes);
+        for n in 0..4500 {
+            inline.step().unwrap();
+            ahead.step().unwrap();
+            if n == 0 {
+                assert!(ahead.leaders_computed_ahead() && !inline.leaders_computed_ahead());
+                assert!(ahead.estimators_stepped_ahead(), "{name}");
+                assert!(!inline.estimators_stepped_ahead(), "{name}");
+                assert_eq!(ahead.followers_in_lanes() > 0, lanes, "{name}");
+            }
+            for (a, b) in inline.leader_states().iter().zip(ahead.leader_states()) {
+                for (x, y) in a
+                    .phi
+                    .iter()
+                    .chain(a.phi_dot.iter())
+                    .zip(b.phi.iter().chain(b.phi_dot.iter()))
+                {
+                    assert_eq!(x.to_bits(), y.to_bits(), "{name}: leader state at step {n}");
+                }
+            }
+            let bits = |s: &shoal_sim::FollowerSample| {
+                let v = &s.vehicle;
+                [
+                    v.eta_earth,
+                    v.nu_body,
+                    v.xhat1,
+                    v.tau_applied,
+                    v.qhat,
+                    s.ec,
+                    s.ee,
+                ]
+                .map(|x| x.map(f64::to_bits))
+            };
+            for (k, (a, b)) in inline.samples().iter().zip(ahead.samples()).enumerate() {
+                assert_eq!(
+                    bits(a),
+                    bits(b),
+                    "{name}: follower {k}'s sample at step {n}"
+                );
             }
         }
-        for (a, b) in inline.samples().iter().zip(ahead.samples()) {
-            assert_eq!(a, b, "follower sample at step {n}");
-        }
+    }
+}
+
+/// The estimators are not stepped ahead where a follower's controller needs more than its
+/// estimator's rates: the centralised reference (its estimate is the exact reference), a
+/// network other than the ideal one (each follower hears what its inbox delivers).
+#[test]
+fn estimators_stay_with_their_followers_where_they_cannot_run_on_their_own() {
+    let mut centralised = shoal_sim::Scenario::paper();
+    centralised.controller.reference = shoal_core::params::Reference::Centralised;
+    let lossy = format!(
+        "{}\n[communication]\nseed = 11\nloss = {{ model = \"bernoulli\", p = 0.4 }}\n",
+        shoal_sim::PAPER_TOML
+    );
+    let lossy = shoal_sim::Scenario::from_toml(&lossy).unwrap_or_else(|e| panic!("{e}"));
+    for (name, s) in [("centralised", centralised), ("lossy", lossy)] {
+        let mut fleet = Fleet::new(&s.validate().unwrap_or_else(|e| panic!("{e}")));
+        fleet.set_leader_feed(LeaderFeedChoice::Ahead);
+        fleet.step().unwrap();
+        assert!(fleet.leaders_computed_ahead(), "{name}");
+        assert!(!fleet.estimators_stepped_ahead(), "{name}");
     }
 }
 

@@ -135,7 +135,7 @@ pub struct EstimatorOf<T: Lane> {
 pub type Estimator = EstimatorOf<f64>;
 
 /// The estimator's time derivative at one step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimatorRatesOf<T: Lane> {
     /// x̂̇1 (contains the δ1 sgn(·) switching term).
     pub xhat1_dot: Vec5Of<T>,

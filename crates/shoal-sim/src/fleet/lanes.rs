@@ -131,6 +131,11 @@ impl LaneSet {
         }
     }
 
+    /// Per lane, the follower it steps (a padded set's lane 3: lane 0's).
+    pub(super) fn lanes(&self) -> [usize; 4] {
+        self.own
+    }
+
     /// Writes the estimates its followers broadcast at the start of the next step into `out`
     /// (their slots of the fleet's array: four, or a padded set's three).
     #[inline]
@@ -218,31 +223,39 @@ impl LaneSet {
         let dt = F64x4::splat(ctx.dt);
         let gains = &*self.gains;
         let (eta, nu) = (self.eta_earth, self.nu_body);
-        // the controller: (9)'s sums over each follower's in-neighbours at its estimate of
-        // this step (the one it published), where its messages are; the signs and (19)–(35)
-        // in lanes
+        // the controller: (9)'s rates, stepped ahead with the leaders or here from the sums
+        // over each follower's in-neighbours at its estimate of this step (the one it
+        // published), where its messages are, and the signs in lanes; (19)–(35) in lanes
         let (attitude, x2) =
             earth_velocity_in_lanes(&eta, &nu, on_fault).map_err(Failed::Unchanged)?;
-        // (a loop, not `array::from_fn`, whose closure is not inlined)
-        let mut sums = [InNeighbourSums::default(); 4];
-        for (i, sum) in sums.iter_mut().enumerate() {
-            *sum = InNeighbourSums::at(
-                &ctx.estimates[self.own[i]],
-                self.leader_in[i]
-                    .iter()
-                    .map(|&(j, a)| (a, &ctx.leader_states[j])),
-                self.follower_in[i]
-                    .iter()
-                    .map(|&(f, a)| (a, &ctx.estimates[f])),
-            );
-        }
-        let sums = sums_in_lanes(sums.each_ref());
-        let estimator = &gains.blocks.estimator;
-        let rates = estimator.rates_from_sums_at(&self.state.estimate, &sums, dt);
+        let own_rates;
+        let rates = match ctx.rates {
+            // (sets of four from follower 0 on: this one is set own[0] / 4)
+            Some((sets, _)) => &sets[self.own[0] / 4],
+            None => {
+                // (a loop, not `array::from_fn`, whose closure is not inlined)
+                let mut sums = [InNeighbourSums::default(); 4];
+                for (i, sum) in sums.iter_mut().enumerate() {
+                    *sum = InNeighbourSums::at(
+                        &ctx.estimates[self.own[i]],
+                        self.leader_in[i]
+                            .iter()
+                            .map(|&(j, a)| (a, &ctx.leader_states[j])),
+                        self.follower_in[i]
+                            .iter()
+                            .map(|&(f, a)| (a, &ctx.estimates[f])),
+                    );
+                }
+                let sums = sums_in_lanes(sums.each_ref());
+                let estimator = &gains.blocks.estimator;
+                own_rates = estimator.rates_from_sums_at(&self.state.estimate, &sums, dt);
+                &own_rates
+            }
+        };
         let x = (&eta, &x2);
         let state = &mut self.state;
         (gains.blocks)
-            .step_from_rates_at(state, x, &attitude, &rates, dt, out, on_fault)
+            .step_from_rates_at(state, x, &attitude, rates, dt, out, on_fault)
             .map_err(Failed::Unchanged)?;
         // the plant: each follower's τ_d at t and its ν, then one Euler step of the four
         let tau_d = match self.one_model {
