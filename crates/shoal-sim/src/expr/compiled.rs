@@ -9,8 +9,10 @@
 //! step with exmex's. Each operation of that tree becomes a closure on the same `f64` function
 //! exmex calls (the operator list's own function pointers; `+ − · / ^`, `sgn`, `abs`, `sqrt` and
 //! the unary `−` written out as the list defines them, so that they inline), monomorphised for
-//! where its operands come from: `0.5*sgn(u)` is one call computing `0.5 * sgn(v[1])`. Sub-trees
-//! of numbers are folded with the same functions. The result is exmex's value bit for bit
+//! where its operands come from (a number, a caller's value, one of those four unary operators
+//! of a caller's value, or another closure): `0.5*sgn(u)` is one call computing
+//! `0.5 * sgn(v[1])`, not a closure for `sgn(u)` called by one for the product. Sub-trees of
+//! numbers are folded with the same functions. The result is exmex's value bit for bit
 //! (a NaN is a NaN; its sign is not part of the value, see the tests).
 //!
 //! A formula that cannot be compiled (an operator list longer than [`MAX_OPERATORS`], a tree
@@ -72,7 +74,8 @@ const MAX_DEPTH: usize = 64;
 
 /// A compiled formula: closures calling closures, one per operation of the traced tree, each
 /// monomorphised for its operator and for where its operands come from (a number, one of the
-/// caller's values, or another closure), so that `0.5*sgn(u)` is one call doing `0.5 * sgn(v[1])`.
+/// caller's values, `sgn`, `abs`, `sqrt` or `−` of one, or another closure), so that
+/// `0.5*sgn(u)` is one call doing `0.5 * sgn(v[1])`.
 /// Over `f64` (one follower) or `F64x4` (the four followers of a lane set, each lane the
 /// `f64` evaluation of that lane's values bit for bit: every operation is the `f64` one of each
 /// lane, numbers are folded in `f64` and then put in every lane).
@@ -95,12 +98,36 @@ pub(super) trait Value: Lane + 'static {}
 impl<T: Lane + 'static> Value for T {}
 
 /// A compiled sub-tree: a number (folded in `f64`) or a caller's value (read in place by the
-/// operation that uses it), or a closure.
+/// operation that uses it), one of the unary operators written out applied to a caller's
+/// value (computed in place by the operation that uses it: `0.5*sgn(u)` is one call), or a
+/// closure.
 #[derive(Clone)]
 enum Part<T> {
     Const(f64),
     Var(usize),
+    OfVar(Inline, usize),
     Call(Eval<T>),
+}
+
+/// The unary operators exmex's list defines as expressions, written out.
+#[derive(Clone, Copy)]
+enum Inline {
+    Neg,
+    Sgn,
+    Abs,
+    Sqrt,
+}
+
+impl Inline {
+    #[inline(always)]
+    fn apply<T: Lane>(self, x: T) -> T {
+        match self {
+            Inline::Neg => -x,
+            Inline::Sgn => x.sgn(),
+            Inline::Abs => x.abs(),
+            Inline::Sqrt => x.sqrt(),
+        }
+    }
 }
 
 impl Compiled {
@@ -121,6 +148,7 @@ impl<T: Value> Compiled<T> {
                 Arc::new(move |_: &[T]| c)
             }
             Part::Var(slot) => Arc::new(move |v: &[T]| v[slot]),
+            Part::OfVar(u, slot) => Arc::new(move |v: &[T]| u.apply(v[slot])),
             Part::Call(f) => f,
         };
         Some(Compiled { eval })
@@ -148,12 +176,17 @@ fn compile<T: Value>(node: &Sym, f64_ops: &[Operator<'_, f64>], depth: usize) ->
             let arg = compile(arg, f64_ops, depth + 1)?;
             // exmex's own functions for these, written out so that they inline (and, in
             // lanes, are one operation over the four)
-            match op.repr() {
-                "-" => unary(|x: f64| -x, |x: T| -x, arg),
-                "sgn" => unary(shoal_core::sign::sgn, T::sgn, arg),
-                "abs" => unary(f64::abs, T::abs, arg),
-                "sqrt" => unary(f64::sqrt, T::sqrt, arg),
-                _ => unary(f, move |x: T| x.map_lanes(f), arg),
+            let inline = match op.repr() {
+                "-" => Some(Inline::Neg),
+                "sgn" => Some(Inline::Sgn),
+                "abs" => Some(Inline::Abs),
+                "sqrt" => Some(Inline::Sqrt),
+                _ => None,
+            };
+            match (inline, arg) {
+                (Some(u), Part::Var(s)) => Part::OfVar(u, s),
+                (Some(u), arg) => unary(|x: f64| u.apply(x), move |x: T| u.apply(x), arg),
+                (None, arg) => unary(f, move |x: T| x.map_lanes(f), arg),
             }
         }
         Node::Binary(k, a, b) => {
@@ -185,6 +218,7 @@ where
     match arg {
         Part::Const(c) => Part::Const(fold(c)),
         Part::Var(s) => Part::Call(Arc::new(move |v: &[T]| f(v[s]))),
+        Part::OfVar(u, s) => Part::Call(Arc::new(move |v: &[T]| f(u.apply(v[s])))),
         Part::Call(g) => Part::Call(Arc::new(move |v: &[T]| f(g(v)))),
     }
 }
@@ -197,9 +231,27 @@ where
     G: Fn(f64, f64) -> f64,
     F: Fn(T, T) -> T + Copy + Send + Sync + 'static,
 {
-    use Part::{Call, Const, Var};
+    use Part::{Call, Const, OfVar, Var};
     let call = |e: Eval<T>| Call(e);
     match (a, b) {
+        (Const(x), OfVar(u, s)) => {
+            let x = T::splat(x);
+            call(Arc::new(move |v: &[T]| f(x, u.apply(v[s]))))
+        }
+        (OfVar(u, s), Const(y)) => {
+            let y = T::splat(y);
+            call(Arc::new(move |v: &[T]| f(u.apply(v[s]), y)))
+        }
+        (Var(r), OfVar(u, s)) => call(Arc::new(move |v: &[T]| f(v[r], u.apply(v[s])))),
+        (OfVar(u, s), Var(r)) => call(Arc::new(move |v: &[T]| f(u.apply(v[s]), v[r]))),
+        (OfVar(u, s), OfVar(w, r)) => {
+            call(Arc::new(move |v: &[T]| f(u.apply(v[s]), w.apply(v[r]))))
+        }
+        (OfVar(u, s), Call(g)) => call(Arc::new(move |v: &[T]| {
+            let x = u.apply(v[s]);
+            f(x, g(v))
+        })),
+        (Call(g), OfVar(u, s)) => call(Arc::new(move |v: &[T]| f(g(v), u.apply(v[s])))),
         (Const(x), Const(y)) => Const(fold(x, y)),
         (Const(x), Var(s)) => {
             let x = T::splat(x);
