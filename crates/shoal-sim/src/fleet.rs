@@ -515,7 +515,8 @@ impl Fleet {
             let estimators = estimators.map(|net| net.laid_out(sets, self.in_lanes));
             (self.leaders, self.estimators_ahead) = match feed {
                 LeaderFeed::Inline(inputs) => LeaderFeed::ahead(inputs, self.dt, estimators),
-                ahead => (ahead, false),
+                // (already chosen, by a first step that failed, or a sweep's shared table)
+                feed => (feed, self.estimators_ahead),
             };
         }
     }
