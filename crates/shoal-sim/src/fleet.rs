@@ -5,8 +5,11 @@
 //! messages of that same step (Jacobi-style), and every plant is integrated over dt. That is the
 //! explicit-Euler discretisation of the paper's closed loop (ARCHITECTURE.md at the repository's
 //! root shows the data flow). Followers are stepped four at a time in SIMD lanes where they can
-//! be (`fleet/lanes.rs`, [`Fleet::set_lanes`]), with the same result bit for bit. The simulator alone
-//! knows W and η_d = (W ⊗ I5) φ_L, and uses them only to measure E_c and E_e.
+//! be (`fleet/lanes.rs`, [`Fleet::set_lanes`]), with the same result bit for bit. A small fleet
+//! with a second core steps its followers' estimators with the leaders, ahead on that core, and
+//! each controller steps on its estimator's rates ([`Fleet::estimators_stepped_ahead`]): the
+//! same messages, summed elsewhere. The simulator alone knows W and η_d = (W ⊗ I5) φ_L, and
+//! uses them only to measure E_c and E_e.
 
 use crate::active_graph::ActiveGraph;
 use crate::comm::{LinkCounts, NetworkStep, SendSchedule};

@@ -9,7 +9,7 @@ use shoal_core::params::{
     AuxiliaryVariant, EstimatorStart, EstimatorStep, Reference, VirtualControlForm,
 };
 use shoal_core::plant::Integrator;
-use shoal_sim::fleet::{Diagnostics, Fleet, FollowerSample};
+use shoal_sim::fleet::{Diagnostics, Fleet, FollowerSample, LeaderFeedChoice};
 use shoal_sim::gen::{random_fleet, FleetSpec};
 use shoal_sim::recorder::CsvSink;
 use shoal_sim::run::Analysis;
@@ -218,7 +218,8 @@ fn diagnostics_of_one_follower_in_a_lane_are_its_own() {
 /// The mismatch example's vehicle with a flipped restoring moment, its Munk moment flipped too,
 /// pitches over at t ≈ 2.41 s; put in a fleet of eight (lane 2 of the first set) or of seven
 /// (lane 0 of the padded set, which its lane 3 repeats, or its lane 2), its run stops at the
-/// same step with the same error in lanes as alone, and it is the one named.
+/// same step with the same error in lanes as alone, its estimators stepped ahead with the
+/// leaders or with their followers, and it is the one named.
 #[test]
 fn a_follower_failing_in_a_lane_is_named_at_the_same_step_as_alone() {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/mismatch.toml");
@@ -240,21 +241,32 @@ fn a_follower_failing_in_a_lane_is_named_at_the_same_step_as_alone() {
         }
         s.followers.insert(position, flipped.clone());
         let v = s.validate().unwrap();
-        let run = |lanes: bool| {
+        // (each with its estimators stepped ahead with the leaders, and with its followers)
+        let run = |lanes: bool, feed: LeaderFeedChoice| {
             let mut fleet = Fleet::new(&v);
             fleet.set_lanes(lanes);
+            fleet.set_leader_feed(feed);
             for n in 0..10_000 {
                 if let Err(e) = fleet.step() {
+                    let ahead = fleet.estimators_stepped_ahead();
+                    assert_eq!(ahead, feed == LeaderFeedChoice::Ahead, "at {position}");
                     return (n, e, fleet.followers_in_lanes());
                 }
             }
             panic!("no follower failed in 10 s: not evaluated");
         };
-        let (n_lanes, e_lanes, in_lanes) = run(true);
-        let (n_alone, e_alone, _) = run(false);
+        let (n_lanes, e_lanes, in_lanes) = run(true, LeaderFeedChoice::Ahead);
         assert_eq!(in_lanes, fleet_size);
         assert_eq!(e_lanes.vehicle, flipped.name, "at {position}");
-        assert_eq!((n_lanes, &e_lanes), (n_alone, &e_alone), "at {position}");
+        for (lanes, feed) in [
+            (true, LeaderFeedChoice::Inline),
+            (false, LeaderFeedChoice::Ahead),
+            (false, LeaderFeedChoice::Inline),
+        ] {
+            let (n, e, _) = run(lanes, feed);
+            let what = format!("at {position}, lanes {lanes}, {feed:?}");
+            assert_eq!((n_lanes, &e_lanes), (n, &e), "{what}");
+        }
     }
 }
 
