@@ -446,31 +446,44 @@ impl Controller {
                 expected: self.follower_weights.len(),
             });
         }
+        // (9) distributed estimator, or the exact reference of the centralised baseline
+        self.step_on(meas, dt, out, |c| match (c.reference, reference) {
+            (Reference::Distributed, _) => Ok(c.blocks.estimator.rates(
+                c.leader_weights.iter().copied().zip(leaders),
+                c.follower_weights.iter().copied().zip(followers),
+                dt,
+            )),
+            (Reference::Centralised, Some((eta_d, eta_d_dot))) => {
+                c.blocks.estimator.estimate = Estimate {
+                    xhat1: eta_d,
+                    xhat2: eta_d_dot,
+                };
+                Ok(EstimatorRates {
+                    xhat1_dot: eta_d_dot,
+                    xhat2_dot: Vec5::zeros(),
+                })
+            }
+            (Reference::Centralised, None) => Err(CoreError::MissingReference),
+        })
+    }
+
+    /// The step of [`Self::step_into`] and [`Self::step_with_estimator_rates`]: the
+    /// measurement checked, an own-state start not made yet made, then the blocks on the
+    /// estimator's rates that `rates` gives (at the estimate as it then is).
+    #[inline]
+    fn step_on(
+        &mut self,
+        meas: &Measurement,
+        dt: f64,
+        out: &mut StepOutput,
+        rates: impl FnOnce(&mut Self) -> Result<EstimatorRates, CoreError>,
+    ) -> Result<(), CoreError> {
         let (att, x2) = earth_velocity(meas)?;
         let x1 = meas.eta_earth;
         if self.start_at_own_state {
             self.start_at_own_state_with(&x1, &x2);
         }
-
-        // (9) distributed estimator, or the exact reference of the centralised baseline
-        let rates = match (self.reference, reference) {
-            (Reference::Distributed, _) => self.blocks.estimator.rates(
-                self.leader_weights.iter().copied().zip(leaders),
-                self.follower_weights.iter().copied().zip(followers),
-                dt,
-            ),
-            (Reference::Centralised, Some((eta_d, eta_d_dot))) => {
-                self.blocks.estimator.estimate = Estimate {
-                    xhat1: eta_d,
-                    xhat2: eta_d_dot,
-                };
-                EstimatorRates {
-                    xhat1_dot: eta_d_dot,
-                    xhat2_dot: Vec5::zeros(),
-                }
-            }
-            (Reference::Centralised, None) => return Err(CoreError::MissingReference),
-        };
+        let rates = rates(self)?;
         self.blocks
             .step_from_rates((&x1, &x2), &att, &rates, dt, out, &mut StopAtFault)
             .and_then(|()| self.blocks.check_gamma())
@@ -496,15 +509,7 @@ impl Controller {
         if self.reference == Reference::Centralised {
             return Err(CoreError::MissingReference);
         }
-        let (att, x2) = earth_velocity(meas)?;
-        let x1 = meas.eta_earth;
-        if self.start_at_own_state {
-            self.start_at_own_state_with(&x1, &x2);
-        }
-        self.blocks
-            .step_from_rates((&x1, &x2), &att, rates, dt, out, &mut StopAtFault)
-            .and_then(|()| self.blocks.check_gamma())
-            .map_err(|f| f.error)
+        self.step_on(meas, dt, out, |_| Ok(*rates))
     }
 }
 
