@@ -23,13 +23,12 @@ use shoal_core::Estimate;
 /// lanes; then per follower stepped alone.
 #[derive(Clone, Debug)]
 pub(crate) struct EstimatorNetwork {
-    /// Per follower (scenario order), its estimator's gains and step form.
+    /// Per follower (scenario order), its estimator: gains, step form and x̂(n), the message
+    /// of step n.
     estimators: Vec<Estimator>,
     /// Per follower, its in-neighbour leaders and followers as (index, weight), inbox order.
     leader_in: Vec<Box<[(usize, f64)]>>,
     follower_in: Vec<Box<[(usize, f64)]>>,
-    /// x̂(n) of every follower: the messages of step n.
-    estimates: Vec<Estimate>,
     /// The rates of the step, per follower (scratch).
     rates: Vec<EstimatorRates>,
     /// Per lane set, the follower of each lane (a padded set's fourth lane repeats its first).
@@ -37,6 +36,27 @@ pub(crate) struct EstimatorNetwork {
     /// Followers stepped in lane sets: the followers alone are the rest.
     in_lanes: usize,
     dt: f64,
+}
+
+/// In-neighbours as (index, weight) in inbox order: `from[i]` with `weights[i]`.
+pub(crate) fn edge_list(from: &[usize], weights: &[f64]) -> Box<[(usize, f64)]> {
+    from.iter().copied().zip(weights.iter().copied()).collect()
+}
+
+/// The sums of (9) of a follower at its estimate `me` over its in-neighbour leaders and
+/// followers (edge lists): the leaders' states in `leaders`, follower f's estimate
+/// `estimate_of(f)`. What a follower's own step sums, the same operations in the same order.
+#[inline(always)]
+pub(crate) fn sums_over<'a>(
+    me: &Estimate,
+    (leader_in, leaders): (&[(usize, f64)], &'a [LeaderState]),
+    (follower_in, estimate_of): (&[(usize, f64)], impl Fn(usize) -> &'a Estimate),
+) -> InNeighbourSums {
+    InNeighbourSums::at(
+        me,
+        leader_in.iter().map(|&(j, a)| (a, &leaders[j])),
+        follower_in.iter().map(|&(f, a)| (a, estimate_of(f))),
+    )
 }
 
 /// One follower's part of an [`EstimatorNetwork`].
@@ -52,22 +72,17 @@ impl EstimatorNetwork {
     /// The network of `nodes` (every follower, scenario order), at their estimates, stepped
     /// by `dt`; its rows are each follower's rates alone until [`Self::laid_out`].
     pub(crate) fn new<'a>(nodes: impl Iterator<Item = EstimatorNode<'a>>, dt: f64) -> Self {
-        let edges = |(from, weights): (&[usize], &[f64])| -> Box<[(usize, f64)]> {
-            from.iter().copied().zip(weights.iter().copied()).collect()
-        };
         let (mut estimators, mut leader_in, mut follower_in) = (Vec::new(), Vec::new(), Vec::new());
         for node in nodes {
             estimators.push(*node.estimator);
-            leader_in.push(edges(node.leader_in));
-            follower_in.push(edges(node.follower_in));
+            leader_in.push(edge_list(node.leader_in.0, node.leader_in.1));
+            follower_in.push(edge_list(node.follower_in.0, node.follower_in.1));
         }
-        let estimates = estimators.iter().map(|e| e.estimate).collect::<Vec<_>>();
-        let n = estimates.len();
+        let n = estimators.len();
         EstimatorNetwork {
             estimators,
             leader_in,
             follower_in,
-            estimates,
             rates: vec![EstimatorRates::default(); n],
             sets: Vec::new(),
             in_lanes: 0,
@@ -78,8 +93,8 @@ impl EstimatorNetwork {
     /// The same network, its rows laid out for the lane sets `sets` (per set, the follower of
     /// each lane) of the followers `0 .. in_lanes`, the followers after them stepped alone.
     pub(crate) fn laid_out(mut self, sets: Vec<[usize; 4]>, in_lanes: usize) -> Self {
-        let n = self.estimates.len();
-        debug_assert!(sets.iter().flatten().all(|&k| k < in_lanes.max(1)));
+        let n = self.estimators.len();
+        debug_assert!(sets.iter().flatten().all(|&k| k < in_lanes));
         self.sets = sets;
         self.in_lanes = in_lanes.min(n);
         self
@@ -92,7 +107,7 @@ impl EstimatorNetwork {
 
     /// Followers stepped alone, per row.
     pub(crate) fn alone(&self) -> usize {
-        self.estimates.len() - self.in_lanes
+        self.estimators.len() - self.in_lanes
     }
 
     /// One step at the leaders' states `leaders` of t_n: writes the rates of (9) at x̂(n)
@@ -105,16 +120,15 @@ impl EstimatorNetwork {
         alone: &mut [EstimatorRates],
     ) {
         let dt = self.dt;
+        let estimators = &self.estimators;
         for (k, rates) in self.rates.iter_mut().enumerate() {
-            let me = &self.estimates[k];
-            let sums = InNeighbourSums::at(
-                me,
-                self.leader_in[k].iter().map(|&(j, a)| (a, &leaders[j])),
-                self.follower_in[k]
-                    .iter()
-                    .map(|&(f, a)| (a, &self.estimates[f])),
+            let me = &estimators[k];
+            let sums = sums_over(
+                &me.estimate,
+                (&self.leader_in[k], leaders),
+                (&self.follower_in[k], |f| &estimators[f].estimate),
             );
-            *rates = self.estimators[k].rates_from_sums_at(me, &sums, dt);
+            *rates = me.rates_from_sums(&sums, dt);
         }
         let rates = &self.rates;
         for (set, out) in self.sets.iter().zip(lane_rates) {
@@ -123,7 +137,7 @@ impl EstimatorNetwork {
             out.xhat2_dot = gather5(lanes.map(|r| &r.xhat2_dot));
         }
         alone.copy_from_slice(&rates[self.in_lanes..]);
-        for (e, r) in self.estimates.iter_mut().zip(rates) {
+        for (e, r) in self.estimators.iter_mut().zip(rates) {
             e.advance(r, dt);
         }
     }

@@ -7,6 +7,7 @@
 //! at its own ν), the diagnostics it records.
 
 use super::{Follower, FollowerSample, StepContext, StepError};
+use crate::estimators::{edge_list, sums_over};
 use crate::metrics::{LaneMetrics, StepFlags};
 use crate::model::weight_row;
 use crate::vehicle::desired_position_in;
@@ -109,9 +110,6 @@ impl LaneSet {
                 gains
             }
         };
-        let edges = |from: &[usize], weights: &[f64]| -> Box<[(usize, f64)]> {
-            from.iter().copied().zip(weights.iter().copied()).collect()
-        };
         LaneSet {
             own: of.map(|i| first + i),
             real,
@@ -119,8 +117,9 @@ impl LaneSet {
             state,
             eta_earth,
             nu_body,
-            leader_in: vehicles.map(|v| edges(v.leader_in(), v.controller().in_weights().0)),
-            follower_in: vehicles.map(|v| edges(v.follower_in(), v.controller().in_weights().1)),
+            leader_in: vehicles.map(|v| edge_list(v.leader_in(), v.controller().in_weights().0)),
+            follower_in: vehicles
+                .map(|v| edge_list(v.follower_in(), v.controller().in_weights().1)),
             disturbances: vehicles.map(|v| v.disturbance().clone()),
             dist_groups,
             one_model: dist_groups.iter().all(|&g| g == dist_groups[0]),
@@ -236,14 +235,10 @@ impl LaneSet {
                 // (a loop, not `array::from_fn`, whose closure is not inlined)
                 let mut sums = [InNeighbourSums::default(); 4];
                 for (i, sum) in sums.iter_mut().enumerate() {
-                    *sum = InNeighbourSums::at(
+                    *sum = sums_over(
                         &ctx.estimates[self.own[i]],
-                        self.leader_in[i]
-                            .iter()
-                            .map(|&(j, a)| (a, &ctx.leader_states[j])),
-                        self.follower_in[i]
-                            .iter()
-                            .map(|&(f, a)| (a, &ctx.estimates[f])),
+                        (&self.leader_in[i], ctx.leader_states),
+                        (&self.follower_in[i], |f| &ctx.estimates[f]),
                     );
                 }
                 let sums = sums_in_lanes(sums.each_ref());
