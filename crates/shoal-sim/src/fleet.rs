@@ -128,8 +128,6 @@ pub struct Fleet {
     parallel: bool,
     /// Where the leaders are computed: chosen at the first step, or forced.
     leader_feed: LeaderFeedChoice,
-    /// The followers' estimators are stepped with the leaders, ahead (from the first step).
-    estimators_ahead: bool,
     /// Per step, the time parts of the distinct disturbance models (`Follower::dist_group`),
     /// when the feed computes them here (a feed reading a chunk or a table leaves them there:
     /// [`LeaderFeed::current`]).
@@ -265,7 +263,6 @@ impl Fleet {
             centralised: v.controller.reference == shoal_core::params::Reference::Centralised,
             parallel: true,
             leader_feed: LeaderFeedChoice::Auto,
-            estimators_ahead: false,
             step_index: 0,
             leader_states: vec![LeaderState::default(); m],
             estimates: vec![Estimate::default(); n],
@@ -433,7 +430,7 @@ impl Fleet {
     /// its in-neighbours' estimates and the leaders, never a vehicle, so the network of them
     /// can run ahead of the vehicles; the results are the same bit for bit.
     pub fn estimators_stepped_ahead(&self) -> bool {
-        self.estimators_ahead
+        self.leaders.steps_estimators()
     }
 
     /// The leaders' states and the disturbances' time parts of steps 0 ..= `steps` of this
@@ -516,10 +513,10 @@ impl Fleet {
             let feed = std::mem::replace(&mut self.leaders, none);
             let sets = self.lane_sets.iter().map(LaneSet::lanes).collect();
             let estimators = estimators.map(|net| net.laid_out(sets, self.in_lanes));
-            (self.leaders, self.estimators_ahead) = match feed {
+            self.leaders = match feed {
                 LeaderFeed::Inline(inputs) => LeaderFeed::ahead(inputs, self.dt, estimators),
                 // (already chosen, by a first step that failed, or a sweep's shared table)
-                feed => (feed, self.estimators_ahead),
+                feed => feed,
             };
         }
     }

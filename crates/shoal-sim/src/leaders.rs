@@ -357,18 +357,20 @@ pub(crate) struct Ahead {
     /// Rows of `current` handed out: the last one is row `pos − 1`.
     pos: usize,
     producer: Option<JoinHandle<()>>,
+    /// The producer steps the followers' estimators too.
+    estimators: bool,
 }
 
 impl LeaderFeed {
     /// A feed computing on a producer thread the inputs at t = n·dt, n = 0, 1, …, and with
     /// `estimators` the followers' estimator rates of each step (the network stepped there).
     /// If no thread can be started, the feed falls back to [`LeaderFeed::Inline`] (and the
-    /// estimators are the followers' own again: `false`).
+    /// estimators are the followers' own again: [`Self::steps_estimators`]).
     pub(crate) fn ahead(
         inputs: TimeInputs,
         dt: f64,
-        estimators: Option<EstimatorNetwork>,
-    ) -> (Self, bool) {
+        mut estimators: Option<EstimatorNetwork>,
+    ) -> Self {
         let (m, g) = (inputs.leaders.len(), inputs.disturbances.len());
         let shape = match &estimators {
             Some(net) => RowShape {
@@ -381,7 +383,6 @@ impl LeaderFeed {
         let with_estimators = estimators.is_some();
         let steps = (CHUNK_BYTES / shape.bytes().max(1)).clamp(16, CHUNK_STEPS);
         let mut moved = inputs.clone();
-        let mut estimators = estimators;
         // a fixed set of chunks circulates, made here: none once the feed runs
         let (filler, drainer) = handoff::pool(
             (0..CHUNKS_AHEAD + 1).map(|_| Chunk {
@@ -420,17 +421,20 @@ impl LeaderFeed {
                 }
             });
         match producer {
-            Ok(handle) => (
-                LeaderFeed::Ahead(Box::new(Ahead {
-                    chunks: drainer,
-                    current: None,
-                    pos: 0,
-                    producer: Some(handle),
-                })),
-                with_estimators,
-            ),
-            Err(_) => (LeaderFeed::Inline(inputs), false),
+            Ok(handle) => LeaderFeed::Ahead(Box::new(Ahead {
+                chunks: drainer,
+                current: None,
+                pos: 0,
+                producer: Some(handle),
+                estimators: with_estimators,
+            })),
+            Err(_) => LeaderFeed::Inline(inputs),
         }
+    }
+
+    /// Whether the feed steps the followers' estimators too (its rows carry their rates).
+    pub(crate) fn steps_estimators(&self) -> bool {
+        matches!(self, LeaderFeed::Ahead(a) if a.estimators)
     }
 
     /// Makes the inputs of the next step (at t) [`Self::current`]: a feed computing them on the
